@@ -3,10 +3,14 @@
 :func:`build_system` creates the components named in ``[components]`` (by their
 ``type``, see :mod:`hfcosim.scenarios.registry`) and the connections of ``[wiring]``.
 :func:`run_scenario` runs it and writes the run folder.  A scenario ``kind`` (module
-``hfcosim.scenarios.<kind>``) may add metrics and plots with two functions::
+``hfcosim.scenarios.<kind>``) adds checks, metrics and plots with three functions::
 
+    check(config, system) -> None          # optional: roles and settings, raises ConfigError
     metrics(config, system, result) -> dict
     plots(config, system, result, outdir) -> list of written PNG paths
+
+``check`` runs after the system is built and before t = 0, so a config that the kind
+cannot evaluate fails before any simulated time is spent.
 """
 
 import importlib
@@ -69,6 +73,14 @@ def default_run_dir(config, root="runs"):
     return Path(root) / f"{config['scenario']['name']}-{stamp}"
 
 
+def _record_failure(outdir, config, stage, exc):
+    """metrics.json of a run that never started: why, and at which stage."""
+    status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+    write_metrics(outdir / "metrics.json", {
+        "scenario": config["scenario"]["name"], "status": status, "partial": True,
+        "steps": 0, "failed_stage": stage, "error": str(exc) or type(exc).__name__})
+
+
 def run_scenario(config, outdir=None, progress=None, plots=True):
     """Run a resolved config and write its run folder.
 
@@ -87,7 +99,19 @@ def run_scenario(config, outdir=None, progress=None, plots=True):
     write_text_atomic(outdir / "config.toml", dump_toml(saved))
     write_metrics(outdir / "metrics.json", {"scenario": config["scenario"]["name"],
                                             "status": "running", "partial": True})
-    with build_system(config) as system:
+    try:
+        system = build_system(config)
+    except BaseException as exc:
+        _record_failure(outdir, config, "build", exc)
+        raise
+    with system:
+        try:
+            check = getattr(kind, "check", None)
+            if check is not None:
+                check(config, system)
+        except BaseException as exc:
+            _record_failure(outdir, config, "check", exc)
+            raise
         result = system.run(progress=progress)
         write_results_csv(outdir / "results.csv", result)
         metrics = {

@@ -65,7 +65,8 @@ def _sources(system):
     return {c.target: c.source for c in system.connections}
 
 
-def _check(config, system):
+def check(config, system):
+    """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     if "arms" not in names or not isinstance(system["arms"], FMUComponent):
         raise ConfigError("scenario kind 'ch3' needs a DualArmHold FMU component named 'arms'",
@@ -258,7 +259,7 @@ def _smoothed(system, result, cog, chain, steps):
 
 def metrics(config, system, result):
     """CoG error metrics of every estimator path (see the module docstring)."""
-    cogs = _check(config, system)
+    cogs = check(config, system)
     arms = system["arms"]
     mode = int(parameter_value(arms, "mode"))
     truth = _truth(result)
@@ -339,7 +340,7 @@ def plots(config, system, result, outdir):
     with the true values dashed. The middle shows the raw errors (no filter), and the
     bottom the filtered errors against the claim limit of section 3.2.3, both in mm.
     """
-    cogs = _check(config, system)
+    cogs = check(config, system)
     by_path = {}
     for cog in cogs:
         path, _ = classify(system, cog)

@@ -116,7 +116,8 @@ def _wall_geometry(wall):
     return nx / norm, ny / norm, float(parameter_value(wall, "c")), float(parameter_value(wall, "ke"))
 
 
-def _check_roles(config, system):
+def check(config, system):
+    """Roles and settings this kind needs; raises ConfigError before the run starts."""
     missing = [r for r in ("arm", "ctrl", "energy") if _get(system, r) is None]
     if missing:
         raise ConfigError(f"scenario kind 'ch4' needs components named arm, ctrl, energy; "
@@ -191,7 +192,7 @@ def _claim(out, name, holds, measured, criterion):
 
 def metrics(config, system, result):
     """Scenario figures and the configured claims (see module doc)."""
-    _check_roles(config, system)
+    check(config, system)
     m = dict(result.metrics)
     out = {}
     ctype = _ctrl_type(config)
@@ -323,7 +324,7 @@ def _wall_line(ax, system, xs, ys):
 def plots(config, system, result, outdir):
     """trajectory.png, contact_force.png, energy.png, model_error_force.png (f_m),
     centre_scaling.png (alpha, S) and, with a reference, reference_error.png (x - x_r)."""
-    _check_roles(config, system)
+    check(config, system)
     outdir = Path(outdir)
     col, t = result.column, result.time
     ctype = _ctrl_type(config)

@@ -35,7 +35,8 @@ SETTLE_S = 1.0
 CONTOUR_TOLERANCE_M = 5e-3
 
 
-def _check_roles(config, system):
+def check(config, system):
+    """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     missing = [r for r in ("arm", "ctrl") if r not in names]
     if missing:
@@ -58,7 +59,7 @@ def _tensions(result, ctrl):
 
 def metrics(config, system, result):
     """Chapter-5 figures and claims (see module doc)."""
-    _check_roles(config, system)
+    check(config, system)
     ctrl = system["ctrl"]
     m = result.metrics
     out = {}
@@ -138,7 +139,7 @@ def _draw_task(ax, ctrl, wall, lim):
 def plots(config, system, result, outdir):
     """velocity_field.png (Fig. 5.5), trajectory.png (5.6, 5.11), gamma_bounds.png
     (5.7-5.8), tensions.png (5.9-5.10, 5.12), energy.png (5.13)."""
-    _check_roles(config, system)
+    check(config, system)
     ctrl = system["ctrl"]
     wall = _wall(system)
     col = result.column

@@ -22,7 +22,8 @@ __all__ = ["metrics", "plots", "predicted_force"]
 ROLES = ("arm", "wall", "ctrl", "centre", "contact")
 
 
-def _check_roles(config, system):
+def check(config, system):
+    """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     missing = [r for r in ROLES if r not in names]
     if missing:
@@ -48,7 +49,7 @@ def predicted_force(n, c, ke, Kd, centre):
 
 def metrics(config, system, result):
     """predicted_contact_force_N and the relative error of the steady force."""
-    _check_roles(config, system)
+    check(config, system)
     nx, ny, c, ke = _wall(system)
     predicted = predicted_force((nx, ny), c, ke, system["ctrl"].Kd, system["centre"].end)
     out = {"predicted_contact_force_N": predicted}
@@ -60,7 +61,7 @@ def metrics(config, system, result):
 
 def plots(config, system, result, outdir):
     """trajectory.png (path, centre, wall), contact_force.png, and per-component signals."""
-    _check_roles(config, system)
+    check(config, system)
     nx, ny, c, ke = _wall(system)
     col = result.column
     x, y = col("arm.x"), col("arm.y")

@@ -1,0 +1,42 @@
+"""A run folder never claims to be running once the process is done with it."""
+
+import json
+
+import pytest
+
+from conftest import ROOT
+from hfcosim.config import load_config
+from hfcosim.errors import ConfigError
+from hfcosim.scenarios import run_scenario
+
+
+def _renamed_ctrl(tmp_path):
+    text = (ROOT / "configs" / "impedance_wall.toml").read_text()
+    text = text.replace("[components.ctrl]", "[components.controller]")
+    text = text.replace("-> ctrl.", "-> controller.").replace('"ctrl.', '"controller.')
+    path = tmp_path / "renamed.toml"
+    path.write_text(text)
+    return path
+
+
+def test_kind_roles_are_checked_before_the_run(tmp_path, fmu_paths):
+    config = load_config(_renamed_ctrl(tmp_path))
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match="ctrl"):
+        run_scenario(config, out, plots=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "failed"
+    assert metrics["failed_stage"] == "check"
+    assert "ctrl" in metrics["error"]
+    assert not (out / "results.csv").exists(), "no simulated time is spent on a config the kind rejects"
+
+
+def test_a_build_failure_is_recorded(tmp_path, fmu_paths):
+    config = load_config(ROOT / "configs" / "impedance_wall.toml")
+    config["wiring"]["connections"].append("arm.q1 -> nobody.u")
+    out = tmp_path / "run"
+    with pytest.raises(Exception, match="nobody"):
+        run_scenario(config, out, plots=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and metrics["failed_stage"] == "build"
+    assert "nobody" in metrics["error"]
