@@ -38,9 +38,9 @@ sys.path.insert(0, str(HERE))
 
 import bench_estimation  # noqa: E402  (make_inputs, optimiser, best_time)
 
-from hfcosim import fmubuild  # noqa: E402
+from hfcosim.fmu import build as fmubuild  # noqa: E402
 from hfcosim.cosim.component import Component  # noqa: E402
-from hfcosim.cosim.fmu import FMUComponent  # noqa: E402
+from hfcosim.fmu.component import FMUComponent  # noqa: E402
 from hfcosim.cosim.master import Connection, System  # noqa: E402
 from hfcosim.estimation import estimate_contact  # noqa: E402
 from hfcosim.estimation.components import CogEstimator, ContactEstimator, WrenchFilter  # noqa: E402

@@ -22,8 +22,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hfcosim.config import load_config  # noqa: E402
-from hfcosim.scenarios import build_system  # noqa: E402
+from hfcosim.cosim.builder import load_config  # noqa: E402
+from hfcosim.cosim.builder import build_system  # noqa: E402
 
 CONFIGS = ROOT / "configs" / "ch4"
 SCENARIOS = ["pic_exact", "pic_mass18", "rpic_mass18", "case1_pic_exact", "case2_pic_errors",

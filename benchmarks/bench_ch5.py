@@ -29,14 +29,19 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hfcosim.config import load_config  # noqa: E402
+from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.control import _kernel  # noqa: E402
 from hfcosim.control.cable_baselines import CableComputedTorqueController  # noqa: E402
 from hfcosim.control.cable_pvfc import CablePVFCController  # noqa: E402
-from hfcosim.control.tension import (closed_form, gamma_intervals, qp_tensions,  # noqa: E402
-                                     saturate, violation)
+from hfcosim.control.tension import (
+    closed_form,
+    gamma_intervals,
+    qp_tensions,
+    # noqa: E402                                      saturate,
+    violation,
+)
 from hfcosim.models.cables import circle_path  # noqa: E402
-from hfcosim.scenarios.registry import BuildContext  # noqa: E402
+from hfcosim.cosim.registry import BuildContext  # noqa: E402
 
 
 def controllers(gamma, kernel="auto"):

@@ -20,8 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hfcosim.config import load_config  # noqa: E402
-from hfcosim.scenarios import build_system  # noqa: E402
+from hfcosim.cosim.builder import load_config  # noqa: E402
+from hfcosim.cosim.builder import build_system  # noqa: E402
 
 
 def timed_run(config):

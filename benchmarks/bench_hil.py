@@ -50,8 +50,8 @@ def _run(mode, stop_time, overrides=None):
 
 
 def direct_us_per_step(stop_time):
-    from hfcosim.config import load_config
-    from hfcosim.scenarios import build_system
+    from hfcosim.cosim.builder import load_config
+    from hfcosim.cosim.builder import build_system
     config = load_config(DIRECT)
     config["scenario"]["stop_time"] = stop_time
     with build_system(config) as system:

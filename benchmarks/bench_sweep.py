@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hfcosim.sweep import run_sweep  # noqa: E402
+from hfcosim.experiments.sweep import run_sweep  # noqa: E402
 
 
 def main(argv=None):

@@ -9,38 +9,14 @@ import sys
 import time
 
 from .errors import HfcosimError
+from .progress import Progress
 
-__all__ = ["main", "Progress"]
-
-
-class Progress:
-    """Progress on stderr: a rewritten line on a terminal, a line per 10 % otherwise."""
-
-    def __init__(self, label, stream=sys.stderr):
-        self.label, self.stream = label, stream
-        self.tty = stream.isatty()
-        self.start = time.perf_counter()
-        self.last_decile = -1
-
-    def __call__(self, fraction, t):
-        elapsed = time.perf_counter() - self.start
-        text = f"{self.label}: {100 * fraction:5.1f} %  t = {t:.3f} s  ({elapsed:.1f} s elapsed)"
-        if self.tty:
-            self.stream.write("\r" + text)
-        elif int(10 * fraction) > self.last_decile:
-            self.last_decile = int(10 * fraction)
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def done(self):
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+__all__ = ["main"]
 
 
 def _cmd_run(args):
-    from .config import load_config
-    from .scenarios import run_scenario
+    from .cosim.builder import load_config
+    from .experiments.run import run_scenario
 
     config = load_config(args.config)
     progress = None if args.quiet else Progress(config["scenario"]["name"])
@@ -65,7 +41,7 @@ def _cmd_run(args):
 
 
 def _cmd_fmus(args):
-    from . import fmubuild
+    from .fmu import build as fmubuild
 
     if args.fmus_command == "list":
         for name in fmubuild.list_models():
@@ -91,7 +67,7 @@ def _cmd_fmus(args):
 
 
 def _cmd_sweep(args):
-    from .sweep import run_sweep
+    from .experiments.sweep import run_sweep
 
     summary = run_sweep(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)
@@ -105,7 +81,7 @@ def _cmd_sweep(args):
 
 
 def _cmd_reproduce(args):
-    from .reproduce import reproduce
+    from .experiments.reproduce import reproduce
 
     summary = reproduce(args.output, jobs=args.jobs, configs=args.configs)
     failed = [r for r in summary["claims"] if not r["passed"]]

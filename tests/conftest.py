@@ -11,7 +11,7 @@ class _BuiltFMUs(dict):
     """Model name -> built .fmu path, building a model on first access."""
 
     def __missing__(self, name):
-        from hfcosim import fmubuild
+        from hfcosim.fmu import build as fmubuild
         self[name] = fmubuild.fmu_path(name)
         return self[name]
 

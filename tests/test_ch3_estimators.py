@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hfcosim import fmubuild
+from hfcosim.fmu import build as fmubuild
 from hfcosim.cosim.component import Component
-from hfcosim.cosim.fmu import FMUComponent
+from hfcosim.fmu.component import FMUComponent
 from hfcosim.cosim.master import Connection, System
 from hfcosim.errors import ConfigError
 from hfcosim.estimation.components import THESIS_POSTURES, ArmKinematics, CogEstimator, ContactEstimator

@@ -15,7 +15,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from hfcosim import fmubuild
+from hfcosim.fmu import build as fmubuild
 from hfcosim.estimation.components import ArmKinematics
 
 from conftest import open_fmu

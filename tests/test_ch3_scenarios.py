@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hfcosim.config import load_config
+from hfcosim.cosim.builder import load_config
 from hfcosim.errors import ConfigError
 from hfcosim.estimation.kalman import design_filter
 from hfcosim.estimation.sensor import WRENCH_PORTS
-from hfcosim.scenarios import build_system, run_scenario
+from hfcosim.cosim.builder import build_system
+from hfcosim.experiments.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ("single_u010", "single_u025", "dual")

@@ -10,7 +10,7 @@ import pytest
 
 from hfcosim.design import cli as design_cli
 from hfcosim.design.bode import designs_from_config
-from hfcosim.config import load_config
+from hfcosim.cosim.builder import load_config
 
 CONFIG = Path(__file__).resolve().parent.parent / "configs" / "ch4" / "case4_pric_errors.toml"
 T, B, MD, DD, KD = 1e-4, 0.02, 1.0, 2.0, 1.0

@@ -15,9 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hfcosim.config import load_config, resolve_config, set_key
+from hfcosim.cosim.builder import load_config, resolve_config
+from hfcosim.config import set_key
 from hfcosim.errors import ConfigError
-from hfcosim.scenarios import build_system, ch4, run_scenario
+from hfcosim.cosim.builder import build_system
+from hfcosim.experiments.kinds import ch4
+from hfcosim.experiments.run import run_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "ch4"
 ORDER = ["pic_exact", "pic_mass18", "rpic_mass18", "case1_pic_exact", "case2_pic_errors",

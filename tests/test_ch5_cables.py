@@ -8,12 +8,12 @@ import pytest
 from fmpy import extract, instantiate_fmu, read_model_description
 from scipy.optimize import linprog
 
-from hfcosim import fmubuild
+from hfcosim.fmu import build as fmubuild
 from hfcosim.control.cable_pvfc import CablePVFCController, cable_setup_from_config
 from hfcosim.config import validate_table
 from hfcosim.errors import ConfigError
 from hfcosim.models import TwoLinkArm
-from hfcosim.models.cables import (DEFAULT_ROUTING, CableArm, CableRouting, circle_path)
+from hfcosim.models.cables import DEFAULT_ROUTING, CableArm, CableRouting, circle_path
 
 from conftest import open_fmu
 

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hfcosim.config import load_config, validate_table
+from hfcosim.cosim.builder import load_config
+from hfcosim.config import validate_table
 from hfcosim.control import _kernel
 from hfcosim.control.cable_pvfc import CablePVFCController
 from hfcosim.control.tension import TensionLimits
@@ -21,7 +22,7 @@ from hfcosim.control.velocity_field import CircleField
 from hfcosim.errors import CompilerNotFoundError, ConfigError, SimulationError
 from hfcosim.models import TwoLinkArm
 from hfcosim.models.cables import DEFAULT_ROUTING, CableArm, circle_path
-from hfcosim.scenarios import run_scenario
+from hfcosim.experiments.run import run_scenario
 
 LIB = _kernel.load()
 needs_c = pytest.mark.skipif(LIB is None, reason="no C compiler: the C kernel is not built")
@@ -223,7 +224,7 @@ def test_non_finite_tension_in_output_is_the_same_error():
 
 
 def test_auto_falls_back_to_python_without_a_compiler(monkeypatch):
-    import hfcosim.fmubuild as fmubuild
+    import hfcosim.fmu.build as fmubuild
 
     def no_compiler():
         raise CompilerNotFoundError("no compiler")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from hfcosim.cli import main
-from hfcosim.config import load_config
-from hfcosim.scenarios import run_scenario
+from hfcosim.cosim.builder import load_config
+from hfcosim.experiments.run import run_scenario
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "ch5"
 NAMES = ["gamma1", "gamma5_fixed", "gamma5_rule_a", "gamma5_rule_b", "gamma5_rule_c",

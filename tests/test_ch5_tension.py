@@ -4,8 +4,13 @@
 import numpy as np
 import pytest
 
-from hfcosim.control.tension import (TensionLimits, augmented_inverse, closed_form,
-                                     gamma_intervals, qp_tensions)
+from hfcosim.control.tension import (
+    TensionLimits,
+    augmented_inverse,
+    closed_form,
+    gamma_intervals,
+    qp_tensions,
+)
 from hfcosim.errors import ConfigError
 from hfcosim.models import TwoLinkArm
 from hfcosim.models.cables import DEFAULT_ROUTING, CableArm, circle_path

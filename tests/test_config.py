@@ -10,7 +10,8 @@ try:
 except ModuleNotFoundError:
     import tomli as tomllib
 
-from hfcosim.config import dump_toml, load_config
+from hfcosim.config import dump_toml
+from hfcosim.cosim.builder import load_config
 from hfcosim.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hfcosim.config import load_config
+from hfcosim.cosim.builder import load_config
 from hfcosim.cosim.component import Component
-from hfcosim.cosim.fmu import FMUComponent
+from hfcosim.fmu.component import FMUComponent
 from hfcosim.cosim.master import Connection, System, parse_connection
 from hfcosim.errors import ConfigError, FMUError, WiringError
 from hfcosim.models import TwoLinkArm
-from hfcosim.scenarios import run_scenario
+from hfcosim.experiments.run import run_scenario
 
 from conftest import ROOT
 

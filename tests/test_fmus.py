@@ -1,4 +1,4 @@
-"""Tests of the C FMUs (fmus/) and their build toolchain (hfcosim.fmubuild).
+"""Tests of the C FMUs (fmus/) and their build toolchain (hfcosim.fmu.build).
 
 The TwoLinkArm dynamics are checked against an independent numpy implementation of
 the equations in fmus/TwoLinkArm/README.md, the Wall against its formulas, and the
@@ -19,7 +19,7 @@ from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 import hfcosim
-from hfcosim import fmubuild
+from hfcosim.fmu import build as fmubuild
 from hfcosim.errors import CompilerNotFoundError, FMUBuildError
 
 from conftest import open_fmu

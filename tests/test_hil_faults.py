@@ -97,7 +97,7 @@ def test_nothing_crashes_and_every_frame_is_logged(rehearsal):
 
 def test_winch_fault_puts_every_cable_at_its_minimum_tension(tmp_path):
     """CAN FD cable arm: a latched fault on one winch -> all six winches at 0.2 N, encoders at 0 N m."""
-    from hfcosim.config import load_config
+    from hfcosim.cosim.builder import load_config
     try:
         load_config(ROOT / "configs" / "ch5" / "gamma1.toml")
     except Exception as exc:  # the chapter-5 scenario is developed separately

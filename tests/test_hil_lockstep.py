@@ -24,12 +24,12 @@ import can
 import numpy as np
 import pytest
 
-from hfcosim.config import load_config
+from hfcosim.cosim.builder import load_config
 from hfcosim.cosim.component import Component
 from hfcosim.cosim.master import System, parse_connection
 from hfcosim.hil import load_hil_config, run_hil
-from hfcosim.scenarios import build_system
-from hfcosim.scenarios.registry import BuildContext, component_class
+from hfcosim.cosim.builder import build_system
+from hfcosim.cosim.registry import BuildContext, component_class
 
 pytestmark = pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
 

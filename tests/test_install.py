@@ -13,7 +13,8 @@ import pytest
 PROBE = """
 import json, sys
 import hfcosim, hal
-from hfcosim import fmubuild, reproduce
+from hfcosim.fmu import build as fmubuild
+from hfcosim.experiments import reproduce
 root = fmubuild.source_root()
 configs = reproduce.config_root()
 missing = [n for c in reproduce.CLAIMS for n in c.scenarios if not (configs / (n + ".toml")).is_file()]

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from hfcosim import reproduce as rep
+from hfcosim.experiments import reproduce as rep
 from hfcosim.cli import main
 
 from conftest import ROOT

@@ -5,9 +5,9 @@ import json
 import pytest
 
 from conftest import ROOT
-from hfcosim.config import load_config
+from hfcosim.cosim.builder import load_config
 from hfcosim.errors import ConfigError
-from hfcosim.scenarios import run_scenario
+from hfcosim.experiments.run import run_scenario
 
 
 def _renamed_ctrl(tmp_path):
@@ -26,7 +26,7 @@ def test_kind_roles_are_checked_before_the_run(tmp_path, fmu_paths):
         run_scenario(config, out, plots=False)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "failed"
-    assert metrics["failed_stage"] == "check"
+    assert metrics["failed_before_start"]
     assert "ctrl" in metrics["error"]
     assert not (out / "results.csv").exists(), "no simulated time is spent on a config the kind rejects"
 
@@ -38,5 +38,5 @@ def test_a_build_failure_is_recorded(tmp_path, fmu_paths):
     with pytest.raises(Exception, match="nobody"):
         run_scenario(config, out, plots=False)
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["status"] == "failed" and metrics["failed_stage"] == "build"
+    assert metrics["status"] == "failed" and metrics["failed_before_start"]
     assert "nobody" in metrics["error"]

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from hfcosim.errors import ConfigError
-from hfcosim.sweep import load_sweep, plan_points, run_sweep
+from hfcosim.experiments.sweep import load_sweep, plan_points, run_sweep
 
 from conftest import ROOT
 

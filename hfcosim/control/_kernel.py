@@ -1,8 +1,8 @@
 """Compiled hot path of the chapter-5 cable PVFC (``_cable_kernel.c``), built and loaded once.
 
 :func:`load` compiles ``_cable_kernel.c`` with the C compiler of
-:func:`hfcosim.fmubuild.find_compiler` into ``<cache>/kernels/`` (a sibling of the FMU
-cache, :func:`hfcosim.fmubuild.cache_dir`), the file name carrying a hash of the source,
+:func:`hfcosim.fmu.build.find_compiler` into ``<cache>/kernels/`` (a sibling of the FMU
+cache, :func:`hfcosim.fmu.build.cache_dir`), the file name carrying a hash of the source,
 the flags and the compiler, written atomically; it loads the library with ctypes.  When no
 compiler is found or the build fails, :func:`load` returns ``None`` and the controller
 uses its Python reference path (nothing is logged, nothing raised).
@@ -62,13 +62,13 @@ def _library_path(compiler):
     digest = hashlib.sha256()
     digest.update(SOURCE.read_bytes())
     digest.update("\0".join((*compiler, *CFLAGS, "-lm", platform.machine())).encode())
-    from ..fmubuild import cache_dir
+    from ..fmu.build import cache_dir
     suffix = {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
     return cache_dir().parent / "kernels" / f"cable_kernel-{digest.hexdigest()[:16]}{suffix}"
 
 
 def _build():
-    from ..fmubuild import find_compiler
+    from ..fmu.build import find_compiler
     try:
         compiler = find_compiler()
     except CompilerNotFoundError:  # fall back to the Python step

@@ -54,8 +54,7 @@ from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
 from ..models.cables import CableArm, CableRouting, circle_path
 from .common import MODEL_FIELDS, field_at_state, model_from_config
-from .tension import (RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows,
-                      saturate, violation)
+from .tension import RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows, saturate, violation
 from .velocity_field import CircleField
 
 __all__ = ["CablePVFCController", "FIELD_FIELDS", "CABLE_FIELDS", "field_from_config",

@@ -18,7 +18,7 @@ __all__ = ["add_parser", "main"]
 
 
 def _cmd_bode(args):
-    from ..config import load_config
+    from ..cosim.builder import load_config
     from .bode import bode_report
 
     config = load_config(args.config)

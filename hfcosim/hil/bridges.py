@@ -31,7 +31,7 @@ from .errors import HILError
 
 __all__ = ["HostReadBridge", "HostWriteBridge", "PlantBridge"]
 
-#: Component types of the bridges (registered in hfcosim.scenarios.registry at run time).
+#: Component types of the bridges (registered in hfcosim.cosim.registry at run time).
 def _hal_error():
     from hal.errors import HalError
     return HalError

@@ -14,7 +14,7 @@ on stderr); 130 interrupted (results so far are in the run folder, marked partia
 import argparse
 import sys
 
-from ..cli import Progress
+from ..progress import Progress
 
 __all__ = ["add_parsers", "main"]
 

@@ -70,7 +70,8 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from ..config import Field, load_config, validate_table
+from ..config import Field, validate_table
+from ..cosim.builder import load_config
 from .errors import HILConfigError, from_hal_error
 
 __all__ = ["HIL_SCHEMA", "MOTOR_QUANTITIES", "FT_QUANTITIES", "HILConfig", "load_hil_config",

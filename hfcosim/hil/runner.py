@@ -21,7 +21,8 @@ from pathlib import Path
 from ..config import dump_toml
 from ..cosim.master import parse_connection
 from ..cosim.recorder import write_text_atomic
-from ..scenarios import build_system, default_run_dir, run_scenario
+from ..cosim.builder import build_system
+from ..experiments.run import default_run_dir, run_scenario
 from .config import HILConfig, check_against_system, load_hil_config
 from .errors import HILConfigError
 from .session import ControlSession, EmulateSession, InProcessSession

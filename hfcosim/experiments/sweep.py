@@ -41,8 +41,9 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from .config import Field, resolve_config, set_key, validate_table
-from .errors import ConfigError, HfcosimError
+from ..config import Field, set_key, validate_table
+from ..cosim.builder import resolve_config
+from ..errors import ConfigError, HfcosimError
 
 __all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint"]
 
@@ -176,7 +177,7 @@ def _row(point, status, error, metrics, wall):
 
 def run_point(raw, base_file, base_dir, point_dir, point_info, plots):
     """Run one point (on a Dask worker); returns its result row.  Never raises."""
-    from .scenarios import run_scenario
+    from .run import run_scenario
 
     point = SweepPoint(point_info["index"], point_info["values"], point_info["seed"])
     start = time.perf_counter()
@@ -265,7 +266,7 @@ def run_sweep(path, outdir=None, workers=None, scheduler=None, progress=True):
     models = {c["model"] for c in base_raw.get("components", {}).values()
               if isinstance(c, dict) and isinstance(c.get("model"), str)}
     if models:
-        from . import fmubuild
+        from ..fmu import build as fmubuild
         for model in sorted(models):  # once, before the workers start: they only read the cache
             fmubuild.fmu_path(model)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -331,7 +332,7 @@ def _write_table(outdir, rows):
 
 def _summary_plots(outdir, sweep, rows):
     """One PNG per (metric, numeric parameter): a line per value of the other parameters."""
-    from .scenarios.plotting import plt, save
+    from .kinds.plotting import plt, save
 
     ok = [r for r in rows if r["status"] == "complete"]
     keys = list(sweep["parameters"])

@@ -12,10 +12,10 @@ from ..errors import ConfigError
 __all__ = ["COMPONENT_TYPES", "component_class", "component_schema", "BuildContext"]
 
 COMPONENT_TYPES = {
-    "fmu": "hfcosim.cosim.fmu_config:ConfiguredFMU",
+    "fmu": "hfcosim.fmu.config:ConfiguredFMU",
     "impedance": "hfcosim.control.impedance:ImpedanceController",
     "ramp": "hfcosim.control.references:Ramp2D",
-    "contact_monitor": "hfcosim.cosim.monitors:ContactMonitor",
+    "contact_monitor": "hfcosim.monitors.contact:ContactMonitor",
     "ft_sensor": "hfcosim.estimation.sensor:ForceTorqueSensor",
     "wrench_filter": "hfcosim.estimation.components:WrenchFilter",
     "contact_estimator": "hfcosim.estimation.components:ContactEstimator",
@@ -27,9 +27,9 @@ COMPONENT_TYPES = {
     "pric": "hfcosim.control.pric:ObserverPassiveImpedanceController",
     "pvfc": "hfcosim.control.pvfc:PassiveVelocityFieldController",
     "impedance_reference": "hfcosim.control.observer:ImpedanceReference",
-    "passivity_monitor": "hfcosim.cosim.energy:PassivityMonitor",
-    "augmented_energy_monitor": "hfcosim.cosim.energy:AugmentedEnergyMonitor",
-    "ch4_claims": "hfcosim.scenarios.ch4:Claims",
+    "passivity_monitor": "hfcosim.monitors.energy:PassivityMonitor",
+    "augmented_energy_monitor": "hfcosim.monitors.energy:AugmentedEnergyMonitor",
+    "ch4_claims": "hfcosim.experiments.kinds.ch4:Claims",
     "hil_host_read": "hfcosim.hil.bridges:HostReadBridge",
     "hil_host_write": "hfcosim.hil.bridges:HostWriteBridge",
     "hil_plant": "hfcosim.hil.bridges:PlantBridge",

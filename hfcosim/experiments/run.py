@@ -1,16 +1,17 @@
-"""Builders that turn a resolved config into a running system and a run folder.
+"""One scenario run and its run folder; the scenario-kind interface.
 
-:func:`build_system` creates the components named in ``[components]`` (by their
-``type``, see :mod:`hfcosim.scenarios.registry`) and the connections of ``[wiring]``.
-:func:`run_scenario` runs it and writes the run folder.  A scenario ``kind`` (module
-``hfcosim.scenarios.<kind>``) adds checks, metrics and plots with three functions::
+:func:`run_scenario` builds the system (:func:`hfcosim.cosim.builder.build_system`),
+lets the scenario's kind check it, runs it and writes the run folder.  A scenario
+``kind`` is a module ``hfcosim.experiments.kinds.<kind>`` (listed in :data:`KINDS`)
+with three functions::
 
-    check(config, system) -> None          # optional: roles and settings, raises ConfigError
+    check(config, system) -> None          # roles and settings, raises ConfigError
     metrics(config, system, result) -> dict
     plots(config, system, result, outdir) -> list of written PNG paths
 
-``check`` runs after the system is built and before t = 0, so a config that the kind
-cannot evaluate fails before any simulated time is spent.
+:func:`prepare` runs ``check`` after the system is built and before t = 0, so a config
+that the kind cannot evaluate fails before any simulated time is spent; a kind never
+stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the kinds.
 """
 
 import importlib
@@ -19,13 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config import dump_toml
-from ..cosim.master import System, parse_connection
+from ..cosim.builder import build_system
 from ..cosim.recorder import write_metrics, write_results_csv, write_text_atomic
 from ..errors import ConfigError
-from .registry import BuildContext, component_class
 
-__all__ = ["build_system", "run_scenario", "RunOutcome", "default_run_dir"]
+__all__ = ["run_scenario", "prepare", "kind_module", "RunOutcome", "default_run_dir", "KINDS"]
 
+#: Scenario kinds: modules of :mod:`hfcosim.experiments.kinds`.
 KINDS = ("generic", "impedance_wall", "ch4", "ch5", "ch3")
 
 
@@ -40,31 +41,31 @@ class RunOutcome:
     plots: list
 
 
-def _kind_module(config):
+def kind_module(config):
+    """The module of the config's scenario kind; ConfigError naming the kinds otherwise."""
     kind = config["scenario"]["kind"]
     if kind not in KINDS:
         raise ConfigError(f"unknown scenario kind {kind!r}; kinds: {', '.join(KINDS)}",
                           file=config.get("_file"), key="scenario.kind")
-    return importlib.import_module(f"{__name__}.{kind}")
+    return importlib.import_module(f"{__package__}.kinds.{kind}")
 
 
-def build_system(config):
-    """Components and connections of a resolved config as a checked :class:`System`."""
-    context = BuildContext(config.get("_dir", "."), config.get("_file"))
-    components = []
+def prepare(config):
+    """Build the system of a resolved config and run its kind's checks (before t = 0).
+
+    Returns
+    -------
+    (module, System)
+        The kind module and the built system (a context manager; the caller closes it).
+    """
+    kind = kind_module(config)
+    system = build_system(config)
     try:
-        for name, cfg in config["components"].items():
-            cls = component_class(cfg["type"], f"components.{name}", context.file)
-            components.append(cls.from_config(name, cfg, context))
-        connections = [parse_connection(c, f"wiring.connections[{i}]")
-                       for i, c in enumerate(config["wiring"]["connections"])]
-        sc = config["scenario"]
-        return System(components, connections, sc["start_time"], sc["stop_time"], sc["step"],
-                      sc.get("output_interval"), sc.get("record"))
+        kind.check(config, system)
     except BaseException:
-        for c in components:
-            c.close()
+        system.close()
         raise
+    return kind, system
 
 
 def default_run_dir(config, root="runs"):
@@ -73,12 +74,12 @@ def default_run_dir(config, root="runs"):
     return Path(root) / f"{config['scenario']['name']}-{stamp}"
 
 
-def _record_failure(outdir, config, stage, exc):
-    """metrics.json of a run that never started: why, and at which stage."""
+def _record_failure(outdir, config, exc):
+    """metrics.json of a run that never started: why."""
     status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
     write_metrics(outdir / "metrics.json", {
         "scenario": config["scenario"]["name"], "status": status, "partial": True,
-        "steps": 0, "failed_stage": stage, "error": str(exc) or type(exc).__name__})
+        "steps": 0, "failed_before_start": True, "error": str(exc) or type(exc).__name__})
 
 
 def run_scenario(config, outdir=None, progress=None, plots=True):
@@ -92,7 +93,6 @@ def run_scenario(config, outdir=None, progress=None, plots=True):
     -------
     RunOutcome
     """
-    kind = _kind_module(config)
     outdir = Path(outdir) if outdir is not None else default_run_dir(config)
     outdir.mkdir(parents=True, exist_ok=True)
     saved = {k: v for k, v in config.items() if not k.startswith("_")}
@@ -100,18 +100,11 @@ def run_scenario(config, outdir=None, progress=None, plots=True):
     write_metrics(outdir / "metrics.json", {"scenario": config["scenario"]["name"],
                                             "status": "running", "partial": True})
     try:
-        system = build_system(config)
+        kind, system = prepare(config)
     except BaseException as exc:
-        _record_failure(outdir, config, "build", exc)
+        _record_failure(outdir, config, exc)
         raise
     with system:
-        try:
-            check = getattr(kind, "check", None)
-            if check is not None:
-                check(config, system)
-        except BaseException as exc:
-            _record_failure(outdir, config, "check", exc)
-            raise
         result = system.run(progress=progress)
         write_results_csv(outdir / "results.csv", result)
         metrics = {

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from ..cosim.fmu import parameter_value
-from ..errors import ConfigError
+from ...fmu.component import parameter_value
+from ...errors import ConfigError
 from .plotting import plt, save, signals_by_component
 
 __all__ = ["metrics", "plots", "predicted_force"]

@@ -35,7 +35,7 @@ import math
 from collections import deque
 
 from ..config import Field
-from .monitors import Monitor
+from ..cosim.monitor import Monitor
 
 __all__ = ["PassivityMonitor", "AugmentedEnergyMonitor"]
 

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from ..cosim.fmu import parameter_value
-from ..errors import ConfigError
+from ...fmu.component import parameter_value
+from ...errors import ConfigError
 from .plotting import plt, save
 
 __all__ = ["metrics", "plots", "SETTLE_S", "CONTOUR_TOLERANCE_M"]

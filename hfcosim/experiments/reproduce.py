@@ -22,8 +22,8 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from .config import load_config
-from .errors import HfcosimError
+from ..cosim.builder import load_config
+from ..errors import HfcosimError
 
 __all__ = ["Claim", "CLAIMS", "reproduce", "config_root"]
 
@@ -34,7 +34,7 @@ def config_root():
     ``hfcosim/_configs`` in an installed package (the distribution maps it to
     ``configs/``), else the checkout's ``configs/`` next to the package.
     """
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]
     installed = package / "_configs"
     return installed if installed.is_dir() else package.parent / "configs"
 
@@ -308,12 +308,12 @@ def _scenarios():
 
 def _run_one(name, config_path, outdir):
     """Run one scenario (in a worker process); returns (name, metrics or None, error, seconds)."""
-    from .scenarios import run_scenario
+    from .run import run_scenario
 
     start = time.perf_counter()
     try:
         if name.startswith("hil/"):  # lockstep HIL rehearsal over the in-process CAN bus
-            from .hil import run_hil
+            from ..hil import run_hil
             outcome = run_hil(config_path, mode="lockstep", outdir=outdir)
             return name, outcome.metrics, outcome.error, time.perf_counter() - start
         config = load_config(config_path)
@@ -334,7 +334,7 @@ def _flatten(prefix, value, out):
 
 def _parameters(config_path):
     if config_path.parent.name == "hil":
-        from .hil import load_hil_config
+        from ..hil import load_hil_config
         hil = load_hil_config(config_path)
         return _hil_parameters(hil)
     config = load_config(config_path)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError, FMUError
-from .component import Component
+from ..cosim.component import Component
 
 __all__ = ["FMUComponent", "parameter_value"]
 

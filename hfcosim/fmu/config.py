@@ -5,7 +5,7 @@ from pathlib import Path
 
 from ..config import Field
 from ..errors import ConfigError
-from .fmu import FMUComponent, _read_model_description
+from .component import FMUComponent, _read_model_description
 
 __all__ = ["ConfiguredFMU"]
 
@@ -38,7 +38,7 @@ class ConfiguredFMU(FMUComponent):
         if ("model" in cfg) == ("path" in cfg):
             raise ConfigError("give exactly one of 'model' and 'path'", file=file, key=where)
         if "model" in cfg:
-            from .. import fmubuild
+            from . import build as fmubuild
             models = fmubuild.list_models()
             if cfg["model"] not in models:
                 raise ConfigError(f"unknown model {cfg['model']!r}; models: {', '.join(models)}",
@@ -73,7 +73,7 @@ class ConfiguredFMU(FMUComponent):
     def from_config(cls, name, cfg, context):
         """The component of a config table already checked by :meth:`check_config`."""
         if "model" in cfg:
-            from .. import fmubuild
+            from . import build as fmubuild
             path = fmubuild.fmu_path(cfg["model"])
         else:
             path = Path(cfg["path"])

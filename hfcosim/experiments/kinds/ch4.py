@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Field
-from ..cosim.component import Component
-from ..cosim.fmu import parameter_value
-from ..errors import ConfigError
+from ...config import Field
+from ...cosim.component import Component
+from ...fmu.component import parameter_value
+from ...errors import ConfigError
 from .plotting import plt, save
 
 __all__ = ["Claims", "metrics", "plots", "IMPEDANCE_TYPES"]
@@ -139,7 +139,7 @@ def check(config, system):
 
 def plant_model(arm):
     """The plant's TwoLinkArm from the FMU's parameters (verification side only)."""
-    from ..models import TwoLinkArm
+    from ...models import TwoLinkArm
     return TwoLinkArm(**{k: float(parameter_value(arm, k)) for k in TwoLinkArm.parameter_names()})
 
 
@@ -163,8 +163,9 @@ _RMS_CACHE = {}
 
 def _rms_of_config(path):
     """rms_error_to_reference_m of another ch4 config, run in-process (cached by content)."""
-    from ..config import dump_toml, load_config
-    from . import build_system
+    from ...config import dump_toml
+    from ...cosim.builder import load_config
+    from ...cosim.builder import build_system
     config = load_config(path)
     key = dump_toml({k: v for k, v in config.items() if not k.startswith("_")})
     if key not in _RMS_CACHE:
@@ -179,7 +180,7 @@ def _rms_of_config(path):
 
 def remember_rms(config, value):
     """Cache this run's rms error so a later comparison does not rerun it."""
-    from ..config import dump_toml
+    from ...config import dump_toml
     key = dump_toml({k: v for k, v in config.items() if not k.startswith("_")})
     _RMS_CACHE[key] = value
 

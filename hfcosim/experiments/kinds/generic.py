@@ -2,7 +2,11 @@
 
 from .plotting import signals_by_component
 
-__all__ = ["metrics", "plots"]
+__all__ = ["check", "metrics", "plots"]
+
+
+def check(config, system):
+    """Any components: this kind needs no roles."""
 
 
 def metrics(config, system, result):

@@ -1,0 +1,27 @@
+"""The monitor base: components that watch signals and report figures in metrics.json.
+
+A monitor has inputs and (optionally) outputs like any component; the master calls its
+``output(t)`` once per macro step after its sources, so a monitor integrates with the
+trapezoidal rule over the communication grid and reports in ``metrics()``.
+"""
+
+from .component import Component
+
+__all__ = ["Monitor"]
+
+
+class Monitor(Component):
+    """Base of monitors: sees each grid point once, in order, through :meth:`observe`."""
+
+    stateful = False
+
+    def setup(self, t0, h):
+        self.h = h
+        self._k = 0
+
+    def output(self, t):
+        self.observe(t, self._k)
+        self._k += 1
+
+    def observe(self, t, k):
+        """Called at every grid time ``t = t0 + k h`` with ``self.u`` current."""

@@ -1,0 +1,7 @@
+"""FMUs: the FMU component, the ``fmu`` config type, and building the package's C FMUs.
+
+``component`` (:class:`FMUComponent`, fmpy's FMI 2.0 slave behind named ports),
+``config`` (the ``fmu`` component type), ``build`` (compiling ``fmus/`` into cached
+.fmu files and validating them).  Imports the core (:mod:`hfcosim.cosim.component`), the
+config schemas and fmpy.
+"""

@@ -1,0 +1,31 @@
+"""Progress of long work on stderr, shared by every command."""
+
+import sys
+import time
+
+__all__ = ["Progress"]
+
+
+class Progress:
+    """Progress on stderr: a rewritten line on a terminal, a line per 10 % otherwise."""
+
+    def __init__(self, label, stream=sys.stderr):
+        self.label, self.stream = label, stream
+        self.tty = stream.isatty()
+        self.start = time.perf_counter()
+        self.last_decile = -1
+
+    def __call__(self, fraction, t):
+        elapsed = time.perf_counter() - self.start
+        text = f"{self.label}: {100 * fraction:5.1f} %  t = {t:.3f} s  ({elapsed:.1f} s elapsed)"
+        if self.tty:
+            self.stream.write("\r" + text)
+        elif int(10 * fraction) > self.last_decile:
+            self.last_decile = int(10 * fraction)
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def done(self):
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
