@@ -4,9 +4,11 @@ Exit status: 0 success; 1 a run failed or a check did not pass; 2 bad input (con
 FMU, arguments: one line on stderr, no traceback); 130 interrupted by Ctrl-C.
 """
 
+from __future__ import annotations
+
 import argparse
 import sys
-import time
+from typing import Sequence
 
 from .errors import HfcosimError
 from .progress import Progress
@@ -153,7 +155,7 @@ def _parser():
     return parser
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hfcosim`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     try:

@@ -4,6 +4,10 @@ Every error the package raises on bad input derives from :class:`HfcosimError`;
 the CLI prints such errors as one line and exits with status 2.
 """
 
+from __future__ import annotations
+
+import os
+
 __all__ = [
     "HfcosimError",
     "ConfigError",
@@ -26,13 +30,13 @@ class ConfigError(HfcosimError):
     ----------
     message : str
         What is wrong and what is allowed.
-    file : str or None
+    file : str, os.PathLike or None
         Path of the configuration file.
     key : str or None
         Dotted key path inside the file, e.g. ``components.arm.parameters.m1``.
     """
 
-    def __init__(self, message, file=None, key=None):
+    def __init__(self, message: str, file: str | os.PathLike[str] | None = None, key: str | None = None) -> None:
         self.file = None if file is None else str(file)
         self.key = key
         self.detail = message

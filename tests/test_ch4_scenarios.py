@@ -247,11 +247,11 @@ def test_run_folder_has_metrics_and_plots(tmp_path):
     assert all((tmp_path / n).stat().st_size > 1000 for n in names)
 
 
-def test_every_run_reports_a_verdict_and_is_fast_enough(runs):
+def test_every_run_reports_a_passivity_verdict(runs):
     for name in ORDER:
         m = M(runs, name)
         assert isinstance(m["passive"], bool) and "passivity_margin_J" in m
-        assert m["realtime_factor"] > 10       # the 30x target is measured by benchmarks/bench_ch4.py
+        # speed (30x real time) is measured by benchmarks/bench_ch4.py, not asserted here
 
 
 def _raw(name):

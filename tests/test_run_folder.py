@@ -40,3 +40,21 @@ def test_a_build_failure_is_recorded(tmp_path, fmu_paths):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "failed" and metrics["failed_before_start"]
     assert "nobody" in metrics["error"]
+
+
+def test_a_failing_kind_metric_is_recorded(tmp_path, fmu_paths, monkeypatch):
+    from hfcosim.experiments.kinds import impedance_wall
+
+    def broken(config, system, result):
+        raise ValueError("no steady state")
+
+    monkeypatch.setattr(impedance_wall, "metrics", broken)
+    config = load_config(ROOT / "configs" / "impedance_wall.toml")
+    config["scenario"]["stop_time"] = 0.05
+    out = tmp_path / "run"
+    with pytest.raises(ValueError):
+        run_scenario(config, out, plots=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and "no steady state" in metrics["error"]
+    assert metrics["steps"] == 50, "the run's own figures are kept beside the reason"
+    assert (out / "results.csv").exists()

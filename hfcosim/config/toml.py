@@ -3,8 +3,11 @@
 Imports nothing of hfcosim but its errors.
 """
 
+from __future__ import annotations
+
 import math
 from pathlib import Path
+from typing import Any, Mapping
 
 try:
     import tomllib
@@ -16,7 +19,7 @@ from ..errors import ConfigError
 __all__ = ["read_toml", "dump_toml", "set_key"]
 
 
-def read_toml(path):
+def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file; every failure is a ConfigError naming the file.
 
     Parameters
@@ -40,7 +43,7 @@ def read_toml(path):
         raise ConfigError(f"not valid TOML: {exc}", file=file) from None
 
 
-def set_key(config, dotted, value):
+def set_key(config: dict[str, Any], dotted: str, value: Any) -> None:
     """Set ``config[a][b][c] = value`` for ``dotted = "a.b.c"``, creating tables as needed."""
     keys = dotted.split(".")
     node = config
@@ -71,7 +74,7 @@ def _toml_key(k):
     return k if k.replace("_", "").replace("-", "").isalnum() else _toml_value(k)
 
 
-def dump_toml(data):
+def dump_toml(data: Mapping[str, Any]) -> str:
     """Serialise a config dict (tables of scalars, arrays and tables) as TOML text."""
     lines = []
 

@@ -11,8 +11,11 @@ is found here, before t = 0; a scenario kind adds its role checks on top
 Imports the config schemas, the component registry and the master; nothing above them.
 """
 
+from __future__ import annotations
+
 import copy
 from pathlib import Path
+from typing import Any, Mapping
 
 from ..config import SCENARIO_SCHEMA, Field, read_toml, validate_table
 from ..errors import ConfigError
@@ -21,13 +24,13 @@ from .registry import BuildContext, component_class
 
 __all__ = ["load_config", "resolve_config", "build_system", "WIRING_SCHEMA"]
 
-WIRING_SCHEMA = {
+WIRING_SCHEMA: dict[str, Field] = {
     "connections": Field("list", [], doc="'a.port -> b.port' strings or tables "
                                          "{from, to, delay, initial}"),
 }
 
 
-def load_config(path):
+def load_config(path: str | Path) -> dict[str, Any]:
     """Load and validate a scenario file.
 
     Parameters
@@ -45,7 +48,7 @@ def load_config(path):
     return resolve_config(read_toml(path), file=str(path), base_dir=path.resolve().parent)
 
 
-def resolve_config(raw, file=None, base_dir="."):
+def resolve_config(raw: Mapping[str, Any], file: str | None = None, base_dir: str | Path = ".") -> dict[str, Any]:
     """Validate an already parsed config dict (see :func:`load_config`)."""
     unknown = sorted(set(raw) - {"scenario", "components", "wiring"})
     if unknown:
@@ -106,7 +109,7 @@ def _connections(config):
     return out
 
 
-def build_system(config):
+def build_system(config: Mapping[str, Any]) -> System:
     """Components and connections of a resolved config as a checked :class:`System`.
 
     A :class:`~hfcosim.errors.ConfigError` raised while a component builds itself is

@@ -15,6 +15,10 @@ Inputs and outputs live in one float64 array owned by the master; a component se
 its slices as ``self.u`` and ``self.y`` (bound before :meth:`setup`).
 """
 
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
 import numpy as np
 
 from ..errors import WiringError
@@ -31,11 +35,11 @@ class Component:
         Instance name, unique in a scenario; ports are addressed as ``name.port``.
     inputs, outputs : sequence of str
         Port names.
-    feedthrough : bool or dict, optional
+    feedthrough : bool, mapping or None, optional
         Which outputs depend *directly* (within the same step) on which inputs.
         ``True`` (default): every output on every input, as for a static map or a
-        sampled controller; ``False``: no output depends on an input at the same
-        instant (an integrator, a plant with states only on its outputs); a dict
+        sampled controller; ``False`` or ``None``: no output depends on an input at the
+        same instant (an integrator, a plant with states only on its outputs); a mapping
         ``{output: [inputs...]}`` for the exact structure.
     """
 
@@ -43,7 +47,8 @@ class Component:
     #: the master skips them in the advance phase.
     stateful = True
 
-    def __init__(self, name, inputs=(), outputs=(), feedthrough=True):
+    def __init__(self, name: str, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
+                 feedthrough: bool | Mapping[str, Sequence[str]] | None = True) -> None:
         self.name = str(name)
         self.inputs = tuple(inputs)
         self.outputs = tuple(outputs)
@@ -66,16 +71,16 @@ class Component:
     # -- wiring ----------------------------------------------------------------
 
     @property
-    def has_feedthrough(self):
+    def has_feedthrough(self) -> bool:
         """True if any output depends directly on an input."""
         return any(self.feedthrough.values())
 
-    def bind(self, u, y):
+    def bind(self, u: np.ndarray, y: np.ndarray) -> None:
         """Attach the input and output views into the master's signal array."""
         self.u = u
         self.y = y
 
-    def input_index(self, port):
+    def input_index(self, port: str) -> int:
         """Position of input ``port`` in ``self.u``; WiringError naming the port if unknown."""
         try:
             return self.inputs.index(port)
@@ -83,7 +88,7 @@ class Component:
             raise WiringError(f"component {self.name!r} has no input {port!r}; "
                               f"inputs: {', '.join(self.inputs) or '(none)'}") from None
 
-    def output_index(self, port):
+    def output_index(self, port: str) -> int:
         """Position of output ``port`` in ``self.y``; WiringError naming the port if unknown."""
         try:
             return self.outputs.index(port)
@@ -93,27 +98,27 @@ class Component:
 
     # -- life cycle (override) ---------------------------------------------------
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         """Prepare for a run that starts at ``t0`` with communication step ``h`` (s)."""
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         """Compute ``self.y`` at time ``t`` from the state and ``self.u``."""
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         """Advance the state from ``t`` to ``t + h`` with ``self.u`` held."""
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         """Figures of merit for metrics.json, a dict of JSON-serialisable values."""
         return {}
 
-    def close(self):
+    def close(self) -> None:
         """Release resources; idempotent."""
 
-    def __enter__(self):
+    def __enter__(self) -> Component:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r}>"

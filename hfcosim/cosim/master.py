@@ -15,9 +15,12 @@ One macro step from ``t_k = t0 + k*h`` (time is never accumulated):
    every stateful component.
 """
 
+from __future__ import annotations
+
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -41,12 +44,12 @@ class Connection:
         Value the target sees at ``t0`` through a delayed connection.
     """
 
-    source: tuple
-    target: tuple
+    source: tuple[str, str]
+    target: tuple[str, str]
     delay: int = 0
     initial: float = 0.0
 
-    def __str__(self):
+    def __str__(self) -> str:
         arrow = " -[z^-1]-> " if self.delay else " -> "
         return f"{'.'.join(self.source)}{arrow}{'.'.join(self.target)}"
 
@@ -58,7 +61,7 @@ def _split_port(text, where):
     return tuple(parts)
 
 
-def parse_connection(item, where="connections"):
+def parse_connection(item: str | dict[str, Any], where: str = "connections") -> Connection:
     """Build a :class:`Connection` from ``"a.x -> b.y"`` or ``{from, to, delay, initial}``."""
     if isinstance(item, str):
         if item.count("->") != 1:
@@ -107,7 +110,7 @@ class RunResult:
         Merged ``metrics()`` of all components.
     """
 
-    names: list
+    names: list[str]
     time: np.ndarray
     data: np.ndarray
     steps: int
@@ -115,19 +118,19 @@ class RunResult:
     simulated_time_s: float
     status: str = "complete"
     error: str = ""
-    metrics: dict = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def partial(self):
+    def partial(self) -> bool:
         """True when the run stopped before its stop time."""
         return self.status != "complete"
 
     @property
-    def realtime_factor(self):
+    def realtime_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.simulated_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
 
-    def column(self, name):
+    def column(self, name: str) -> np.ndarray:
         """Recorded values of signal ``name`` (``component.port``)."""
         try:
             return self.data[:, self.names.index(name)]
@@ -157,8 +160,9 @@ class System:
         algebraic loop (named by its ports).
     """
 
-    def __init__(self, components, connections, start_time, stop_time, step,
-                 output_interval=None, record=None):
+    def __init__(self, components: Sequence[Component], connections: Sequence[Connection],
+                 start_time: float, stop_time: float, step: float,
+                 output_interval: float | None = None, record: Sequence[str] | None = None) -> None:
         self.components = list(components)
         self.connections = list(connections)
         self.start_time = float(start_time)
@@ -185,7 +189,7 @@ class System:
         self._check_and_order()
         self._record_plan(record)
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> Component:
         return self._by_name[name]
 
     # -- wiring checks --------------------------------------------------------
@@ -302,7 +306,7 @@ class System:
 
     # -- running ----------------------------------------------------------------
 
-    def run(self, progress=None, progress_every=0.5):
+    def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5) -> RunResult:
         """Run from ``start_time`` to the stop time.
 
         Parameters
@@ -385,15 +389,15 @@ class System:
             raise SimulationError(f"non-finite value in {', '.join(bad) or 'a delayed input'} "
                                   f"by t = {t:g} s (unstable or bad parameters?)")
 
-    def close(self):
+    def close(self) -> None:
         """Close every component (idempotent)."""
         for c in self.components:
             c.close()
 
-    def __enter__(self):
+    def __enter__(self) -> System:
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

@@ -5,6 +5,8 @@ A monitor has inputs and (optionally) outputs like any component; the master cal
 trapezoidal rule over the communication grid and reports in ``metrics()``.
 """
 
+from __future__ import annotations
+
 from .component import Component
 
 __all__ = ["Monitor"]
@@ -15,13 +17,13 @@ class Monitor(Component):
 
     stateful = False
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.h = h
         self._k = 0
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         self.observe(t, self._k)
         self._k += 1
 
-    def observe(self, t, k):
+    def observe(self, t: float, k: int) -> None:
         """Called at every grid time ``t = t0 + k h`` with ``self.u`` current."""

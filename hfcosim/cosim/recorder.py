@@ -4,17 +4,23 @@ Every file is written to a temporary name in the same folder and renamed, so a r
 never sees a half-written file; an interrupted run's files say ``"status"`` partial.
 """
 
+from __future__ import annotations
+
 import json
 import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .master import RunResult
 
 __all__ = ["write_text_atomic", "write_results_csv", "write_metrics"]
 
 
-def write_text_atomic(path, text):
+def write_text_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file and ``os.replace``."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -23,7 +29,7 @@ def write_text_atomic(path, text):
     os.replace(tmp, path)
 
 
-def write_results_csv(path, result):
+def write_results_csv(path: str | Path, result: RunResult) -> None:
     """results.csv: first column ``time`` (s), then one column per recorded signal."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -48,6 +54,6 @@ def _jsonable(value):
     return value
 
 
-def write_metrics(path, metrics):
+def write_metrics(path: str | Path, metrics: dict[str, Any]) -> None:
     """metrics.json, keys sorted; non-finite numbers are written as strings."""
     write_text_atomic(path, json.dumps(_jsonable(metrics), indent=2, sort_keys=True) + "\n")

@@ -5,13 +5,22 @@ Each type maps to a class with a ``config_schema`` ({key: Field}) and a classmet
 type is one line here plus the class.
 """
 
+from __future__ import annotations
+
 import importlib
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 
+if TYPE_CHECKING:
+    import os
+
+    from ..config import Field
+    from .component import Component
+
 __all__ = ["COMPONENT_TYPES", "component_class", "component_schema", "BuildContext"]
 
-COMPONENT_TYPES = {
+COMPONENT_TYPES: dict[str, str] = {
     "fmu": "hfcosim.fmu.config:ConfiguredFMU",
     "impedance": "hfcosim.control.impedance:ImpedanceController",
     "ramp": "hfcosim.control.references:Ramp2D",
@@ -36,7 +45,7 @@ COMPONENT_TYPES = {
 }
 
 
-def component_class(type_name, where=None, file=None):
+def component_class(type_name: str, where: str | None = None, file: str | None = None) -> type[Component]:
     """The class registered for ``type_name``; ConfigError listing the types otherwise."""
     target = COMPONENT_TYPES.get(type_name) if isinstance(type_name, str) else None
     if target is None:
@@ -47,7 +56,7 @@ def component_class(type_name, where=None, file=None):
     return getattr(importlib.import_module(module), cls)
 
 
-def component_schema(type_name, where=None, file=None):
+def component_schema(type_name: str, where: str | None = None, file: str | None = None) -> dict[str, Field]:
     """The config schema ({key: Field}) of a component type."""
     return component_class(type_name, where, file).config_schema
 
@@ -63,11 +72,11 @@ class BuildContext:
         The config file, for error messages.
     """
 
-    def __init__(self, base_dir, file=None):
+    def __init__(self, base_dir: str | os.PathLike[str], file: str | None = None) -> None:
         from pathlib import Path
         self.base_dir = Path(base_dir)
         self.file = file
 
-    def error(self, message, key):
+    def error(self, message: str, key: str) -> ConfigError:
         """A ConfigError for ``key`` in this config file."""
         return ConfigError(message, file=self.file, key=key)

@@ -140,7 +140,7 @@ def bode_report(config, outdir, log=print):
     """
     import control as ct
 
-    from ..experiments.kinds.plotting import plt, save
+    from ..plotting import plt, save
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     written, rows = [], []

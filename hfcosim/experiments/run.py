@@ -14,20 +14,28 @@ that the kind cannot evaluate fails before any simulated time is spent; a kind n
 stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the kinds.
 """
 
+from __future__ import annotations
+
 import importlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from ..config import dump_toml
 from ..cosim.builder import build_system
 from ..cosim.recorder import write_metrics, write_results_csv, write_text_atomic
 from ..errors import ConfigError
 
+if TYPE_CHECKING:
+    from types import ModuleType
+
+    from ..cosim.master import System
+
 __all__ = ["run_scenario", "prepare", "kind_module", "RunOutcome", "default_run_dir", "KINDS"]
 
 #: Scenario kinds: modules of :mod:`hfcosim.experiments.kinds`.
-KINDS = ("generic", "impedance_wall", "ch4", "ch5", "ch3")
+KINDS: tuple[str, ...] = ("generic", "impedance_wall", "ch4", "ch5", "ch3")
 
 
 @dataclass
@@ -35,13 +43,13 @@ class RunOutcome:
     """A finished (or interrupted) run: its folder, metrics and status."""
 
     outdir: Path
-    metrics: dict
+    metrics: dict[str, Any]
     status: str
     error: str
-    plots: list
+    plots: list[str | Path]
 
 
-def kind_module(config):
+def kind_module(config: Mapping[str, Any]) -> ModuleType:
     """The module of the config's scenario kind; ConfigError naming the kinds otherwise."""
     kind = config["scenario"]["kind"]
     if kind not in KINDS:
@@ -50,7 +58,7 @@ def kind_module(config):
     return importlib.import_module(f"{__package__}.kinds.{kind}")
 
 
-def prepare(config):
+def prepare(config: Mapping[str, Any]) -> tuple[ModuleType, System]:
     """Build the system of a resolved config and run its kind's checks (before t = 0).
 
     Returns
@@ -68,7 +76,7 @@ def prepare(config):
     return kind, system
 
 
-def default_run_dir(config, root="runs"):
+def default_run_dir(config: Mapping[str, Any], root: str | Path = "runs") -> Path:
     """``runs/<scenario>-<YYYYmmdd-HHMMSS>``."""
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Path(root) / f"{config['scenario']['name']}-{stamp}"
@@ -82,12 +90,16 @@ def _record_failure(outdir, config, exc):
         "steps": 0, "failed_before_start": True, "error": str(exc) or type(exc).__name__})
 
 
-def run_scenario(config, outdir=None, progress=None, plots=True):
+def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
+                 progress: Callable[[float, float], Any] | None = None, plots: bool = True) -> RunOutcome:
     """Run a resolved config and write its run folder.
 
     Writes ``config.toml`` (the resolved config), ``results.csv``, ``metrics.json``
-    and PNG plots into ``outdir``.  metrics.json is first written with
-    ``"status": "running"`` so a killed process leaves a marked-partial folder.
+    and PNG plots into ``outdir``.  metrics.json says ``"status": "building"`` while the
+    system is built and checked and ``"running"`` once the simulation starts, so a killed
+    process leaves a marked-partial folder; a run that fails to build, in its kind's
+    checks or in its kind's metrics records ``"failed"`` and the reason before the
+    error propagates.
 
     Returns
     -------
@@ -97,14 +109,15 @@ def run_scenario(config, outdir=None, progress=None, plots=True):
     outdir.mkdir(parents=True, exist_ok=True)
     saved = {k: v for k, v in config.items() if not k.startswith("_")}
     write_text_atomic(outdir / "config.toml", dump_toml(saved))
-    write_metrics(outdir / "metrics.json", {"scenario": config["scenario"]["name"],
-                                            "status": "running", "partial": True})
+    name = config["scenario"]["name"]
+    write_metrics(outdir / "metrics.json", {"scenario": name, "status": "building", "partial": True})
     try:
         kind, system = prepare(config)
     except BaseException as exc:
         _record_failure(outdir, config, exc)
         raise
     with system:
+        write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
         result = system.run(progress=progress)
         write_results_csv(outdir / "results.csv", result)
         metrics = {
@@ -121,7 +134,14 @@ def run_scenario(config, outdir=None, progress=None, plots=True):
         if result.error:
             metrics["error"] = result.error
         if len(result.time):
-            metrics.update(kind.metrics(config, system, result))
+            try:
+                metrics.update(kind.metrics(config, system, result))
+            except BaseException as exc:
+                write_metrics(outdir / "metrics.json", {
+                    **metrics, "status": "failed", "partial": True,
+                    "error": f"metrics of scenario kind {config['scenario']['kind']!r} failed: "
+                             f"{exc or type(exc).__name__}"})
+                raise
         write_metrics(outdir / "metrics.json", metrics)
         written = kind.plots(config, system, result, outdir) if plots and len(result.time) else []
     return RunOutcome(outdir, metrics, result.status, result.error, written)

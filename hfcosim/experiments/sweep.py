@@ -24,6 +24,8 @@ with its error and the sweep goes on.  Results are gathered into ``results.csv``
 ``results.parquet`` with summary plots.
 """
 
+from __future__ import annotations
+
 import copy
 import hashlib
 import itertools
@@ -33,6 +35,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -64,18 +67,18 @@ SWEEP_SCHEMA = {
 class SweepPoint:
     """One point of a sweep: its index, parameter values, seed and folder name."""
 
-    def __init__(self, index, values, seed):
+    def __init__(self, index: int, values: dict[str, Any], seed: int) -> None:
         self.index = index
         self.values = values
         self.seed = seed
         digest = hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
         self.id = f"{index:04d}-{digest[:8]}"
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         return {"index": self.index, "id": self.id, "values": self.values, "seed": self.seed}
 
 
-def load_sweep(path):
+def load_sweep(path: str | Path) -> tuple[dict[str, Any], dict[str, Any], Path]:
     """Read and check a sweep file; returns (sweep table, raw base config, base path)."""
     path = Path(path)
     file = str(path)
@@ -120,7 +123,7 @@ def load_sweep(path):
     return sweep, base_raw, base
 
 
-def plan_points(sweep):
+def plan_points(sweep: Mapping[str, Any]) -> list[SweepPoint]:
     """The sweep's points, deterministic for a given sweep table."""
     params = sweep["parameters"]
     keys = list(params)
@@ -175,7 +178,8 @@ def _row(point, status, error, metrics, wall):
     return row
 
 
-def run_point(raw, base_file, base_dir, point_dir, point_info, plots):
+def run_point(raw: Mapping[str, Any], base_file: str, base_dir: str | Path, point_dir: str | Path,
+              point_info: Mapping[str, Any], plots: bool) -> dict[str, Any]:
     """Run one point (on a Dask worker); returns its result row.  Never raises."""
     from .run import run_scenario
 
@@ -227,7 +231,8 @@ class _Bar:
         self.stream.flush()
 
 
-def run_sweep(path, outdir=None, workers=None, scheduler=None, progress=True):
+def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True) -> dict[str, Any]:
     """Run a sweep file on Dask and gather its table.
 
     Parameters
@@ -332,7 +337,7 @@ def _write_table(outdir, rows):
 
 def _summary_plots(outdir, sweep, rows):
     """One PNG per (metric, numeric parameter): a line per value of the other parameters."""
-    from .kinds.plotting import plt, save
+    from ..plotting import plt, save
 
     ok = [r for r in rows if r["status"] == "complete"]
     keys = list(sweep["parameters"])

@@ -6,31 +6,54 @@ once and value pointers into the master's signal array, so no Python list is bui
 per step.
 """
 
+from __future__ import annotations
+
 import ctypes
+import functools
 import shutil
 import tempfile
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import numpy as np
 
 from ..errors import ConfigError, FMUError
 from ..cosim.component import Component
 
+if TYPE_CHECKING:
+    from fmpy.model_description import ModelDescription
+
 __all__ = ["FMUComponent", "parameter_value"]
 
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 
 
-def _read_model_description(path):
+@functools.lru_cache(maxsize=64)
+def _parse_model_description(path, mtime_ns, size):
+    """fmpy's model description of a file, parsed once per file version and process."""
     from fmpy import read_model_description
+    return read_model_description(path, validate=False)
+
+
+def read_model_description_once(path: str | Path) -> ModelDescription:
+    """The model description of an .fmu or modelDescription.xml file, parsed once.
+
+    The result is cached by path, modification time and size, so the config check, the
+    component and the scenario kinds share one parse.  Treat it as read-only.
+    """
+    stat = Path(path).stat()
+    return _parse_model_description(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+def _read_model_description(path):
     path = Path(path)
     if not path.is_file():
         raise FMUError(f"{path}: FMU file not found")
     if not zipfile.is_zipfile(path):
         raise FMUError(f"{path}: not an FMU (not a zip archive)")
     try:
-        md = read_model_description(str(path), validate=False)
+        md = read_model_description_once(path)
     except Exception as exc:  # fmpy raises bare Exception / lxml errors
         raise FMUError(f"{path}: cannot read modelDescription.xml: {exc}") from None
     if md.fmiVersion != "2.0":
@@ -53,11 +76,11 @@ class FMUComponent(Component):
         Component name.
     path : str or Path
         The .fmu file.
-    parameters : dict, optional
+    parameters : mapping, optional
         Start values for variables of causality ``parameter`` (by name).
     """
 
-    def __init__(self, name, path, parameters=None):
+    def __init__(self, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None) -> None:
         self.path = Path(path)
         md = _read_model_description(self.path)
         self.model_description = md
@@ -97,12 +120,12 @@ class FMUComponent(Component):
             raise FMUError(f"component {self.name!r} ({self.path.name}): {what} "
                            f"returned status {status} at t = {self._time}")
 
-    def bind(self, u, y):
+    def bind(self, u: np.ndarray, y: np.ndarray) -> None:
         super().bind(u, y)
         self._u_ptr = u.ctypes.data_as(_c_double_p) if len(u) else None
         self._y_ptr = y.ctypes.data_as(_c_double_p) if len(y) else None
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         from fmpy.fmi2 import FMU2Slave
         md = self.model_description
         self._unzipdir = tempfile.mkdtemp(prefix=f"hfcosim-{self.name}-")
@@ -148,18 +171,18 @@ class FMUComponent(Component):
         if self._n_in:
             self._check(self._set_real(self._c, self._vr_in, self._n_in, self._u_ptr), "fmi2SetReal")
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         self._time = t
         if self.has_feedthrough:
             self._push_inputs()
         if self._n_out:
             self._check(self._get_real(self._c, self._vr_out, self._n_out, self._y_ptr), "fmi2GetReal")
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         self._push_inputs()
         self._check(self._do_step(self._c, t, h, 1), "fmi2DoStep")
 
-    def get(self, names):
+    def get(self, names: Iterable[str]) -> np.ndarray:
         """Current values of any real variables by name (not for the hot path)."""
         variables = {v.name: v for v in self.model_description.modelVariables}
         try:
@@ -168,7 +191,7 @@ class FMUComponent(Component):
             raise FMUError(f"component {self.name!r}: no variable {exc.args[0]!r}") from None
         return np.array(self._fmu.getReal(vrs))
 
-    def close(self):
+    def close(self) -> None:
         fmu, self._fmu = self._fmu, None
         if fmu is not None:
             try:
@@ -197,7 +220,7 @@ def _start_value(var):
     return start
 
 
-def parameter_value(component, name):
+def parameter_value(component: FMUComponent, name: str) -> Any:
     """Value of FMU parameter ``name`` as configured, else its start value."""
     if name in component.parameters:
         return component.parameters[name][1]

@@ -1,19 +1,24 @@
 """The ``fmu`` component type: an FMU from the package's models or from a file."""
 
+from __future__ import annotations
+
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
 from ..errors import ConfigError
-from .component import FMUComponent, _read_model_description
+from .component import FMUComponent, _read_model_description, read_model_description_once
+
+if TYPE_CHECKING:
+    from ..cosim.registry import BuildContext
 
 __all__ = ["ConfiguredFMU"]
 
 
 def _read_source_md(path):
-    from fmpy import read_model_description
     try:
-        return read_model_description(str(path), validate=False)
+        return read_model_description_once(path)
     except Exception as exc:
         raise ConfigError(f"cannot read {path}: {exc}") from None
 
@@ -23,6 +28,12 @@ class ConfiguredFMU(FMUComponent):
 
     Config keys: ``model`` (a model of ``hfcosim fmus list``, built on demand) or
     ``path`` (an .fmu file, relative to the config file), and ``parameters``.
+
+    Ports
+    -----
+    The FMU's own: every Real variable of causality ``input`` is an input port and every
+    one of causality ``output`` an output port, by its name in modelDescription.xml
+    (``hfcosim fmus list`` and each model's README.md list them with units).
     """
 
     config_schema = {
@@ -32,7 +43,7 @@ class ConfiguredFMU(FMUComponent):
     }
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: Mapping[str, Any], file: str | None, base_dir: str | Path) -> None:
         """Check parameter names, types and declared min/max against the model description."""
         where = f"components.{name}"
         if ("model" in cfg) == ("path" in cfg):
@@ -70,7 +81,7 @@ class ConfiguredFMU(FMUComponent):
                                       f"({var.description or key})", file=file, key=full)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> ConfiguredFMU:
         """The component of a config table already checked by :meth:`check_config`."""
         if "model" in cfg:
             from . import build as fmubuild
@@ -78,7 +89,4 @@ class ConfiguredFMU(FMUComponent):
         else:
             path = Path(cfg["path"])
             path = path if path.is_absolute() else context.base_dir / path
-        try:
-            return cls(name, path, cfg["parameters"])
-        except ConfigError as exc:
-            raise ConfigError(exc.detail, file=context.file, key=exc.key) from None
+        return cls(name, path, cfg["parameters"])

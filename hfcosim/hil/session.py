@@ -1189,7 +1189,7 @@ def write_cycles(path, t0, h, n, latency, safe, drivers, sent, applied):
 
 def plot_latency(path, timer, n, mode):
     """hil_latency.png: latency per cycle and its distribution, with the deadline."""
-    from ..experiments.kinds.plotting import plt, save
+    from ..plotting import plt, save
     lat = timer.latency[:n] * 1e6
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2), gridspec_kw={"width_ratios": [3, 1]})
     axes[0].plot(np.arange(n), lat, lw=0.5)

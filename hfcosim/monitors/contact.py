@@ -1,10 +1,16 @@
 """The contact monitor: contact force, penetration and the energy exchanged with a wall."""
 
+from __future__ import annotations
+
 import math
 from collections import deque
+from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
 from ..cosim.monitor import Monitor
+
+if TYPE_CHECKING:
+    from ..cosim.registry import BuildContext
 
 __all__ = ["ContactMonitor"]
 
@@ -30,16 +36,16 @@ class ContactMonitor(Monitor):
                                                        "which the steady force is averaged, s"),
     }
 
-    def __init__(self, name, settle_window=0.5):
+    def __init__(self, name: str, settle_window: float = 0.5) -> None:
         super().__init__(name, ["fx", "fy", "vx", "vy", "penetration"],
                          ["energy_to_environment"], feedthrough=True)
         self.settle_window = float(settle_window)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> ContactMonitor:
         return cls(name, cfg["settle_window"])
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
         self.energy = 0.0
         self._power = None
@@ -47,7 +53,7 @@ class ContactMonitor(Monitor):
         self.max_penetration = 0.0
         self._recent = deque(maxlen=max(1, int(round(self.settle_window / h))))
 
-    def observe(self, t, k):
+    def observe(self, t: float, k: int) -> None:
         fx, fy, vx, vy, pen = self.u.tolist()
         power = -(fx * vx + fy * vy)
         if self._power is not None:
@@ -59,7 +65,7 @@ class ContactMonitor(Monitor):
         self._recent.append(force)
         self.y[0] = self.energy
 
-    def metrics(self):
+    def metrics(self) -> dict[str, float]:
         if not self._recent:
             return {}
         return {

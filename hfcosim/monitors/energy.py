@@ -31,11 +31,17 @@ The tolerance is ``tolerance_rel`` times the initial storage (or ``tolerance_J``
 given); docs/passivity.md states and justifies the values used in configs/ch4.
 """
 
+from __future__ import annotations
+
 import math
 from collections import deque
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from ..config import Field
 from ..cosim.monitor import Monitor
+
+if TYPE_CHECKING:
+    from ..cosim.registry import BuildContext
 
 __all__ = ["PassivityMonitor", "AugmentedEnergyMonitor"]
 
@@ -106,8 +112,9 @@ class PassivityMonitor(Monitor):
         **_TOLERANCE_FIELDS,
     }
 
-    def __init__(self, name, Md, Kd, kinetic="impedance", tolerance_rel=0.01, tolerance_J=None,
-                 settle_window=0.5):
+    def __init__(self, name: str, Md: Sequence[float], Kd: Sequence[float], kinetic: str = "impedance",
+                 tolerance_rel: float = 0.01, tolerance_J: float | None = None,
+                 settle_window: float = 0.5) -> None:
         inputs = ["x", "y", "vx", "vy", "xc", "yc", "S", "fx", "fy"]
         if kinetic == "plant":
             inputs.append("kinetic_energy")
@@ -120,11 +127,11 @@ class PassivityMonitor(Monitor):
         self.settle_window = float(settle_window)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> PassivityMonitor:
         return cls(name, cfg["Md"], cfg["Kd"], cfg["kinetic"],
                    cfg["tolerance_rel"], cfg.get("tolerance_J"), cfg["settle_window"])
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
         self.contact = _ContactStats(h, self.settle_window)
         self.E0 = self.S0 = None
@@ -135,7 +142,7 @@ class PassivityMonitor(Monitor):
         self.work_m = 0.0
         self.max_work_m = -math.inf
 
-    def observe(self, t, k):
+    def observe(self, t: float, k: int) -> None:
         u = self.u.tolist()
         x, y, vx, vy, xc, yc, S, fx, fy = u[:9]
         (md1, md2), (kd1, kd2) = self.Md, self.Kd
@@ -169,13 +176,13 @@ class PassivityMonitor(Monitor):
         out[2] = contact.energy
         out[3] = work
 
-    def tolerance(self):
+    def tolerance(self) -> float:
         """The passivity tolerance, J."""
         if self.tolerance_J is not None:
             return float(self.tolerance_J)
         return self.tolerance_rel * (self.E0 + self.S0)
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if getattr(self, "E0", None) is None:
             return {}
         initial = self.E0 + self.S0
@@ -224,8 +231,8 @@ class AugmentedEnergyMonitor(Monitor):
         **_TOLERANCE_FIELDS,
     }
 
-    def __init__(self, name, contact=True, tolerance_rel=0.01, tolerance_J=None,
-                 settle_window=0.5):
+    def __init__(self, name: str, contact: bool = True, tolerance_rel: float = 0.01,
+                 tolerance_J: float | None = None, settle_window: float = 0.5) -> None:
         inputs = ["kinetic_energy", "flywheel_energy"]
         if contact:
             inputs += ["fx", "fy", "vx", "vy"]
@@ -237,11 +244,11 @@ class AugmentedEnergyMonitor(Monitor):
         self.settle_window = float(settle_window)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> AugmentedEnergyMonitor:
         return cls(name, cfg["contact"], cfg["tolerance_rel"], cfg.get("tolerance_J"),
                    cfg["settle_window"])
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
         self.contact = _ContactStats(h, self.settle_window) if self.has_contact else None
         self.K0 = None
@@ -249,7 +256,7 @@ class AugmentedEnergyMonitor(Monitor):
         self.max_dev = 0.0
         self.max_balance = 0.0
 
-    def observe(self, t, k):
+    def observe(self, t: float, k: int) -> None:
         u = self.u.tolist()
         K = u[0] + u[1]
         if self.K0 is None:
@@ -270,13 +277,13 @@ class AugmentedEnergyMonitor(Monitor):
         out[0] = K
         out[1] = env
 
-    def tolerance(self):
+    def tolerance(self) -> float:
         """The passivity tolerance, J."""
         if self.tolerance_J is not None:
             return float(self.tolerance_J)
         return self.tolerance_rel * self.K0
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if getattr(self, "K0", None) is None:
             return {}
         margin = self.K_max - self.K0

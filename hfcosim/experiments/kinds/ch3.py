@@ -47,7 +47,7 @@ from ...fmu.component import FMUComponent, parameter_value
 from ...errors import ConfigError, HfcosimError
 from ...estimation.components import CogEstimator, ContactEstimator, WrenchFilter
 from ...estimation.sensor import ForceTorqueSensor
-from .plotting import plt, save
+from ...plotting import plt, save
 
 __all__ = ["metrics", "plots", "ERROR_WINDOW_START_S", "CLAIM_LIMIT_M", "classify"]
 

@@ -31,7 +31,7 @@ from ...config import Field
 from ...cosim.component import Component
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
-from .plotting import plt, save
+from ...plotting import plt, save
 
 __all__ = ["Claims", "metrics", "plots", "IMPEDANCE_TYPES"]
 

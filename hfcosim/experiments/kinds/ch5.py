@@ -25,7 +25,7 @@ import numpy as np
 
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
-from .plotting import plt, save
+from ...plotting import plt, save
 
 __all__ = ["metrics", "plots", "SETTLE_S", "CONTOUR_TOLERANCE_M"]
 

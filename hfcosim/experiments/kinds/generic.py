@@ -1,6 +1,6 @@
 """The ``generic`` scenario kind: no extra metrics, one signal plot per component."""
 
-from .plotting import signals_by_component
+from ...plotting import signals_by_component
 
 __all__ = ["check", "metrics", "plots"]
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
-from .plotting import plt, save, signals_by_component
+from ...plotting import plt, save, signals_by_component
 
 __all__ = ["metrics", "plots", "predicted_force"]
 

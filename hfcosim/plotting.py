@@ -1,4 +1,9 @@
-"""Plot helpers shared by the scenario kinds (matplotlib, Agg backend, PNG)."""
+"""Plot helpers shared by the scenario kinds, the design commands and the HIL outputs
+(matplotlib with the Agg backend, PNG).  Imports matplotlib only."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -7,8 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 __all__ = ["plt", "save", "signals_by_component"]
 
+if TYPE_CHECKING:
+    from pathlib import Path
 
-def save(fig, path):
+    from matplotlib.figure import Figure
+
+    from .cosim.master import RunResult
+
+
+def save(fig: Figure, path: str | Path) -> str | Path:
     """Save ``fig`` as PNG at 120 dpi, close it and return the path."""
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -16,7 +28,7 @@ def save(fig, path):
     return path
 
 
-def signals_by_component(result, outdir):
+def signals_by_component(result: RunResult, outdir: Path) -> list[str | Path]:
     """One PNG per component: each recorded output against time."""
     groups = {}
     for i, name in enumerate(result.names):
