@@ -7,9 +7,11 @@ FMU, arguments: one line on stderr, no traceback); 130 interrupted by Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
 from typing import Sequence
 
+from . import __version__
 from .errors import HfcosimError
 from .progress import Progress
 
@@ -93,10 +95,48 @@ def _cmd_reproduce(args):
     return 1 if failed else 0
 
 
+def _ports_section(doc):
+    """The lines of a numpydoc ``Ports`` section (or ``Inputs``/``Outputs``)."""
+    lines = inspect.cleandoc(doc or "").splitlines()
+    out, inside = [], False
+    for i, line in enumerate(lines):
+        underline = i + 1 < len(lines) and set(lines[i + 1].strip()) == {"-"}
+        if underline and line.strip():
+            inside = line.strip() in ("Ports", "Inputs", "Outputs")
+            continue
+        if inside and not (line.strip() and set(line.strip()) == {"-"}):
+            out.append(line)
+    return [line for line in out if line.strip()]
+
+
+def _cmd_components(args):
+    from .cosim.registry import COMPONENTS
+
+    for entry in COMPONENTS.entries():
+        cls = COMPONENTS.resolve(entry.name)
+        print(f"{entry.name}  ({entry.path}; {entry.source})")
+        for line in _ports_section(cls.__doc__) or ["(ports: see its documentation)"]:
+            print(f"    {line.rstrip()}")
+    return 0
+
+
+def _cmd_kinds(args):
+    from .experiments.run import KIND_REGISTRY
+
+    for entry in KIND_REGISTRY.entries():
+        kind = KIND_REGISTRY.resolve(entry.name)
+        summary = (inspect.getdoc(kind) or "").split("\n\n")[0].replace("\n", " ")
+        print(f"{entry.name}  ({entry.path}; {entry.source})")
+        if summary:
+            print(f"    {summary}")
+    return 0
+
+
 def _parser():
     parser = argparse.ArgumentParser(
         prog="hfcosim",
         description="Co-simulation and hardware-in-the-loop rehearsal for human-friendly robots.")
+    parser.add_argument("--version", action="version", version=f"hfcosim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     run = sub.add_parser("run", help="run a scenario config and write its run folder",
@@ -152,6 +192,22 @@ def _parser():
                         description="Build if needed and validate with fmpy.validation.")
     v.add_argument("name", nargs="?", help="model name (default: all)")
     fmus.set_defaults(func=_cmd_fmus)
+
+    comps = sub.add_parser("components", help="list the component types a config can name",
+                           description="List every component type (built in, from an installed "
+                                       "package's entry point, or registered) with where it "
+                                       "comes from and its ports.")
+    csub = comps.add_subparsers(dest="components_command", metavar="ACTION", required=True)
+    csub.add_parser("list", help="every component type with its source and ports",
+                    description="Print each component type, its class, where it comes from and "
+                                "the Ports section of its documentation.")
+    comps.set_defaults(func=_cmd_components)
+    kinds = sub.add_parser("kinds", help="list the scenario kinds a config can name",
+                           description="List every scenario kind with where it comes from.")
+    ksub = kinds.add_subparsers(dest="kinds_command", metavar="ACTION", required=True)
+    ksub.add_parser("list", help="every scenario kind with its source",
+                    description="Print each scenario kind, its module and where it comes from.")
+    kinds.set_defaults(func=_cmd_kinds)
     return parser
 
 

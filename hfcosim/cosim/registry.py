@@ -1,16 +1,19 @@
 """Component types that scenario configs can name in ``[components.NAME] type = ...``.
 
-Each type maps to a class with a ``config_schema`` ({key: Field}) and a classmethod
-``from_config(name, cfg, context)``.  Classes are imported on first use, so adding a
-type is one line here plus the class.
+Each type maps to a :class:`~hfcosim.cosim.component.Component` subclass with a
+``config_schema`` ({key: Field}) and a classmethod ``from_config(name, cfg, context)``.
+The built-in types are :data:`COMPONENT_TYPES` (imported on first use); installed
+packages add types through the ``hfcosim.components`` entry point group, code through
+:func:`register_component_type`, and a config may name a class by import path
+(``type = "mylab.controllers:AdmittanceController"``) -- see :mod:`.plugins`.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError
+from .plugins import Registry
 
 if TYPE_CHECKING:
     import os
@@ -18,7 +21,8 @@ if TYPE_CHECKING:
     from ..config import Field
     from .component import Component
 
-__all__ = ["COMPONENT_TYPES", "component_class", "component_schema", "BuildContext"]
+__all__ = ["COMPONENT_TYPES", "COMPONENTS", "component_class", "component_schema", "register_component_type",
+           "BuildContext"]
 
 COMPONENT_TYPES: dict[str, str] = {
     "fmu": "hfcosim.fmu.config:ConfiguredFMU",
@@ -45,15 +49,32 @@ COMPONENT_TYPES: dict[str, str] = {
 }
 
 
+def _check_component_class(obj: Any, name: str) -> None:
+    from .component import Component
+    if not (isinstance(obj, type) and issubclass(obj, Component)):
+        what = obj.__qualname__ if isinstance(obj, type) else f"a {type(obj).__name__}"
+        raise TypeError(f"is {what}, not a subclass of hfcosim.cosim.Component")
+    schema = getattr(obj, "config_schema", None)
+    if not isinstance(schema, dict):
+        raise TypeError(f"({obj.__qualname__}) has no config_schema dict of hfcosim.config.Field")
+    if not callable(getattr(obj, "from_config", None)):
+        raise TypeError(f"({obj.__qualname__}) has no classmethod from_config(name, cfg, context)")
+
+
+#: The component-type registry: built-ins, entry points (``hfcosim.components``),
+#: :func:`register_component_type`, import paths.
+COMPONENTS = Registry("component type", COMPONENT_TYPES, "hfcosim.components", _check_component_class,
+                      command="hfcosim components list")
+
+
+def register_component_type(name: str, cls: type[Component] | str, *, replace: bool = False) -> None:
+    """Make ``cls`` (a Component subclass or ``"module:Class"``) available as ``type = name``."""
+    COMPONENTS.register(name, cls, replace=replace)
+
+
 def component_class(type_name: str, where: str | None = None, file: str | None = None) -> type[Component]:
-    """The class registered for ``type_name``; ConfigError listing the types otherwise."""
-    target = COMPONENT_TYPES.get(type_name) if isinstance(type_name, str) else None
-    if target is None:
-        raise ConfigError(f"unknown component type {type_name!r}; types: "
-                          f"{', '.join(sorted(COMPONENT_TYPES))}", file=file,
-                          key=f"{where}.type" if where else "type")
-    module, _, cls = target.partition(":")
-    return getattr(importlib.import_module(module), cls)
+    """The class of ``type_name``; ConfigError listing the types otherwise."""
+    return COMPONENTS.resolve(type_name, key=f"{where}.type" if where else "type", file=file)
 
 
 def component_schema(type_name: str, where: str | None = None, file: str | None = None) -> dict[str, Field]:

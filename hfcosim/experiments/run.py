@@ -16,7 +16,6 @@ stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the k
 
 from __future__ import annotations
 
-import importlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,17 +24,36 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping
 from ..config import dump_toml
 from ..cosim.builder import build_system
 from ..cosim.recorder import write_metrics, write_results_csv, write_text_atomic
-from ..errors import ConfigError
+from ..cosim.plugins import Registry
 
 if TYPE_CHECKING:
     from types import ModuleType
 
     from ..cosim.master import System
 
-__all__ = ["run_scenario", "prepare", "kind_module", "RunOutcome", "default_run_dir", "KINDS"]
+__all__ = ["run_scenario", "prepare", "kind_module", "register_kind", "RunOutcome", "default_run_dir", "KINDS",
+           "KIND_REGISTRY"]
 
-#: Scenario kinds: modules of :mod:`hfcosim.experiments.kinds`.
+#: The built-in scenario kinds: modules of :mod:`hfcosim.experiments.kinds`.
 KINDS: tuple[str, ...] = ("generic", "impedance_wall", "ch4", "ch5", "ch3")
+
+
+def _check_kind(obj: Any, name: str) -> None:
+    missing = [f for f in ("check", "metrics", "plots") if not callable(getattr(obj, f, None))]
+    if missing:
+        raise TypeError(f"has no {', '.join(missing)}: a scenario kind provides check(config, system), "
+                        f"metrics(config, system, result) and plots(config, system, result, outdir)")
+
+
+#: The scenario-kind registry: built-ins, entry points (``hfcosim.kinds``),
+#: :func:`register_kind`, import paths (a module or an object with the three functions).
+KIND_REGISTRY = Registry("scenario kind", {k: f"{__package__}.kinds.{k}" for k in KINDS}, "hfcosim.kinds",
+                         _check_kind, command="hfcosim kinds list")
+
+
+def register_kind(name: str, kind: Any, *, replace: bool = False) -> None:
+    """Make ``kind`` (a module or object with check/metrics/plots, or its import path) a kind."""
+    KIND_REGISTRY.register(name, kind, replace=replace)
 
 
 @dataclass
@@ -50,12 +68,14 @@ class RunOutcome:
 
 
 def kind_module(config: Mapping[str, Any]) -> ModuleType:
-    """The module of the config's scenario kind; ConfigError naming the kinds otherwise."""
-    kind = config["scenario"]["kind"]
-    if kind not in KINDS:
-        raise ConfigError(f"unknown scenario kind {kind!r}; kinds: {', '.join(KINDS)}",
-                          file=config.get("_file"), key="scenario.kind")
-    return importlib.import_module(f"{__package__}.kinds.{kind}")
+    """The config's scenario kind (a module or an object with check/metrics/plots).
+
+    Raises
+    ------
+    ConfigError
+        An unknown kind (the message lists the kinds) or one that cannot be imported.
+    """
+    return KIND_REGISTRY.resolve(config["scenario"]["kind"], key="scenario.kind", file=config.get("_file"))
 
 
 def prepare(config: Mapping[str, Any]) -> tuple[ModuleType, System]:
