@@ -1,13 +1,21 @@
 """Plot helpers shared by the scenario kinds, the design commands and the HIL outputs
-(matplotlib with the Agg backend, PNG).  Imports matplotlib only."""
+(PNG files).  Imports matplotlib only.
+
+The commands draw off screen with the Agg backend; in a process that imported
+``matplotlib.pyplot`` before hfcosim (a notebook, a script that shows figures) the
+backend it chose is kept, so inline figures keep working.
+"""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+if "matplotlib.pyplot" not in sys.modules:
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 __all__ = ["plt", "save", "signals_by_component"]
