@@ -69,7 +69,8 @@ def random_states(pvfc, count, seed=2024):
     states = []
     for q in path[rng.permutation(count)]:
         t = model.terms(q[0], q[1], 0.0, 0.0)
-        V1, V2, _, _ = field.joint_field(t[6], t[7], 0.0, 0.0, *t[8:12], 0.0, 0.0, 0.0, 0.0)
+        V1, V2, _, _ = field.joint_field(t.x, t.y, 0.0, 0.0, t.J11, t.J12, t.J21, t.J22,
+                                         0.0, 0.0, 0.0, 0.0)
         qd = rng.uniform(0.0, 1.5) * np.array([V1, V2]) + rng.normal(scale=0.2, size=2)
         kin = 0.5 * qd @ model.M(q) @ qd
         spare = max(pvfc.E_bar - kin, 1e-3)

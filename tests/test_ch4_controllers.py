@@ -20,6 +20,11 @@ from hfcosim.control.velocity_field import CircleField
 from hfcosim.models import TwoLinkArm
 
 ARM = TwoLinkArm(m1=5.0, m2=5.0, I1=5 / 12, I2=5 / 12)
+
+
+def jacobians(t):
+    """J and Jdot of an ArmTerms, in the argument order of CircleField.joint_field."""
+    return t.J11, t.J12, t.J21, t.J22, t.Jd11, t.Jd12, t.Jd21, t.Jd22
 MD, DD, KD = (1.0, 1.5), (10.0, 8.0), (25.0, 30.0)
 rng = np.random.default_rng(4)
 
@@ -43,9 +48,9 @@ def make_pic(cls=PassiveImpedanceController, model=ARM, **kw):
 def law_terms(c, q, qd, fe, xd):
     """The controller's torque at one state with the centre forced to xd."""
     terms = c.model.terms(q[0], q[1], qd[0], qd[1])
-    vx = terms[8] * qd[0] + terms[9] * qd[1]
-    vy = terms[10] * qd[0] + terms[11] * qd[1]
-    ex, ey = c.Kd[0] * (terms[6] - xd[0]), c.Kd[1] * (terms[7] - xd[1])
+    vx = terms.J11 * qd[0] + terms.J12 * qd[1]
+    vy = terms.J21 * qd[0] + terms.J22 * qd[1]
+    ex, ey = c.Kd[0] * (terms.x - xd[0]), c.Kd[1] * (terms.y - xd[1])
     return c.torque(q[0], q[1], qd[0], qd[1], fe[0], fe[1], terms, vx, vy, xd[0], xd[1], ex, ey)
 
 
@@ -207,9 +212,9 @@ def test_joint_field_derivative_along_motion_matches_finite_differences():
 
         def jf(qq, qqd):
             t = ARM.terms(qq[0], qq[1], qqd[0], qqd[1])
-            vx = t[8] * qqd[0] + t[9] * qqd[1]
-            vy = t[10] * qqd[0] + t[11] * qqd[1]
-            return np.array(FIELD.joint_field(t[6], t[7], vx, vy, *t[8:16]))
+            vx = t.J11 * qqd[0] + t.J12 * qqd[1]
+            vy = t.J21 * qqd[0] + t.J22 * qqd[1]
+            return np.array(FIELD.joint_field(t.x, t.y, vx, vy, *jacobians(t)))
 
         V1, V2, Vd1, Vd2 = jf(q, qd)
         np.testing.assert_allclose(ARM.J(q) @ [V1, V2], FIELD.value(*ARM.fk(q)), atol=1e-12)
@@ -238,7 +243,7 @@ def test_pvfc_torque_does_no_work_and_keeps_the_field_invariant():
         assert qd[0] * t1 + qd[1] * t2 + qd3 * t3 == pytest.approx(0.0, abs=1e-9 * (1 + abs(t1) + abs(t2)))
         # on the augmented field (qd_bar = V_bar) the torque is M_bar V_bar_dot + C_bar V_bar
         tt = ARM.terms(q[0], q[1], 0.0, 0.0)
-        V1, V2, _, _ = FIELD.joint_field(tt[6], tt[7], 0.0, 0.0, *tt[8:16])
+        V1, V2, _, _ = FIELD.joint_field(tt.x, tt.y, 0.0, 0.0, *jacobians(tt))
         M = ARM.M(q)
         V = np.array([V1, V2])
         V3 = math.sqrt(2 * (10.0 - 0.5 * V @ M @ V) / 1.0)
@@ -247,8 +252,8 @@ def test_pvfc_torque_does_no_work_and_keeps_the_field_invariant():
         dt = 1e-6
         ttp = ARM.terms(q[0] + dt * V1, q[1] + dt * V2, 0.0, 0.0)
         ttm = ARM.terms(q[0] - dt * V1, q[1] - dt * V2, 0.0, 0.0)
-        Vp = np.array(FIELD.joint_field(ttp[6], ttp[7], 0.0, 0.0, *ttp[8:16])[:2])
-        Vm = np.array(FIELD.joint_field(ttm[6], ttm[7], 0.0, 0.0, *ttm[8:16])[:2])
+        Vp = np.array(FIELD.joint_field(ttp.x, ttp.y, 0.0, 0.0, *jacobians(ttp))[:2])
+        Vm = np.array(FIELD.joint_field(ttm.x, ttm.y, 0.0, 0.0, *jacobians(ttm))[:2])
         Vdot = (Vp - Vm) / (2 * dt)
         expected = M @ Vdot + ARM.C(q, V) @ V
         np.testing.assert_allclose([t1, t2], expected, rtol=1e-5, atol=1e-5)

@@ -51,7 +51,8 @@ def states(count, seed):
     for i in range(count):
         q = PATH[rng.integers(len(PATH))] + rng.normal(scale=0.03, size=2)
         t = ARM.terms(q[0], q[1], 0.0, 0.0)
-        V1, V2, _, _ = FIELD.joint_field(t[6], t[7], 0.0, 0.0, *t[8:12], 0.0, 0.0, 0.0, 0.0)
+        V1, V2, _, _ = FIELD.joint_field(t.x, t.y, 0.0, 0.0, t.J11, t.J12, t.J21, t.J22,
+                                         0.0, 0.0, 0.0, 0.0)
         qdv = list(rng.uniform(0.5, 3.0, 4))
         if i % 3 == 1:
             qd = rng.uniform(0.0, 1.5) * np.array([V1, V2]) + rng.normal(scale=0.1, size=2)

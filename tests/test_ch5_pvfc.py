@@ -18,6 +18,11 @@ ARM = TwoLinkArm(m1=0.5, m2=0.5, L1=1.0, L2=1.0, lc1=0.5, lc2=0.5, I1=0.5 / 12, 
 PATH = circle_path(ARM, (0.8, 0.8), 0.5, 400)
 
 
+def jacobians(t):
+    """J and Jdot of an ArmTerms, in the argument order of CircleField.joint_field."""
+    return t.J11, t.J12, t.J21, t.J22, t.Jd11, t.Jd12, t.Jd21, t.Jd22
+
+
 def controller(rule="c", gamma=1.0, correction="none", E_bar=2.0, mf=0.1):
     field = CircleField((0.8, 0.8), 0.5, 0.2, 0.5, 0.2, 1)
     c = CablePVFCController("ctrl", ARM, CableArm(ARM, DEFAULT_ROUTING),
@@ -37,7 +42,7 @@ def augmented(c, q, qd):
     """M_bar, V_bar, V_bar_dot of the controller at a state (numpy, for the tests)."""
     M = ARM.M(q)
     t = ARM.terms(q[0], q[1], qd[0], qd[1])
-    V1, V2, Vd1, Vd2 = c.field.joint_field(t[6], t[7], *(ARM.J(q) @ qd), *t[8:16])
+    V1, V2, Vd1, Vd2 = c.field.joint_field(t.x, t.y, *(ARM.J(q) @ qd), *jacobians(t))
     return M, np.array([V1, V2]), np.array([Vd1, Vd2])
 
 

@@ -270,8 +270,10 @@ class CablePVFCController(Component):
         worst = 0.0
         for q in path:
             t = model.terms(q[0], q[1], 0.0, 0.0)
-            V1, V2, _, _ = field.joint_field(t[6], t[7], 0.0, 0.0, *t[8:12], 0.0, 0.0, 0.0, 0.0)
-            worst = max(worst, 0.5 * (V1 * (t[0] * V1 + t[1] * V2) + V2 * (t[1] * V1 + t[2] * V2)))
+            V1, V2, _, _ = field.joint_field(t.x, t.y, 0.0, 0.0, t.J11, t.J12, t.J21, t.J22,
+                                             0.0, 0.0, 0.0, 0.0)
+            worst = max(worst, 0.5 * (V1 * (t.M11 * V1 + t.M12 * V2)
+                                      + V2 * (t.M12 * V1 + t.M22 * V2)))
         if not cfg["E_bar"] > worst:
             raise ConfigError(f"E_bar = {cfg['E_bar']} J does not exceed the field's kinetic "
                               f"energy 1/2 V^T M V = {worst:.6g} J on the task circle; allowed: "
@@ -320,7 +322,7 @@ class CablePVFCController(Component):
             self.qdv = [float(self.virtual_speed0)] * self.nv
         else:
             t = self.model.terms(q1, q2, qd1, qd2)
-            kin = 0.5 * (t[0] * qd1 * qd1 + 2.0 * t[1] * qd1 * qd2 + t[2] * qd2 * qd2)
+            kin = 0.5 * (t.M11 * qd1 * qd1 + 2.0 * t.M12 * qd1 * qd2 + t.M22 * qd2 * qd2)
             spare = self.E_bar - kin
             if spare < 0.0:
                 raise ConfigError(f"the arm's initial kinetic energy {kin:.6g} J exceeds E_bar "

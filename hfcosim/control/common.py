@@ -59,7 +59,7 @@ def field_at_state(name, model, field, q1, q2, qd1, qd2):
 
     Returns
     -------
-    terms : tuple
+    terms : ArmTerms
         :meth:`TwoLinkArm.terms` at the state.
     V : tuple
         ``(V1, V2, Vd1, Vd2)``: field (rad/s) and its time derivative along the motion.
@@ -69,14 +69,14 @@ def field_at_state(name, model, field, q1, q2, qd1, qd2):
     SimulationError
         Where the field is undefined (at the circle's centre, at a singular arm).
     """
-    terms = model.terms(q1, q2, qd1, qd2)
-    x, y, J11, J12, J21, J22 = terms[6:12]
+    t = model.terms(q1, q2, qd1, qd2)
+    J11, J12, J21, J22 = t.J11, t.J12, t.J21, t.J22
     try:
-        V = field.joint_field(x, y, J11 * qd1 + J12 * qd2, J21 * qd1 + J22 * qd2,
-                              *terms[8:16])
+        V = field.joint_field(t.x, t.y, J11 * qd1 + J12 * qd2, J21 * qd1 + J22 * qd2,
+                              J11, J12, J21, J22, t.Jd11, t.Jd12, t.Jd21, t.Jd22)
     except ValueError as exc:
         raise SimulationError(f"component {name!r}: {exc} at q = ({q1:.4f}, {q2:.4f}) rad") from None
-    return terms, V
+    return t, V
 
 
 def impedance_torque(name, terms, q1, q2, qd1, qd2, vx, vy, ex, ey, fx, fy, Md, Dd,
@@ -90,7 +90,7 @@ def impedance_torque(name, terms, q1, q2, qd1, qd2, vx, vy, ex, ey, fx, fy, Md, 
     ----------
     name : str
         Component name, for the error message.
-    terms : tuple
+    terms : ArmTerms
         :meth:`TwoLinkArm.terms` of the controller's model at ``(q1, q2, qd1, qd2)``.
     vx, vy : float
         End-effector velocity J qd, m/s.

@@ -66,12 +66,11 @@ class ImpedanceController(Component):
 
     def torque(self, q1, q2, qd1, qd2, fx, fy, xc, yc):
         """Joint torques (N m) of eq. 2.4.2 at one measured state."""
-        terms = self.model.terms(q1, q2, qd1, qd2)
-        x, y, J11, J12, J21, J22 = terms[6:12]
+        t = self.model.terms(q1, q2, qd1, qd2)
         kd1, kd2 = self.Kd
-        return impedance_torque(self.name, terms, q1, q2, qd1, qd2,
-                                J11 * qd1 + J12 * qd2, J21 * qd1 + J22 * qd2,
-                                kd1 * (x - xc), kd2 * (y - yc), fx, fy, self.Md, self.Dd)
+        return impedance_torque(self.name, t, q1, q2, qd1, qd2,
+                                t.J11 * qd1 + t.J12 * qd2, t.J21 * qd1 + t.J22 * qd2,
+                                kd1 * (t.x - xc), kd2 * (t.y - yc), fx, fy, self.Md, self.Dd)
 
     def output(self, t):
         tau1, tau2 = self.torque(*self.u.tolist())

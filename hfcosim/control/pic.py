@@ -33,14 +33,47 @@ as ``h -> 0``), so that ``S_{k+1} >= exp(-gamma_S h) S_k > 0`` holds exactly in 
 time for every ``gamma_S >= 0`` and step ``h``.
 """
 
+from __future__ import annotations
+
 import math
+from typing import NamedTuple
 
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
+from ..models.twolink import ArmTerms
 from .common import MODEL_FIELDS, diagonal_gain, impedance_torque, model_from_config
 
-__all__ = ["CentrePath", "alpha_rule", "PassiveImpedanceController", "PIC_FIELDS"]
+__all__ = ["CentrePath", "alpha_rule", "PassiveImpedanceController", "PIC_FIELDS", "PICStep"]
+
+
+class PICStep(NamedTuple):
+    """Front end of one PIC step (:meth:`PassiveImpedanceController._compute`).
+
+    Its fields, in order, are the arguments of :meth:`PassiveImpedanceController.torque`:
+    ``q1, q2`` (rad) and ``qd1, qd2`` (rad/s) the measured joint state; ``fx, fy`` (N) the
+    measured external force on the end effector, world frame; ``terms`` the controller
+    model's :class:`~hfcosim.models.ArmTerms` there; ``vx, vy`` (m/s) the end-effector
+    velocity ``J qd``; ``xc, yc`` (m) the impedance centre ``xd``; ``ex, ey`` (N)
+    ``Kd (x - xd)``.
+    """
+
+    q1: float
+    q2: float
+    qd1: float
+    qd2: float
+    fx: float
+    fy: float
+    terms: ArmTerms
+    vx: float
+    vy: float
+    xc: float
+    yc: float
+    ex: float
+    ey: float
+
+
+_new_step = tuple.__new__
 
 
 class CentrePath:
@@ -221,8 +254,8 @@ class PassiveImpedanceController(Component):
         """Shared front end: measured state, centre, alpha; returns the kinematic terms."""
         q1, q2, qd1, qd2, fx, fy = self.u.tolist()
         terms = self.model.terms(q1, q2, qd1, qd2)
-        x, y = terms[6], terms[7]
-        J11, J12, J21, J22 = terms[8], terms[9], terms[10], terms[11]
+        x, y = terms.x, terms.y
+        J11, J12, J21, J22 = terms.J11, terms.J12, terms.J21, terms.J22
         vx = J11 * qd1 + J12 * qd2
         vy = J21 * qd1 + J22 * qd2
         if not self._started:
@@ -244,7 +277,7 @@ class PassiveImpedanceController(Component):
         if alpha < self.alpha_min:
             self.alpha_min = alpha
         self._last_t = t
-        return q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey
+        return _new_step(PICStep, (q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey))
 
     def torque(self, q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey, fcx=0.0, fcy=0.0):
         """Model-based impedance torque (4.1.15 / 4.2.9; with ``fc`` it is 4.4.1), N m."""
@@ -262,8 +295,8 @@ class PassiveImpedanceController(Component):
         y = self.y
         y[0] = tau1
         y[1] = tau2
-        y[2] = args[9]
-        y[3] = args[10]
+        y[2] = args.xc
+        y[3] = args.yc
         y[4] = self._alpha
         y[5] = self.S
 

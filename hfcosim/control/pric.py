@@ -115,8 +115,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
 
     def output(self, t):
         args = self._compute(t)
-        terms = args[6]
-        x, y, vx, vy = terms[6], terms[7], args[7], args[8]
+        x, y, vx, vy = args.terms.x, args.terms.y, args.vx, args.vy
         ref = self.ref
         if not self._ref_started:
             ref.reset(x, y, vx, vy)

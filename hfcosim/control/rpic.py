@@ -75,9 +75,9 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
 
     def torque(self, q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey, fcx=0.0, fcy=0.0):
         """``-J^T (Dd x_dot + Kd (x - xd)) + g_hat`` (4.3.4 as derived), N m."""
-        M11, M12, M22 = terms[0], terms[1], terms[2]
-        g1, g2 = terms[4], terms[5]
-        J11, J12, J21, J22 = terms[8], terms[9], terms[10], terms[11]
+        M11, M12, M22 = terms.M11, terms.M12, terms.M22
+        g1, g2 = terms.g1, terms.g2
+        J11, J12, J21, J22 = terms.J11, terms.J12, terms.J21, terms.J22
         (md1, md2), (dd1, dd2) = self.Md, self.Dd
         # premise of the passivity proof: M - J^T Md J > 0 (2x2 symmetric eigenvalue)
         a11 = M11 - (md1 * J11 * J11 + md2 * J21 * J21)
