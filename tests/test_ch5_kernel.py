@@ -225,12 +225,12 @@ def test_non_finite_tension_in_output_is_the_same_error():
 
 
 def test_auto_falls_back_to_python_without_a_compiler(monkeypatch):
-    import hfcosim.fmu.build as fmubuild
+    import hfcosim.fmu.compiler as compiler
 
     def no_compiler():
         raise CompilerNotFoundError("no compiler")
 
-    monkeypatch.setattr(fmubuild, "find_compiler", no_compiler)
+    monkeypatch.setattr(compiler, "find_compiler", no_compiler)
     assert _kernel._build() is None                    # no crash, no library
     monkeypatch.setattr(_kernel, "load", lambda: None)
     c = controller(kernel="auto")

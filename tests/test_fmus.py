@@ -20,6 +20,7 @@ from fmpy.fmi1 import FMICallException
 
 import hfcosim
 from hfcosim.fmu import build as fmubuild
+from hfcosim.fmu import compiler
 from hfcosim.errors import CompilerNotFoundError, FMUBuildError
 
 from conftest import open_fmu
@@ -202,7 +203,7 @@ def test_source_changes_change_the_hash(sources, monkeypatch):
     assert fmubuild.source_hash("Wall") != wall
 
     wall_edited = fmubuild.source_hash("Wall")
-    monkeypatch.setattr(fmubuild, "CFLAGS", fmubuild.CFLAGS + ("-g",))
+    monkeypatch.setattr(compiler, "CFLAGS", compiler.CFLAGS + ("-g",))
     assert fmubuild.source_hash("Wall") != wall_edited
 
 
@@ -220,7 +221,7 @@ def test_warnings_are_errors(sources, monkeypatch):
     assert not list(fmubuild.cache_dir().glob("*"))  # nothing half-written
 
     # The same source builds without -Werror: the warning is what failed the build.
-    monkeypatch.setattr(fmubuild, "CFLAGS", tuple(f for f in fmubuild.CFLAGS if f != "-Werror"))
+    monkeypatch.setattr(compiler, "CFLAGS", tuple(f for f in compiler.CFLAGS if f != "-Werror"))
     assert fmubuild.build("Wall")["Wall"].is_file()
 
 
@@ -250,10 +251,10 @@ def test_unknown_model_lists_the_known_ones():
 def test_missing_compiler_raises_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("PATH", str(tmp_path))  # an empty folder: no compiler on PATH
-    monkeypatch.setattr(fmubuild.sysconfig, "get_config_var", lambda name: "gcc")
+    monkeypatch.setattr(compiler.sysconfig, "get_config_var", lambda name: "gcc")
     monkeypatch.setenv("HFCOSIM_FMU_CACHE", str(tmp_path / "cache"))
     with pytest.raises(CompilerNotFoundError) as info:
-        fmubuild.find_compiler()
+        compiler.find_compiler()
     assert str(info.value) == NO_COMPILER_MESSAGE
     with pytest.raises(CompilerNotFoundError) as info:
         fmubuild.build("Wall")
@@ -263,7 +264,7 @@ def test_missing_compiler_raises_one_clear_error(tmp_path, monkeypatch):
 def test_cc_may_carry_arguments(monkeypatch):
     gcc = shutil.which("gcc") or pytest.skip("gcc not on PATH")
     monkeypatch.setenv("CC", "gcc -pipe")
-    assert fmubuild.find_compiler() == [gcc, "-pipe"]
+    assert compiler.find_compiler() == [gcc, "-pipe"]
 
 
 def test_source_root_and_cache_dir_locations(tmp_path, monkeypatch):

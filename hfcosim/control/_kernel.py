@@ -1,7 +1,7 @@
 """Compiled hot path of the chapter-5 cable PVFC (``_cable_kernel.c``), built and loaded once.
 
-:func:`load` compiles ``_cable_kernel.c`` with the C compiler of
-:func:`hfcosim.fmu.build.find_compiler` into ``<cache>/kernels/`` (a sibling of the FMU
+:func:`load` compiles ``_cable_kernel.c`` with :func:`hfcosim.fmu.compiler.cached_library`
+(the compiler and flags of the FMU builds) into ``<cache>/kernels/`` (a sibling of the FMU
 cache, :func:`hfcosim.fmu.build.cache_dir`), the file name carrying a hash of the source,
 the flags and the compiler, written atomically; it loads the library with ctypes.  When no
 compiler is found or the build fails, :func:`load` returns ``None`` and the controller
@@ -14,21 +14,17 @@ controller's ``output()``) and :meth:`CableKernel.step` (the same dict as
 """
 
 import ctypes
-import hashlib
-import os
-import platform
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ..fmu import compiler
 from ..errors import CompilerNotFoundError, ConfigError, SimulationError
 
-__all__ = ["load", "CableKernel", "SOURCE", "CFLAGS", "MAX_CABLES"]
+__all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES"]
 
 SOURCE = Path(__file__).with_name("_cable_kernel.c")
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
 MAX_CABLES = 16
 _RULES = {"fixed": 0, "a": 1, "b": 2, "c": 3}
 OK, FIELD_AT_CENTRE, JACOBIAN_SINGULAR, EBAR_BELOW_FIELD, RANK_LOST, NONFINITE, BAD_SIZE = range(7)
@@ -58,36 +54,15 @@ _LIBRARY = None
 _TRIED = False
 
 
-def _library_path(compiler):
-    digest = hashlib.sha256()
-    digest.update(SOURCE.read_bytes())
-    digest.update("\0".join((*compiler, *CFLAGS, "-lm", platform.machine())).encode())
-    from ..fmu.build import cache_dir
-    suffix = {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
-    return cache_dir().parent / "kernels" / f"cable_kernel-{digest.hexdigest()[:16]}{suffix}"
-
-
 def _build():
-    from ..fmu.build import find_compiler
+    from ..fmu.build import cache_dir
     try:
-        compiler = find_compiler()
+        target = compiler.cached_library("cable_kernel", [SOURCE], cache_dir().parent / "kernels",
+                                         timeout=300)
     except CompilerNotFoundError:  # fall back to the Python step
         return None
-    target = _library_path(compiler)
-    if not target.is_file():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        handle, partial = tempfile.mkstemp(prefix=".cable_kernel-", suffix=".part",
-                                           dir=target.parent)
-        os.close(handle)
-        try:
-            result = subprocess.run([*compiler, *CFLAGS, "-o", partial, str(SOURCE), "-lm"],
-                                    capture_output=True, text=True, timeout=300, check=False)
-            if result.returncode != 0:
-                return None
-            os.chmod(partial, 0o755)
-            os.replace(partial, target)
-        finally:
-            Path(partial).unlink(missing_ok=True)
+    if target is None:
+        return None
     lib = ctypes.CDLL(str(target))
     lib.hf_cable_step.restype = ctypes.c_int
     lib.hf_cable_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,

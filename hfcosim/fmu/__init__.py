@@ -2,6 +2,7 @@
 
 ``component`` (:class:`FMUComponent`, fmpy's FMI 2.0 slave behind named ports),
 ``config`` (the ``fmu`` component type), ``build`` (compiling ``fmus/`` into cached
-.fmu files and validating them).  Imports the core (:mod:`hfcosim.cosim.component`), the
-config schemas and fmpy.
+.fmu files and validating them), ``compiler`` (the C compiler, its flags and atomic
+cached builds, shared by ``build`` and the compiled control kernels).  Imports the core
+(:mod:`hfcosim.cosim.component`), the config schemas and fmpy.
 """

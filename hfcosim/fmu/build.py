@@ -6,55 +6,45 @@ Every model folder holds ``config.h``, ``model.c``, ``modelDescription.xml`` and
 it into ``cache_dir()/<name>-<hash12>.fmu``, where the hash covers the sources, the
 compiler flags and the compiler identity, so an unchanged model is never rebuilt.
 
+The compiler, its identity and the flags are those of :mod:`hfcosim.fmu.compiler`.
+
 Functions print nothing; :func:`build` and :func:`validate` accept an optional
 ``progress`` callback that receives one human-readable line per model.
 """
 
-import functools
+from __future__ import annotations
+
 import hashlib
 import os
-import platform
-import shlex
-import shutil
-import subprocess
-import sysconfig
 import tempfile
 import xml.etree.ElementTree as ElementTree
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 import fmpy
 from fmpy.validation import validate_fmu
 
 import hfcosim
-from hfcosim.errors import CompilerNotFoundError, FMUBuildError
+from hfcosim.fmu import compiler
+from hfcosim.errors import FMUBuildError
 
 __all__ = [
-    "CFLAGS",
     "source_root",
     "list_models",
     "cache_dir",
-    "find_compiler",
     "source_hash",
     "build",
     "fmu_path",
     "validate",
 ]
 
-#: Compiler flags of every FMU build: warnings are errors.
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
-
 _COMMON = "common"
 _MODEL_FILES = ("config.h", "model.c", "modelDescription.xml", "README.md")
 _GUID_PLACEHOLDER = "@GUID@"
-_COMPILER_CANDIDATES = ("cc", "gcc", "clang")
-_NO_COMPILER_MESSAGE = (
-    "no C compiler found (looked for $CC, cc, gcc, clang): install one, e.g. "
-    "`apt-get install gcc` on Debian/Ubuntu, Xcode command line tools on macOS, or set CC"
-)
 
 
-def source_root():
+def source_root() -> Path:
     """Return the folder that holds the model folders and ``common/``.
 
     Returns
@@ -69,7 +59,7 @@ def source_root():
     return installed if installed.is_dir() else package.parent / "fmus"
 
 
-def list_models():
+def list_models() -> list[str]:
     """Return the names of the buildable models.
 
     Returns
@@ -88,7 +78,7 @@ def list_models():
     )
 
 
-def cache_dir():
+def cache_dir() -> Path:
     """Return the folder where built FMUs are cached (not created here).
 
     Returns
@@ -103,50 +93,7 @@ def cache_dir():
     return Path(base) / "hfcosim" / "fmus"
 
 
-def find_compiler():
-    """Locate the C compiler.
-
-    The candidates are tried in order: ``$CC`` (may contain arguments, e.g.
-    ``"ccache gcc"``), the compiler Python was built with (``sysconfig`` ``CC``),
-    then ``cc``, ``gcc`` and ``clang`` on ``PATH``.
-
-    Returns
-    -------
-    list of str
-        The compiler command: absolute path of the executable, then its arguments.
-
-    Raises
-    ------
-    CompilerNotFoundError
-        If no candidate resolves to an executable.
-    """
-    candidates = [os.environ.get("CC"), sysconfig.get_config_var("CC"), *_COMPILER_CANDIDATES]
-    for candidate in candidates:
-        command = shlex.split(candidate) if candidate else []
-        executable = shutil.which(command[0]) if command else None
-        if executable:
-            return [executable, *command[1:]]
-    raise CompilerNotFoundError(_NO_COMPILER_MESSAGE)
-
-
-@functools.lru_cache(maxsize=None)
-def _compiler_identity(compiler):
-    """Return the compiler command and the first line of its ``--version`` output.
-
-    Cached per compiler command (a tuple): every FMU lookup hashes it, and running the
-    compiler once per process is enough.
-    """
-    try:
-        result = subprocess.run(
-            [*compiler, "--version"], capture_output=True, text=True, timeout=60, check=False
-        )
-    except OSError as error:
-        raise CompilerNotFoundError(f"{_NO_COMPILER_MESSAGE} ({compiler[0]}: {error})") from error
-    lines = (result.stdout or result.stderr).splitlines()
-    return " ".join(compiler) + "\n" + (lines[0] if lines else "")
-
-
-def _model_dir(name):
+def _model_dir(name: str) -> Path:
     """Return the source folder of model ``name``; FMUBuildError if unknown."""
     models = list_models()
     if name not in models:
@@ -157,7 +104,7 @@ def _model_dir(name):
     return source_root() / name
 
 
-def _source_files(name):
+def _source_files(name: str) -> list[tuple[str, str, Path]]:
     """Return (folder name, path relative to it, path) of every common/ and model file."""
     files = []
     for folder in (source_root() / _COMMON, _model_dir(name)):
@@ -166,7 +113,7 @@ def _source_files(name):
     return files
 
 
-def source_hash(name):
+def source_hash(name: str) -> str:
     """Return the hash that identifies a build of model ``name``.
 
     Parameters
@@ -192,44 +139,30 @@ def source_hash(name):
     for folder, relative, path in _source_files(name):
         digest.update(f"{folder}/{relative}\0".encode())
         digest.update(path.read_bytes() + b"\0")
-    digest.update(" ".join(CFLAGS).encode() + b"\0")
-    digest.update(_compiler_identity(tuple(find_compiler())).encode())
+    digest.update(" ".join(compiler.CFLAGS).encode() + b"\0")
+    digest.update(compiler.identity(compiler.find_compiler()).encode())
     return digest.hexdigest()
 
 
-def _library_name(name):
-    """Return the file name of the model's shared library on this platform."""
-    return name + {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
-
-
-def _compile(name, model_dir, output, guid):
+def _compile(name: str, model_dir: Path, output: Path, guid: str) -> None:
     """Compile model ``name`` into the shared library ``output``; FMUBuildError on failure."""
     common = source_root() / _COMMON
-    compiler = find_compiler()
-    command = [
-        *compiler,
-        *CFLAGS,
-        f"-I{common}",
-        f"-I{model_dir}",
-        f'-DMODEL_GUID="{guid}"',
-        "-o",
-        str(output),
-        *sorted(str(path) for path in common.glob("*.c")),
-        *sorted(str(path) for path in model_dir.glob("*.c")),
-        "-lm",
-    ]
+    command = compiler.find_compiler()
+    sources = [*sorted(common.glob("*.c")), *sorted(model_dir.glob("*.c"))]
     try:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=600, check=False)
+        result = compiler.compile_shared_library(
+            sources, output, include_dirs=(common, model_dir),
+            defines=(f'MODEL_GUID="{guid}"',), compiler=command)
     except OSError as error:
-        raise FMUBuildError(f"building FMU {name!r}: cannot run {compiler[0]}: {error}") from error
+        raise FMUBuildError(f"building FMU {name!r}: cannot run {command[0]}: {error}") from error
     if result.returncode != 0:
         raise FMUBuildError(
-            f"building FMU {name!r} failed: {' '.join(compiler)} exited with status "
+            f"building FMU {name!r} failed: {' '.join(command)} exited with status "
             f"{result.returncode}:\n{(result.stderr or result.stdout).strip()}"
         )
 
 
-def _model_description(name, model_dir, guid):
+def _model_description(name: str, model_dir: Path, guid: str) -> str:
     """Return modelDescription.xml with the guid filled in, after checking the folder."""
     missing = [file for file in _MODEL_FILES if not (model_dir / file).is_file()]
     if missing:
@@ -257,7 +190,7 @@ def _model_description(name, model_dir, guid):
     return text.replace(f'guid="{_GUID_PLACEHOLDER}"', f'guid="{guid}"')
 
 
-def _build_one(name, force):
+def _build_one(name: str, force: bool) -> tuple[Path, bool]:
     """Build model ``name`` if needed; return (path, built)."""
     model_dir = _model_dir(name)
     digest = source_hash(name)
@@ -267,7 +200,7 @@ def _build_one(name, force):
     description = _model_description(name, model_dir, digest)
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"hfcosim-{name}-") as scratch:
-        library = Path(scratch) / _library_name(name)
+        library = Path(scratch) / (name + compiler.library_suffix())
         _compile(name, model_dir, library, digest)
         handle, partial = tempfile.mkstemp(prefix=f".{name}-", suffix=".fmu.part",
                                            dir=target.parent)
@@ -288,7 +221,7 @@ def _build_one(name, force):
     return target, True
 
 
-def _names(name):
+def _names(name: str | None) -> list[str]:
     """Return [name] after checking it, or all models if name is None."""
     if name is None:
         return list_models()
@@ -296,7 +229,8 @@ def _names(name):
     return [name]
 
 
-def build(name=None, force=False, progress=None):
+def build(name: str | None = None, force: bool = False,
+          progress: Callable[[str], None] | None = None) -> dict[str, Path]:
     """Build one model or all models into the cache.
 
     Parameters
@@ -330,7 +264,7 @@ def build(name=None, force=False, progress=None):
     return paths
 
 
-def fmu_path(name):
+def fmu_path(name: str) -> Path:
     """Return the path of the built FMU of model ``name``, building it if needed.
 
     Parameters
@@ -351,7 +285,8 @@ def fmu_path(name):
     return build(name)[name]
 
 
-def validate(name=None, progress=None):
+def validate(name: str | None = None,
+             progress: Callable[[str], None] | None = None) -> dict[str, list[str]]:
     """Validate built FMUs with ``fmpy.validation.validate_fmu``.
 
     Parameters
