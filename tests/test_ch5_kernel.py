@@ -6,6 +6,7 @@ the same tensions, torques, gamma, intervals (same emptiness), flags and margins
 metrics, and raise the same exceptions.
 """
 
+import ctypes
 import json
 import math
 from pathlib import Path
@@ -259,3 +260,44 @@ def test_kernel_config_key():
 def test_auto_uses_c_when_it_builds():
     assert controller(kernel="auto")._kernel is not None
     assert controller(kernel="python")._kernel is None
+
+
+# ---------------------------------------------------------------- C structs and their mirrors
+
+def compiled_unchecked():
+    """The kernel library without the layout check of load(); skip without a compiler."""
+    try:
+        lib = _kernel.compile_library()
+    except CompilerNotFoundError:
+        pytest.skip("no C compiler: the C kernel is not built")
+    assert lib is not None, "the C kernel does not compile"
+    return lib
+
+
+def test_ctypes_mirrors_match_the_c_structs():
+    """Every member of hf_cable_params and hf_cable_out: same name, offset and size."""
+    lib = compiled_unchecked()
+    assert _kernel.layout_mismatches(lib) == []
+    names = [name for name, _, _ in _kernel.c_layout(lib, 1)]
+    assert names[1:1 + len(_kernel.PORT_FIELDS)] == list(_kernel.PORT_FIELDS)
+    assert len(_kernel.c_layout(lib, 0)) == len(_kernel.Params._fields_)
+
+
+def test_a_wrong_mirror_is_detected():
+    lib = compiled_unchecked()
+    fields = list(_kernel.Outputs._fields_)
+    fields[1], fields[2] = fields[2], fields[1]          # tau1 and tau2 swapped
+
+    class Swapped(ctypes.Structure):
+        _fields_ = fields
+
+    class Short(ctypes.Structure):
+        _fields_ = list(_kernel.Params._fields_)[:-1]    # one member missing
+
+    assert any("member 1" in p for p in _kernel.layout_mismatches(lib, outputs=Swapped))
+    assert _kernel.layout_mismatches(lib, params=Short)
+
+
+def test_port_block_is_the_controllers_outputs_after_the_tensions():
+    c = controller(kernel="python")
+    assert list(c.outputs[c.n:]) == list(_kernel.PORT_FIELDS)

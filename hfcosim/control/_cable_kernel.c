@@ -11,11 +11,12 @@
  * sqrt, exp, sin, cos and hypot).
  *
  * Plain C99, no global state: the parameters are a struct filled once at setup, the step
- * reads the state and writes a flat array of doubles (layout: HF_OUT_* below).
+ * reads the state and writes its results into a struct (hf_cable_out below).
  * Build: cc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror -o k.so _cable_kernel.c -lm
  */
 
 #include <math.h>
+#include <stddef.h>
 
 #define HF_MAX_CABLES 16
 
@@ -59,30 +60,99 @@ typedef struct {
 } hf_cable_params;
 
 /*
- * Output layout (n cables, nv = n - 2), indices into out[]:
- *   [0, n)        T (N)
- *   n, n+1        tau1, tau2 (N m)
- *   n+2           gamma
- *   n+3, n+4      interval of the active rule (EMPTY, EMPTY if empty)
- *   n+5 .. n+10   rules a, b, c: lo, hi (EMPTY, EMPTY if empty)
- *   n+11          saturated (0/1)
- *   n+12          violation (N)
- *   n+13          virtual energy 1/2 m_f qdv^T qdv (J)
- *   n+14          contour error (m)
- *   n+15, n+16    x, y (m)
- *   n+17          margin (J)
- *   n+18 .. n+20  rules a, b, c empty (0/1)
- *   n+21          active rule index (0 a, 1 b, 2 c)
- *   n+22          detail of an error (det A A^T; margin is in n+17)
- *   n+23 ..       tau_v (nv)
- * Size: 2 n + 21.
+ * The results of one step, written by hf_cable_step (n cables, nv = n - 2: the first n
+ * elements of T and the first nv of tau_v are used).  tau1 ... contour_error are the
+ * controller's outputs after T1 ... Tn, in its port order.  Mirrored member by member by
+ * hfcosim.control._kernel.Outputs; hf_cable_out_field lists the members with their
+ * offsets and sizes so that the mirror is checked against this declaration.
  */
+typedef struct {
+    double T[HF_MAX_CABLES];  /* commanded tensions, N */
+    double tau1, tau2;        /* requested joint torque incl. gravity, N m */
+    double gamma;             /* applied gamma */
+    double gamma_lo, gamma_hi;  /* interval of the active rule (HF_EMPTY, HF_EMPTY if empty) */
+    double gamma_a_lo, gamma_a_hi, gamma_b_lo, gamma_b_hi, gamma_c_lo, gamma_c_hi;
+    double saturated;         /* 1 on a flagged step, else 0 */
+    double tension_violation; /* largest violation of the box, N */
+    double virtual_energy;    /* 1/2 m_f qdv^T qdv, J */
+    double contour_error;     /* signed distance from the circle, m */
+    double x, y;              /* end effector, m */
+    double margin;            /* E_bar - 1/2 V^T M V, J (also on HF_EBAR_BELOW_FIELD) */
+    int rule_empty[3];        /* rules a, b, c: 1 if the interval is empty */
+    int active_rule;          /* 0 a, 1 b, 2 c */
+    double rank_det;          /* det A A^T on HF_RANK_LOST, else 0 */
+    double tau_v[HF_MAX_CABLES];  /* virtual torques */
+} hf_cable_out;
 
-int hf_cable_out_size(int n) { return 2 * n + 21; }
+/* One member of a struct: its name, byte offset and size (for the layout check). */
+typedef struct {
+    const char *name;
+    int offset, size;
+} hf_field;
+
+#define HF_MEMBER(type, m) {#m, (int)offsetof(type, m), (int)sizeof(((type *)0)->m)}
+
+static const hf_field hf_out_fields[] = {
+    HF_MEMBER(hf_cable_out, T), HF_MEMBER(hf_cable_out, tau1), HF_MEMBER(hf_cable_out, tau2),
+    HF_MEMBER(hf_cable_out, gamma), HF_MEMBER(hf_cable_out, gamma_lo),
+    HF_MEMBER(hf_cable_out, gamma_hi), HF_MEMBER(hf_cable_out, gamma_a_lo),
+    HF_MEMBER(hf_cable_out, gamma_a_hi), HF_MEMBER(hf_cable_out, gamma_b_lo),
+    HF_MEMBER(hf_cable_out, gamma_b_hi), HF_MEMBER(hf_cable_out, gamma_c_lo),
+    HF_MEMBER(hf_cable_out, gamma_c_hi), HF_MEMBER(hf_cable_out, saturated),
+    HF_MEMBER(hf_cable_out, tension_violation), HF_MEMBER(hf_cable_out, virtual_energy),
+    HF_MEMBER(hf_cable_out, contour_error), HF_MEMBER(hf_cable_out, x),
+    HF_MEMBER(hf_cable_out, y), HF_MEMBER(hf_cable_out, margin),
+    HF_MEMBER(hf_cable_out, rule_empty), HF_MEMBER(hf_cable_out, active_rule),
+    HF_MEMBER(hf_cable_out, rank_det), HF_MEMBER(hf_cable_out, tau_v),
+};
+
+static const hf_field hf_params_fields[] = {
+    HF_MEMBER(hf_cable_params, m1), HF_MEMBER(hf_cable_params, m2),
+    HF_MEMBER(hf_cable_params, L1), HF_MEMBER(hf_cable_params, L2),
+    HF_MEMBER(hf_cable_params, lc1), HF_MEMBER(hf_cable_params, lc2),
+    HF_MEMBER(hf_cable_params, I1), HF_MEMBER(hf_cable_params, I2),
+    HF_MEMBER(hf_cable_params, gravity), HF_MEMBER(hf_cable_params, centre_x),
+    HF_MEMBER(hf_cable_params, centre_y), HF_MEMBER(hf_cable_params, radius),
+    HF_MEMBER(hf_cable_params, sigma), HF_MEMBER(hf_cable_params, speed),
+    HF_MEMBER(hf_cable_params, normal_gain), HF_MEMBER(hf_cable_params, direction),
+    HF_MEMBER(hf_cable_params, n), HF_MEMBER(hf_cable_params, nv),
+    HF_MEMBER(hf_cable_params, from_body), HF_MEMBER(hf_cable_params, to_body),
+    HF_MEMBER(hf_cable_params, from_x), HF_MEMBER(hf_cable_params, from_y),
+    HF_MEMBER(hf_cable_params, to_x), HF_MEMBER(hf_cable_params, to_y),
+    HF_MEMBER(hf_cable_params, T_min), HF_MEMBER(hf_cable_params, T_max),
+    HF_MEMBER(hf_cable_params, T0), HF_MEMBER(hf_cable_params, r),
+    HF_MEMBER(hf_cable_params, gamma_min), HF_MEMBER(hf_cable_params, gamma_max),
+    HF_MEMBER(hf_cable_params, gamma_nominal), HF_MEMBER(hf_cable_params, rule),
+    HF_MEMBER(hf_cable_params, E_bar), HF_MEMBER(hf_cable_params, mf),
+    HF_MEMBER(hf_cable_params, h), HF_MEMBER(hf_cable_params, midpoint),
+};
+
+/*
+ * Member i of the struct `which` (0: hf_cable_params, 1: hf_cable_out): its name, with
+ * its byte offset and size in *offset and *size; NULL past the last member.
+ */
+const char *hf_cable_field(int which, int i, int *offset, int *size)
+{
+    const hf_field *fields = which == 0 ? hf_params_fields : hf_out_fields;
+    const int count = which == 0 ? (int)(sizeof hf_params_fields / sizeof hf_params_fields[0])
+                                 : (int)(sizeof hf_out_fields / sizeof hf_out_fields[0]);
+    if (i < 0 || i >= count) return 0;
+    *offset = fields[i].offset;
+    *size = fields[i].size;
+    return fields[i].name;
+}
+
+int hf_cable_out_size(void) { return (int)sizeof(hf_cable_out); }
 
 int hf_cable_params_size(void) { return (int)sizeof(hf_cable_params); }
 
 int hf_cable_max_cables(void) { return HF_MAX_CABLES; }
+
+/* The controller's arm terms (TwoLinkArm.terms) and the angles' sines and cosines. */
+typedef struct {
+    double M11, M12, M22, h, g1, g2, x, y, J11, J12, J21, J22, Jd11, Jd12, Jd21, Jd22;
+    double c1, s1, c12, s12;
+} hf_arm_terms;
 
 static void apply(const hf_cable_params *p, const double *qdv, double u1, double u2,
                   const double *uv, double P1, double P2, double Pv, double w1, double w2,
@@ -121,46 +191,50 @@ static int clip(double lo, double hi, double gmin, double gmax, double *olo, dou
     return 0;
 }
 
-int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, double qd2,
-                  const double *qdv, double gamma_pred, double *out)
+
+/* ---- TwoLinkArm.terms ---- */
+static void arm_terms(const hf_cable_params *p, double q1, double q2, double qd1, double qd2,
+                      hf_arm_terms *t)
 {
-    const int n = p->n, nv = p->nv;
-    int i, j;
-    double *T = out, *tau_v;
-    double tG[HF_MAX_CABLES], tR[HF_MAX_CABLES], uv[HF_MAX_CABLES];
-    double TG[HF_MAX_CABLES], tRt[HF_MAX_CABLES], row1[HF_MAX_CABLES], row2[HF_MAX_CABLES];
-
-    if (n < 3 || n > HF_MAX_CABLES || nv != n - 2) return HF_BAD_SIZE;
-    tau_v = out + n + 23;
-    out[n + 22] = 0.0;
-
-    /* ---- TwoLinkArm.terms ---- */
     const double m2 = p->m2, L1 = p->L1, L2 = p->L2, lc2 = p->lc2;
     const double c1 = cos(q1), s1 = sin(q1), c2 = cos(q2), s2 = sin(q2);
     const double c12 = cos(q1 + q2), s12 = sin(q1 + q2);
     const double am = m2 * L1 * lc2;
-    const double M22 = m2 * lc2 * lc2 + p->I2;
-    const double M12 = M22 + am * c2;
-    const double M11 = p->m1 * (p->lc1 * p->lc1) + p->I1 + m2 * L1 * L1 + M22 + 2.0 * am * c2;
-    const double hc = -am * s2;
     const double grav = p->gravity;
-    const double g2 = m2 * lc2 * grav * c12;
-    const double g1 = (p->m1 * p->lc1 + m2 * L1) * grav * c1 + g2;
-    const double x = L1 * c1 + L2 * c12;
-    const double y = L1 * s1 + L2 * s12;
-    const double J12 = -L2 * s12, J22 = L2 * c12;
-    const double J11 = -L1 * s1 + J12, J21 = L1 * c1 + J22;
     const double w12 = qd1 + qd2;
-    const double Jd12 = -L2 * c12 * w12, Jd22 = -L2 * s12 * w12;
-    const double Jd11 = -L1 * c1 * qd1 + Jd12;
-    const double Jd21 = -L1 * s1 * qd1 + Jd22;
 
-    out[n + 15] = x;
-    out[n + 16] = y;
+    t->c1 = c1;
+    t->s1 = s1;
+    t->c12 = c12;
+    t->s12 = s12;
+    t->M22 = m2 * lc2 * lc2 + p->I2;
+    t->M12 = t->M22 + am * c2;
+    t->M11 = p->m1 * (p->lc1 * p->lc1) + p->I1 + m2 * L1 * L1 + t->M22 + 2.0 * am * c2;
+    t->h = -am * s2;
+    t->g2 = m2 * lc2 * grav * c12;
+    t->g1 = (p->m1 * p->lc1 + m2 * L1) * grav * c1 + t->g2;
+    t->x = L1 * c1 + L2 * c12;
+    t->y = L1 * s1 + L2 * s12;
+    t->J12 = -L2 * s12;
+    t->J22 = L2 * c12;
+    t->J11 = -L1 * s1 + t->J12;
+    t->J21 = L1 * c1 + t->J22;
+    t->Jd12 = -L2 * c12 * w12;
+    t->Jd22 = -L2 * s12 * w12;
+    t->Jd11 = -L1 * c1 * qd1 + t->Jd12;
+    t->Jd21 = -L1 * s1 * qd1 + t->Jd22;
+}
 
-    /* ---- CircleField.value_and_jacobian ---- */
+/*
+ * ---- CircleField.value_and_jacobian and CircleField.joint_field ----
+ * V = (V1, V2, Vd1, Vd2): the joint-space field (rad/s) and its time derivative.
+ */
+static int joint_field(const hf_cable_params *p, const hf_arm_terms *t, double qd1, double qd2,
+                       double V[4])
+{
+    const double J11 = t->J11, J12 = t->J12, J21 = t->J21, J22 = t->J22;
     const double vx = J11 * qd1 + J12 * qd2, vy = J21 * qd1 + J22 * qd2;
-    const double ex = x - p->centre_x, ey = y - p->centre_y;
+    const double ex = t->x - p->centre_x, ey = t->y - p->centre_y;
     const double r = sqrt(ex * ex + ey * ey);
     if (r < 1e-9) return HF_FIELD_AT_CENTRE;
     const double nx = ex / r, ny = ey / r;
@@ -186,25 +260,41 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
     const double A21 = v0 * (by * gP * nx + P * b21);
     const double A22 = v0 * (by * gP * ny + P * b22);
 
-    /* ---- CircleField.joint_field ---- */
     const double det = J11 * J22 - J12 * J21;
     if (fabs(det) < 1e-9) return HF_JACOBIAN_SINGULAR;
     const double V1 = (J22 * Vx - J12 * Vy) / det;
     const double V2 = (-J21 * Vx + J11 * Vy) / det;
-    const double rx = A11 * vx + A12 * vy - (Jd11 * V1 + Jd12 * V2);
-    const double ry = A21 * vx + A22 * vy - (Jd21 * V1 + Jd22 * V2);
-    const double Vd1 = (J22 * rx - J12 * ry) / det;
-    const double Vd2 = (-J21 * rx + J11 * ry) / det;
+    const double rx = A11 * vx + A12 * vy - (t->Jd11 * V1 + t->Jd12 * V2);
+    const double ry = A21 * vx + A22 * vy - (t->Jd21 * V1 + t->Jd22 * V2);
+    V[0] = V1;
+    V[1] = V2;
+    V[2] = (J22 * rx - J12 * ry) / det;
+    V[3] = (-J21 * rx + J11 * ry) / det;
+    return HF_OK;
+}
 
-    /* ---- torque_parts ---- */
+/*
+ * ---- CablePVFCController.torque_parts ----
+ * The affine parts tG, tR of the augmented torque (n elements: real joints, then virtual)
+ * with the midpoint sampling correction; *margin = E_bar - 1/2 V^T M V.
+ */
+static int torque_parts(const hf_cable_params *p, const hf_arm_terms *t, const double V[4],
+                        double qd1, double qd2, const double *qdv, double gamma_pred,
+                        double *tG, double *tR, double *margin)
+{
+    const int nv = p->nv;
+    int j;
+    const double M11 = t->M11, M12 = t->M12, M22 = t->M22, hc = t->h;
+    const double V1 = V[0], V2 = V[1], Vd1 = V[2], Vd2 = V[3];
     const double mf = p->mf, E_bar = p->E_bar;
     const double nvmf = (double)nv * mf;
     const double P1 = M11 * V1 + M12 * V2;
     const double P2 = M12 * V1 + M22 * V2;
-    const double margin = E_bar - 0.5 * (V1 * P1 + V2 * P2);
-    out[n + 17] = margin;
-    if (margin <= 0.0) return HF_EBAR_BELOW_FIELD;
-    const double rho = sqrt(2.0 * margin / nvmf);
+    double uv[HF_MAX_CABLES];
+
+    *margin = E_bar - 0.5 * (V1 * P1 + V2 * P2);
+    if (*margin <= 0.0) return HF_EBAR_BELOW_FIELD;
+    const double rho = sqrt(2.0 * *margin / nvmf);
     const double MVd1 = M11 * Vd1 + M12 * Vd2;
     const double MVd2 = M12 * Vd1 + M22 * Vd2;
     const double dK = V1 * MVd1 + V2 * MVd2 + hc * qd2 * V1 * (V1 + V2);
@@ -230,88 +320,106 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
         apply(p, qdv, qd1 + half * a1, qd2 + half * a2, uv, P1, P2, Pv, w1, w2, wv, p1, p2,
               k, tG, tR);
     }
+    return HF_OK;
+}
 
-    /* ---- CableArm.structure_rows ---- */
-    {
-        const double exl = L1 * c1, eyl = L1 * s1;
-        for (i = 0; i < n; ++i) {
-            double pax, pay, d1ax, d1ay, d2ax, d2ay, pbx, pby, d1bx, d1by, d2bx, d2by;
-            double ax = p->from_x[i], ay = p->from_y[i], bxp = p->to_x[i], byp = p->to_y[i];
-            if (p->from_body[i] == 0) {
-                pax = ax;
-                pay = ay;
-                d1ax = d1ay = d2ax = d2ay = 0.0;
-            } else {
-                pax = c1 * ax - s1 * ay;
-                pay = s1 * ax + c1 * ay;
-                d1ax = -pay;
-                d1ay = pax;
-                d2ax = 0.0;
-                d2ay = 0.0;
-            }
-            if (p->to_body[i] == 1) {
-                pbx = c1 * bxp - s1 * byp;
-                pby = s1 * bxp + c1 * byp;
-                d1bx = -pby;
-                d1by = pbx;
-                d2bx = 0.0;
-                d2by = 0.0;
-            } else {
-                double rxx = c12 * bxp - s12 * byp, ryy = s12 * bxp + c12 * byp;
-                pbx = exl + rxx;
-                pby = eyl + ryy;
-                d1bx = -pby;
-                d1by = pbx;
-                d2bx = -ryy;
-                d2by = rxx;
-            }
-            {
-                double dx = pbx - pax, dy = pby - pay;
-                double length = hypot(dx, dy);
-                double ux = dx / length, uy = dy / length;
-                row1[i] = -(ux * (d1bx - d1ax) + uy * (d1by - d1ay));
-                row2[i] = -(ux * (d2bx - d2ax) + uy * (d2by - d2ay));
-            }
+/* ---- CableArm.structure_rows: the two rows of A(q), one element per cable ---- */
+static void structure_rows(const hf_cable_params *p, const hf_arm_terms *t, double *row1,
+                           double *row2)
+{
+    const double c1 = t->c1, s1 = t->s1, c12 = t->c12, s12 = t->s12;
+    const double exl = p->L1 * c1, eyl = p->L1 * s1;
+    int i;
+
+    for (i = 0; i < p->n; ++i) {
+        double pax, pay, d1ax, d1ay, d2ax, d2ay, pbx, pby, d1bx, d1by, d2bx, d2by;
+        double ax = p->from_x[i], ay = p->from_y[i], bxp = p->to_x[i], byp = p->to_y[i];
+        if (p->from_body[i] == 0) {
+            pax = ax;
+            pay = ay;
+            d1ax = d1ay = d2ax = d2ay = 0.0;
+        } else {
+            pax = c1 * ax - s1 * ay;
+            pay = s1 * ax + c1 * ay;
+            d1ax = -pay;
+            d1ay = pax;
+            d2ax = 0.0;
+            d2ay = 0.0;
+        }
+        if (p->to_body[i] == 1) {
+            pbx = c1 * bxp - s1 * byp;
+            pby = s1 * bxp + c1 * byp;
+            d1bx = -pby;
+            d1by = pbx;
+            d2bx = 0.0;
+            d2by = 0.0;
+        } else {
+            double rxx = c12 * bxp - s12 * byp, ryy = s12 * bxp + c12 * byp;
+            pbx = exl + rxx;
+            pby = eyl + ryy;
+            d1bx = -pby;
+            d1by = pbx;
+            d2bx = -ryy;
+            d2by = rxx;
+        }
+        {
+            double dx = pbx - pax, dy = pby - pay;
+            double length = hypot(dx, dy);
+            double ux = dx / length, uy = dy / length;
+            row1[i] = -(ux * (d1bx - d1ax) + uy * (d1by - d1ay));
+            row2[i] = -(ux * (d2bx - d2ax) + uy * (d2by - d2ay));
         }
     }
+}
 
-    /* ---- pinv_rows ---- */
+/*
+ * ---- pinv_rows and the closed-form tensions, affine in gamma ----
+ * T(gamma) = TG + gamma tRt; *det_out = det A A^T when it is zero to rounding.
+ */
+static int affine_tensions(const hf_cable_params *p, const double *row1, const double *row2,
+                           const double *tG, const double *tR, double g1, double g2,
+                           double *TG, double *tRt, double *det_out)
+{
+    const int n = p->n;
+    int i;
     double a11 = 0.0, a12 = 0.0, a22 = 0.0;
+
     for (i = 0; i < n; ++i) {
         a11 += row1[i] * row1[i];
         a12 += row1[i] * row2[i];
         a22 += row2[i] * row2[i];
     }
-    {
-        const double detA = a11 * a22 - a12 * a12;
-        const double tr = a11 + a22;
-        if (!(detA > 1e-18 * (tr * tr))) {
-            out[n + 22] = detA;
-            return HF_RANK_LOST;
-        }
-        const double inv = 1.0 / detA;
-        const double s11 = a22 * inv, sx = -a12 * inv, s22 = a11 * inv;
-
-        /* ---- closed-form tensions, affine in gamma ---- */
-        double e1 = tG[0] + g1, e2 = tG[1] + g2;
-        for (i = 0; i < n; ++i) {
-            e1 -= row1[i] * p->T0[i];
-            e2 -= row2[i] * p->T0[i];
-        }
-        const double y1 = s11 * e1 + sx * e2, y2 = sx * e1 + s22 * e2;
-        const double z1 = s11 * tR[0] + sx * tR[1], z2 = sx * tR[0] + s22 * tR[1];
-        for (i = 0; i < n; ++i) {
-            TG[i] = p->T0[i] + row1[i] * y1 + row2[i] * y2;
-            tRt[i] = row1[i] * z1 + row2[i] * z2;
-        }
+    const double detA = a11 * a22 - a12 * a12;
+    const double tr = a11 + a22;
+    if (!(detA > 1e-18 * (tr * tr))) {
+        *det_out = detA;
+        return HF_RANK_LOST;
     }
+    const double inv = 1.0 / detA;
+    const double s11 = a22 * inv, sx = -a12 * inv, s22 = a11 * inv;
+    double e1 = tG[0] + g1, e2 = tG[1] + g2;
+    for (i = 0; i < n; ++i) {
+        e1 -= row1[i] * p->T0[i];
+        e2 -= row2[i] * p->T0[i];
+    }
+    const double y1 = s11 * e1 + sx * e2, y2 = sx * e1 + s22 * e2;
+    const double z1 = s11 * tR[0] + sx * tR[1], z2 = sx * tR[0] + s22 * tR[1];
+    for (i = 0; i < n; ++i) {
+        TG[i] = p->T0[i] + row1[i] * y1 + row2[i] * y2;
+        tRt[i] = row1[i] * z1 + row2[i] * z2;
+    }
+    return HF_OK;
+}
 
-    /* ---- gamma_intervals ---- */
+/* ---- gamma_intervals: rules a, b, c (lo, hi; ok 0 when empty) ---- */
+static void gamma_intervals(const hf_cable_params *p, const double *TG, const double *tRt,
+                            double lo[3], double hi[3], int ok[3])
+{
     const double gmin = p->gamma_min, gmax = p->gamma_max, rr = p->r;
     double ww = 0.0, wvv = 0.0, vv = 0.0, lo_c = gmin, hi_c = gmax;
-    double lo[3], hi[3];
-    int ok[3];
-    for (i = 0; i < n; ++i) {
+    int i;
+
+    for (i = 0; i < p->n; ++i) {
         const double tg = TG[i], trr = tRt[i], tmin = p->T_min[i], tmax = p->T_max[i];
         const double v = p->T0[i] - tg;
         double a, b;
@@ -357,12 +465,22 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
         hi[1] = hi[0];
     }
     ok[2] = clip(lo_c, hi_c, gmin, gmax, &lo[2], &hi[2]);
+}
 
-    /* ---- choose_gamma / flagged step ---- */
-    const int active = p->rule == HF_RULE_FIXED ? 2 : p->rule - 1;
+/*
+ * ---- choose_gamma, the flagged step and saturate ----
+ * Writes T = TG + gamma tRt (saturated to the box on a flagged step); returns gamma.
+ */
+static double apply_gamma(const hf_cable_params *p, const double *TG, const double *tRt,
+                          const double lo[3], const double hi[3], const int ok[3], int active,
+                          double *T, int *saturated)
+{
+    const int n = p->n;
     const double nominal = p->gamma_nominal;
     double gamma;
-    int saturated = 0;
+    int i;
+
+    *saturated = 0;
     if (p->rule == HF_RULE_FIXED) {
         gamma = nominal;
     } else if (ok[active]) {
@@ -373,20 +491,27 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
         for (i = 0; i < n; ++i) sw += tRt[i] * tRt[i];
         for (i = 0; i < n; ++i) sv += tRt[i] * (p->T0[i] - TG[i]);
         gamma = sw > 0 ? sv / sw : nominal;
-        if (gmin > gamma) gamma = gmin;
-        if (gmax < gamma) gamma = gmax;
-        saturated = 1;
+        if (p->gamma_min > gamma) gamma = p->gamma_min;
+        if (p->gamma_max < gamma) gamma = p->gamma_max;
+        *saturated = 1;
     }
     for (i = 0; i < n; ++i) T[i] = TG[i] + gamma * tRt[i];
-    if (saturated) {
+    if (*saturated) {
         for (i = 0; i < n; ++i) {
             if (T[i] < p->T_min[i]) T[i] = p->T_min[i];
             else if (T[i] > p->T_max[i]) T[i] = p->T_max[i];
         }
     }
-    /* ---- violation ---- */
+    return gamma;
+}
+
+/* ---- violation: the largest one (N); rounding-size ones are put back on the limit ---- */
+static double violation(const hf_cable_params *p, double *T)
+{
     double worst = 0.0;
-    for (i = 0; i < n; ++i) {
+    int i;
+
+    for (i = 0; i < p->n; ++i) {
         const double t = T[i], tmin = p->T_min[i], tmax = p->T_max[i];
         if (t < tmin) {
             if (tmin - t <= HF_ROUNDING_TOLERANCE_N) T[i] = tmin;
@@ -396,28 +521,55 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
             else if (t - tmax > worst) worst = t - tmax;
         }
     }
+    return worst;
+}
 
-    out[n] = tG[0] + gamma * tR[0] + g1;
-    out[n + 1] = tG[1] + gamma * tR[1] + g2;
-    out[n + 2] = gamma;
-    out[n + 3] = lo[active];
-    out[n + 4] = hi[active];
-    for (j = 0; j < 3; ++j) {
-        out[n + 5 + 2 * j] = lo[j];
-        out[n + 6 + 2 * j] = hi[j];
-        out[n + 18 + j] = ok[j] ? 0.0 : 1.0;
-    }
-    out[n + 11] = saturated ? 1.0 : 0.0;
-    out[n + 12] = worst;
-    {
-        double e = 0.0;
-        for (j = 0; j < nv; ++j) e += qdv[j] * qdv[j];
-        out[n + 13] = 0.5 * mf * e;
-    }
-    out[n + 14] = hypot(x - p->centre_x, y - p->centre_y) - p->radius;
-    out[n + 21] = (double)active;
-    for (j = 0; j < nv; ++j) tau_v[j] = tG[2 + j] + gamma * tR[2 + j];
+int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, double qd2,
+                  const double *qdv, double gamma_pred, hf_cable_out *out)
+{
+    const int n = p->n, nv = p->nv;
+    int i, j, status, saturated;
+    hf_arm_terms t;
+    double V[4], tG[HF_MAX_CABLES], tR[HF_MAX_CABLES], TG[HF_MAX_CABLES], tRt[HF_MAX_CABLES];
+    double row1[HF_MAX_CABLES], row2[HF_MAX_CABLES], lo[3], hi[3], gamma, e = 0.0;
+    int ok[3];
+
+    if (n < 3 || n > HF_MAX_CABLES || nv != n - 2) return HF_BAD_SIZE;
+    out->rank_det = 0.0;
+    arm_terms(p, q1, q2, qd1, qd2, &t);
+    out->x = t.x;
+    out->y = t.y;
+    status = joint_field(p, &t, qd1, qd2, V);
+    if (status != HF_OK) return status;
+    status = torque_parts(p, &t, V, qd1, qd2, qdv, gamma_pred, tG, tR, &out->margin);
+    if (status != HF_OK) return status;
+    structure_rows(p, &t, row1, row2);
+    status = affine_tensions(p, row1, row2, tG, tR, t.g1, t.g2, TG, tRt, &out->rank_det);
+    if (status != HF_OK) return status;
+    gamma_intervals(p, TG, tRt, lo, hi, ok);
+
+    const int active = p->rule == HF_RULE_FIXED ? 2 : p->rule - 1;
+    gamma = apply_gamma(p, TG, tRt, lo, hi, ok, active, out->T, &saturated);
+    out->tension_violation = violation(p, out->T);
+    out->tau1 = tG[0] + gamma * tR[0] + t.g1;
+    out->tau2 = tG[1] + gamma * tR[1] + t.g2;
+    out->gamma = gamma;
+    out->gamma_lo = lo[active];
+    out->gamma_hi = hi[active];
+    out->gamma_a_lo = lo[0];
+    out->gamma_a_hi = hi[0];
+    out->gamma_b_lo = lo[1];
+    out->gamma_b_hi = hi[1];
+    out->gamma_c_lo = lo[2];
+    out->gamma_c_hi = hi[2];
+    for (j = 0; j < 3; ++j) out->rule_empty[j] = !ok[j];
+    out->saturated = saturated ? 1.0 : 0.0;
+    for (j = 0; j < nv; ++j) e += qdv[j] * qdv[j];
+    out->virtual_energy = 0.5 * p->mf * e;
+    out->contour_error = hypot(t.x - p->centre_x, t.y - p->centre_y) - p->radius;
+    out->active_rule = active;
+    for (j = 0; j < nv; ++j) out->tau_v[j] = tG[2 + j] + gamma * tR[2 + j];
     for (i = 0; i < n; ++i)
-        if (!isfinite(T[i])) return HF_NONFINITE;
+        if (!isfinite(out->T[i])) return HF_NONFINITE;
     return HF_OK;
 }

@@ -13,6 +13,8 @@ controller's ``output()``) and :meth:`CableKernel.step` (the same dict as
 ``CablePVFCController.step``, for tests).
 """
 
+from __future__ import annotations
+
 import ctypes
 import subprocess
 from pathlib import Path
@@ -35,7 +37,7 @@ _ARR_I = ctypes.c_int * MAX_CABLES
 
 
 class Params(ctypes.Structure):
-    """Mirror of ``hf_cable_params`` in ``_cable_kernel.c`` (same order and types)."""
+    """Mirror of ``hf_cable_params`` in ``_cable_kernel.c`` (checked by :func:`layout_mismatches`)."""
 
     _fields_ = [(name, ctypes.c_double) for name in
                 ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity",
@@ -50,36 +52,117 @@ class Params(ctypes.Structure):
         ("midpoint", ctypes.c_int)]
 
 
+#: Members of :class:`Outputs` that are the controller's outputs after ``T1 ... Tn``, in
+#: port order (one contiguous block of doubles).
+PORT_FIELDS = ("tau1", "tau2", "gamma", "gamma_lo", "gamma_hi", "gamma_a_lo", "gamma_a_hi",
+               "gamma_b_lo", "gamma_b_hi", "gamma_c_lo", "gamma_c_hi", "saturated",
+               "tension_violation", "virtual_energy", "contour_error")
+
+
+class Outputs(ctypes.Structure):
+    """Mirror of ``hf_cable_out`` in ``_cable_kernel.c``: the results of one step.
+
+    ``T`` (N, first n used), then :data:`PORT_FIELDS`; ``x``, ``y`` (m) end effector;
+    ``margin`` (J) ``E_bar - 1/2 V^T M V``; ``rule_empty`` (rules a, b, c: 1 if empty);
+    ``active_rule`` (0 a, 1 b, 2 c); ``rank_det`` (det A A^T when A lost rank);
+    ``tau_v`` (first n - 2 used).  Checked by :func:`layout_mismatches`.
+    """
+
+    _fields_ = ([("T", _ARR_D)] + [(name, ctypes.c_double) for name in PORT_FIELDS] + [
+        ("x", ctypes.c_double), ("y", ctypes.c_double), ("margin", ctypes.c_double),
+        ("rule_empty", ctypes.c_int * 3), ("active_rule", ctypes.c_int),
+        ("rank_det", ctypes.c_double), ("tau_v", _ARR_D)])
+
+
+def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:
+    """(name, offset, size) of every member of a ctypes mirror, in declaration order."""
+    return [(name, getattr(structure, name).offset, getattr(structure, name).size)
+            for name, _ in structure._fields_]
+
+
+def c_layout(lib: ctypes.CDLL, which: int) -> list[tuple[str, int, int]]:
+    """(name, offset, size) of every member of ``hf_cable_params`` (``which = 0``) or
+    ``hf_cable_out`` (1), as the compiled kernel declares them."""
+    offset, size = ctypes.c_int(), ctypes.c_int()
+    members = []
+    while True:
+        name = lib.hf_cable_field(which, len(members), ctypes.byref(offset), ctypes.byref(size))
+        if name is None:
+            return members
+        members.append((name.decode(), offset.value, size.value))
+
+
+def layout_mismatches(lib: ctypes.CDLL, params: type[ctypes.Structure] = Params,
+                      outputs: type[ctypes.Structure] = Outputs) -> list[str]:
+    """Where the ctypes mirrors differ from the structs of the compiled kernel ([] if nowhere).
+
+    Compares every member's name, byte offset and size, the struct sizes and
+    :data:`MAX_CABLES`.
+    """
+    problems = []
+    if lib.hf_cable_max_cables() != MAX_CABLES:
+        problems.append(f"HF_MAX_CABLES = {lib.hf_cable_max_cables()}, MAX_CABLES = {MAX_CABLES}")
+    for which, mirror, size in ((0, params, lib.hf_cable_params_size()),
+                                (1, outputs, lib.hf_cable_out_size())):
+        c_members, py_members = c_layout(lib, which), _mirror(mirror)
+        if ctypes.sizeof(mirror) != size:
+            problems.append(f"{mirror.__name__}: {ctypes.sizeof(mirror)} bytes, C: {size}")
+        for k in range(max(len(c_members), len(py_members))):
+            c = c_members[k] if k < len(c_members) else None
+            py = py_members[k] if k < len(py_members) else None
+            if c != py:
+                problems.append(f"{mirror.__name__} member {k}: (name, offset, size) = {py}, "
+                                f"C: {c}")
+    return problems
+
+
 _LIBRARY = None
 _TRIED = False
 
 
-def _build():
-    from ..fmu.build import cache_dir
-    try:
-        target = compiler.cached_library("cable_kernel", [SOURCE], cache_dir().parent / "kernels",
-                                         timeout=300)
-    except CompilerNotFoundError:  # fall back to the Python step
-        return None
-    if target is None:
-        return None
-    lib = ctypes.CDLL(str(target))
+def _open(path: Path) -> ctypes.CDLL:
+    """Load the compiled kernel and declare its functions."""
+    lib = ctypes.CDLL(str(path))
     lib.hf_cable_step.restype = ctypes.c_int
     lib.hf_cable_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                   ctypes.c_double, ctypes.c_double, ctypes.c_void_p,
                                   ctypes.c_double, ctypes.c_void_p]
-    for name in ("hf_cable_params_size", "hf_cable_max_cables"):
+    for name in ("hf_cable_params_size", "hf_cable_out_size", "hf_cable_max_cables"):
         getattr(lib, name).restype = ctypes.c_int
         getattr(lib, name).argtypes = []
-    lib.hf_cable_out_size.restype = ctypes.c_int
-    lib.hf_cable_out_size.argtypes = [ctypes.c_int]
-    if (lib.hf_cable_params_size() != ctypes.sizeof(Params)
-            or lib.hf_cable_max_cables() != MAX_CABLES):
+    lib.hf_cable_field.restype = ctypes.c_char_p
+    lib.hf_cable_field.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_int),
+                                   ctypes.POINTER(ctypes.c_int)]
+    return lib
+
+
+def compile_library() -> ctypes.CDLL | None:
+    """Compile (or find in the cache) and load the kernel, without the layout check.
+
+    Returns ``None`` when the compiler rejects the source.
+
+    Raises
+    ------
+    CompilerNotFoundError
+        Without a C compiler.
+    """
+    from ..fmu.build import cache_dir
+    target = compiler.cached_library("cable_kernel", [SOURCE], cache_dir().parent / "kernels",
+                                     timeout=300)
+    return None if target is None else _open(target)
+
+
+def _build() -> ctypes.CDLL | None:
+    try:
+        lib = compile_library()
+    except CompilerNotFoundError:  # fall back to the Python step
+        return None
+    if lib is None or layout_mismatches(lib):
         return None
     return lib
 
 
-def load():
+def load() -> ctypes.CDLL | None:
     """The compiled kernel library (ctypes), or ``None`` when it cannot be built."""
     global _LIBRARY, _TRIED
     if not _TRIED:
@@ -102,16 +185,28 @@ class CableKernel:
     lib : ctypes.CDLL
         From :func:`load`.
 
+    Attributes
+    ----------
+    out : Outputs
+        The results of the last :meth:`call`.
+    tensions, ports, tau_v : numpy.ndarray
+        Views of ``out``: the n tensions (N), the :data:`PORT_FIELDS` block (the
+        controller's outputs after the tensions) and the n - 2 virtual torques.
+
     Raises
     ------
     ValueError
-        More cables than the kernel holds (:data:`MAX_CABLES`).
+        More cables than the kernel holds (:data:`MAX_CABLES`), or controller outputs
+        that are not ``T1 ... Tn`` followed by :data:`PORT_FIELDS`.
     """
 
-    def __init__(self, ctrl, lib):
+    def __init__(self, ctrl, lib: ctypes.CDLL) -> None:
         n, nv = ctrl.n, ctrl.nv
         if not 3 <= n <= MAX_CABLES:
             raise ValueError(f"the C kernel holds 3 to {MAX_CABLES} cables, got {n}")
+        if list(ctrl.outputs[n:]) != list(PORT_FIELDS):
+            raise ValueError(f"controller outputs after the tensions are {ctrl.outputs[n:]}, "
+                             f"the kernel writes {list(PORT_FIELDS)}")
         m, f, lim = ctrl.model, ctrl.field, ctrl.limits
         p = Params()
         for name in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity"):
@@ -132,19 +227,24 @@ class CableKernel:
         p.midpoint = 1 if ctrl.sampling_correction == "midpoint" else 0
         self.ctrl, self.lib, self.params = ctrl, lib, p
         self.n, self.nv = n, nv
-        self.out = np.zeros(lib.hf_cable_out_size(n))
+        out = Outputs()
+        self.out = out
+        self.tensions = np.ctypeslib.as_array(out.T)[:n]
+        block = ctypes.c_double * len(PORT_FIELDS)
+        self.ports = np.ctypeslib.as_array(block.from_buffer(out, Outputs.tau1.offset))
+        self.tau_v = np.ctypeslib.as_array(out.tau_v)[:nv]
         self.qdv = np.zeros(max(nv, 1))
         self._fn = lib.hf_cable_step
         self._p = ctypes.addressof(p)
-        self._out_p = self.out.ctypes.data
+        self._out_p = ctypes.addressof(out)
         self._qdv_p = self.qdv.ctypes.data
 
-    def call(self, q1, q2, qd1, qd2, qdv, gamma_pred):
-        """Run one step into :attr:`out` (layout in ``_cable_kernel.c``); the status code."""
+    def call(self, q1: float, q2: float, qd1: float, qd2: float, qdv, gamma_pred: float) -> int:
+        """Run one step into :attr:`out`; the status code (0: OK)."""
         self.qdv[:self.nv] = qdv
         return self._fn(self._p, q1, q2, qd1, qd2, self._qdv_p, gamma_pred, self._out_p)
 
-    def raise_for(self, status, q1, q2, t=None):
+    def raise_for(self, status: int, q1: float, q2: float, t: float | None = None) -> None:
         """Raise the exception the Python path raises for a nonzero status."""
         c = self.ctrl
         where = f"at q = ({q1:.4f}, {q2:.4f}) rad"
@@ -154,29 +254,37 @@ class CableKernel:
         if status == JACOBIAN_SINGULAR:
             raise SimulationError(f"component {c.name!r}: arm Jacobian singular {where}")
         if status == EBAR_BELOW_FIELD:
-            margin = float(self.out[self.n + 17])
+            margin = self.out.margin
             raise ConfigError(f"E_bar = {c.E_bar} J is below the field's kinetic energy "
                               f"1/2 V^T M V = {c.E_bar - margin:.6g} J {where}: raise E_bar",
                               file=c._file, key=f"components.{c.name}.E_bar")
         if status == RANK_LOST:
-            det = float(self.out[self.n + 22])
+            det = self.out.rank_det
             raise SimulationError(f"component {c.name!r}: structure matrix A(q) lost rank "
                                   f"(det A A^T = {det:.3g}) {where}")
         if status == NONFINITE:
             raise SimulationError(f"component {c.name!r}: non-finite tension at t = {t:g} s")
         raise SimulationError(f"component {c.name!r}: C kernel status {status}")
 
-    def step(self, q1, q2, qd1, qd2, qdv, gamma_pred=None):
+    def intervals(self) -> dict[str, tuple[float, float] | None]:
+        """The gamma interval of each rule ("a", "b", "c") of the last step, ``None`` if empty."""
+        o = self.out
+        empty = o.rule_empty
+        return {"a": None if empty[0] else (o.gamma_a_lo, o.gamma_a_hi),
+                "b": None if empty[1] else (o.gamma_b_lo, o.gamma_b_hi),
+                "c": None if empty[2] else (o.gamma_c_lo, o.gamma_c_hi)}
+
+    def step(self, q1: float, q2: float, qd1: float, qd2: float, qdv,
+             gamma_pred: float | None = None) -> dict:
         """Same result as ``CablePVFCController.step`` (a dict), computed by the C kernel."""
         c = self.ctrl
         gp = c.gamma_nominal if gamma_pred is None else gamma_pred
         status = self.call(q1, q2, qd1, qd2, qdv, gp)
         if status not in (OK, NONFINITE):
             self.raise_for(status, q1, q2)
-        n, o = self.n, self.out.tolist()
-        intervals = {key: (None if o[n + 18 + j] else (o[n + 5 + 2 * j], o[n + 6 + 2 * j]))
-                     for j, key in enumerate("abc")}
-        return {"T": o[:n], "tau": (o[n], o[n + 1]), "tau_v": o[n + 23:n + 23 + self.nv],
-                "gamma": o[n + 2], "intervals": intervals,
-                "interval": intervals["abc"[int(o[n + 21])]], "saturated": bool(o[n + 11]),
-                "violation": o[n + 12], "x": o[n + 15], "y": o[n + 16], "margin": o[n + 17]}
+        o = self.out
+        intervals = self.intervals()
+        return {"T": self.tensions.tolist(), "tau": (o.tau1, o.tau2),
+                "tau_v": self.tau_v.tolist(), "gamma": o.gamma, "intervals": intervals,
+                "interval": intervals["abc"[o.active_rule]], "saturated": bool(o.saturated),
+                "violation": o.tension_violation, "x": o.x, "y": o.y, "margin": o.margin}

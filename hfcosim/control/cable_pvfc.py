@@ -496,15 +496,17 @@ class CablePVFCController(Component):
             k.raise_for(status, q1, q2, t)
         n = self.n
         o = k.out
-        self.y[:n + 15] = o[:n + 15]
-        v = o[n:n + 23 + self.nv].tolist()
-        self._tauv = v[23:]
-        self._gamma = v[2]
+        y = self.y
+        y[:n] = k.tensions
+        y[n:] = k.ports
+        self._tauv = k.tau_v.tolist()
+        gamma = o.gamma
+        self._gamma = gamma
         if self.t0_intervals is None:
-            self.t0_intervals = {key: (None if v[18 + j] else [v[5 + 2 * j], v[6 + 2 * j]])
-                                 for j, key in enumerate("abc")}
-        self._account({"violation": v[12], "saturated": v[11] != 0.0, "gamma": v[2],
-                       "margin": v[17]})
+            self.t0_intervals = {key: (None if v is None else [v[0], v[1]])
+                                 for key, v in k.intervals().items()}
+        self._account({"violation": o.tension_violation, "saturated": o.saturated != 0.0,
+                       "gamma": gamma, "margin": o.margin})
 
     def _account(self, s):
         self.steps += 1
