@@ -2,6 +2,7 @@
 #include <math.h>
 
 #include "model.h"
+#include "twolink_model.h"
 
 /* Default routing: hfcosim.models.cables.DEFAULT_ROUTING (see README.md). */
 static const double defaultRouting[NCABLES][ROUTING_COLUMNS] = {
@@ -17,21 +18,7 @@ void setStartValues(ModelInstance *comp)
 {
     int i, j;
 
-    M(arm.m1) = 1.0;
-    M(arm.m2) = 1.0;
-    M(arm.L1) = 1.0;
-    M(arm.L2) = 1.0;
-    M(arm.lc1) = 0.5;
-    M(arm.lc2) = 0.5;
-    M(arm.I1) = 1.0 / 12.0;
-    M(arm.I2) = 1.0 / 12.0;
-    M(arm.gravity) = 0.0;
-    M(arm.damping) = 0.0;
-    M(integrator_step) = 1e-4;
-    M(q1_0) = 0.0;
-    M(q2_0) = 0.0;
-    M(qd1_0) = 0.0;
-    M(qd2_0) = 0.0;
+    twolinkSetStartValues(comp);
     M(tension_0) = 0.0;
     for (i = 0; i < NCABLES; i++) {
         M(lag[i]) = 0.0;
@@ -40,8 +27,6 @@ void setStartValues(ModelInstance *comp)
             M(routing[i][j]) = defaultRouting[i][j];
         }
     }
-    M(fx) = 0.0;
-    M(fy) = 0.0;
 }
 
 /*
@@ -103,24 +88,11 @@ static int isBody(double value)
 
 static fmi2Status checkParameters(ModelInstance *comp)
 {
-    const TwoLinkParameters *p = &M(arm);
     const double q[2] = {M(q1_0), M(q2_0)};
     double dl[2];
     int i;
 
-    if (!(p->m1 > 0.0 && p->m2 > 0.0 && p->L1 > 0.0 && p->L2 > 0.0)) {
-        logError(comp, "m1, m2 (kg), L1, L2 (m) must be > 0, got %g, %g, %g, %g", p->m1, p->m2,
-                 p->L1, p->L2);
-        return fmi2Error;
-    }
-    if (!(p->I1 >= 0.0 && p->I2 >= 0.0 && p->damping >= 0.0)) {
-        logError(comp, "I1, I2 (kg m^2) and damping (N m s/rad) must be >= 0, got %g, %g, %g",
-                 p->I1, p->I2, p->damping);
-        return fmi2Error;
-    }
-    if (!(p->m1 * p->lc1 * p->lc1 + p->I1 > 0.0 && p->m2 * p->lc2 * p->lc2 + p->I2 > 0.0)) {
-        logError(comp, "each link needs inertia about its joint: m1 lc1^2 + I1 and "
-                 "m2 lc2^2 + I2 must be > 0");
+    if (twolinkCheckParameters(comp) != fmi2OK) {
         return fmi2Error;
     }
     if (!(M(tension_0) >= 0.0)) {
@@ -150,32 +122,22 @@ static fmi2Status checkParameters(ModelInstance *comp)
 
 fmi2Status calculateValues(ModelInstance *comp)
 {
-    double position[2], J[2][2], dl[2];
-    const double *q = &comp->x[state_q1], *qd = &comp->x[state_qd1];
+    double dl[2];
     int i;
 
     if (comp->state == modelInitializationMode) {
         if (checkParameters(comp) != fmi2OK) {
             return fmi2Error;
         }
-        comp->x[state_q1] = M(q1_0);
-        comp->x[state_q2] = M(q2_0);
-        comp->x[state_qd1] = M(qd1_0);
-        comp->x[state_qd2] = M(qd2_0);
+        twolinkInitializeStates(comp);
         for (i = 0; i < NCABLES; i++) {
             comp->x[state_Ta1 + i] = M(tension_0);
         }
     }
-    twolink_forward_kinematics(&M(arm), q, position);
-    M(x) = position[0];
-    M(y) = position[1];
-    twolink_jacobian(&M(arm), q, J);
-    M(xd) = J[0][0] * qd[0] + J[0][1] * qd[1];
-    M(yd) = J[1][0] * qd[0] + J[1][1] * qd[1];
+    twolinkCalculateOutputs(comp);
     for (i = 0; i < NCABLES; i++) {
-        M(length[i]) = cableLength(comp, q, i, dl);
+        M(length[i]) = cableLength(comp, &comp->x[state_q1], i, dl);
     }
-    M(kinetic_energy) = twolink_kinetic_energy(&M(arm), q, qd);
     getDerivatives(comp, comp->x, M(derivatives));
     return fmi2OK;
 }
@@ -201,6 +163,9 @@ void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[]
 
 fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value)
 {
+    if (twolinkGetReal(comp, vr, value)) {
+        return fmi2OK;
+    }
     if (vr >= vr_lag1 && vr <= vr_lag6) {
         *value = M(lag[vr - vr_lag1]);
         return fmi2OK;
@@ -227,33 +192,7 @@ fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value
         return fmi2OK;
     }
     switch (vr) {
-    case vr_m1:              *value = M(arm.m1); break;
-    case vr_m2:              *value = M(arm.m2); break;
-    case vr_L1:              *value = M(arm.L1); break;
-    case vr_L2:              *value = M(arm.L2); break;
-    case vr_lc1:             *value = M(arm.lc1); break;
-    case vr_lc2:             *value = M(arm.lc2); break;
-    case vr_I1:              *value = M(arm.I1); break;
-    case vr_I2:              *value = M(arm.I2); break;
-    case vr_gravity:         *value = M(arm.gravity); break;
-    case vr_damping:         *value = M(arm.damping); break;
-    case vr_integrator_step: *value = M(integrator_step); break;
-    case vr_q1_0:            *value = M(q1_0); break;
-    case vr_q2_0:            *value = M(q2_0); break;
-    case vr_qd1_0:           *value = M(qd1_0); break;
-    case vr_qd2_0:           *value = M(qd2_0); break;
     case vr_tension_0:       *value = M(tension_0); break;
-    case vr_fx:              *value = M(fx); break;
-    case vr_fy:              *value = M(fy); break;
-    case vr_q1:              *value = comp->x[state_q1]; break;
-    case vr_q2:              *value = comp->x[state_q2]; break;
-    case vr_qd1:             *value = comp->x[state_qd1]; break;
-    case vr_qd2:             *value = comp->x[state_qd2]; break;
-    case vr_x:               *value = M(x); break;
-    case vr_y:               *value = M(y); break;
-    case vr_xd:              *value = M(xd); break;
-    case vr_yd:              *value = M(yd); break;
-    case vr_kinetic_energy:  *value = M(kinetic_energy); break;
     default:
         logError(comp, "getReal: unhandled value reference %u", (unsigned)vr);
         return fmi2Error;
@@ -263,6 +202,9 @@ fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value
 
 fmi2Status setReal(ModelInstance *comp, ValueReference vr, fmi2Real value)
 {
+    if (twolinkSetReal(comp, vr, value)) {
+        return fmi2OK;
+    }
     if (vr >= vr_lag1 && vr <= vr_lag6) {
         M(lag[vr - vr_lag1]) = value;
         return fmi2OK;
@@ -277,24 +219,7 @@ fmi2Status setReal(ModelInstance *comp, ValueReference vr, fmi2Real value)
         return fmi2OK;
     }
     switch (vr) {
-    case vr_m1:              M(arm.m1) = value; break;
-    case vr_m2:              M(arm.m2) = value; break;
-    case vr_L1:              M(arm.L1) = value; break;
-    case vr_L2:              M(arm.L2) = value; break;
-    case vr_lc1:             M(arm.lc1) = value; break;
-    case vr_lc2:             M(arm.lc2) = value; break;
-    case vr_I1:              M(arm.I1) = value; break;
-    case vr_I2:              M(arm.I2) = value; break;
-    case vr_gravity:         M(arm.gravity) = value; break;
-    case vr_damping:         M(arm.damping) = value; break;
-    case vr_integrator_step: M(integrator_step) = value; break;
-    case vr_q1_0:            M(q1_0) = value; break;
-    case vr_q2_0:            M(q2_0) = value; break;
-    case vr_qd1_0:           M(qd1_0) = value; break;
-    case vr_qd2_0:           M(qd2_0) = value; break;
     case vr_tension_0:       M(tension_0) = value; break;
-    case vr_fx:              M(fx) = value; break;
-    case vr_fy:              M(fy) = value; break;
     default:
         logError(comp, "setReal: value reference %u is not settable", (unsigned)vr);
         return fmi2Error;
