@@ -20,6 +20,8 @@ those of :class:`hfcosim.control.cable_pvfc.CablePVFCController` that apply (no 
 ``virtual_energy`` is 0 (no virtual storage), so the same energy monitor can be wired.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -29,6 +31,13 @@ from ..cosim.component import Component
 from .cable_pvfc import CABLE_FIELDS, FIELD_FIELDS, cable_setup_from_config
 from .common import MODEL_FIELDS, field_at_state
 from .tension import closed_form, qp_tensions, saturate, violation
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
+from ..models.cables import CableArm
+from .tension import TensionLimits
+from .velocity_field import CircleField
 
 __all__ = ["CableComputedTorqueController"]
 
@@ -70,7 +79,8 @@ class CableComputedTorqueController(Component):
         **MODEL_FIELDS,
     }
 
-    def __init__(self, name, model, cables, limits, field, Kv=10.0, distribution="qp"):
+    def __init__(self, name: str, model: TwoLinkArm, cables: CableArm, limits: TensionLimits,
+                 field: CircleField, Kv: float = 10.0, distribution: str = "qp") -> None:
         n = cables.n
         self.n = n
         inputs = ["q1", "q2", "qd1", "qd2"]
@@ -87,22 +97,22 @@ class CableComputedTorqueController(Component):
         self.stateful = False
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         cable_setup_from_config(cfg, f"components.{name}", file)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CableComputedTorqueController:
         model, cables, limits, field = cable_setup_from_config(
             cfg, f"components.{name}", context.file, check_path=False)
         return cls(name, model, cables, limits, field, cfg["Kv"], cfg["distribution"])
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.max_violation = 0.0
         self.saturated_steps = 0
         self.max_torque_error = 0.0
         self.steps = 0
 
-    def torque(self, q1, q2, qd1, qd2):
+    def torque(self, q1: float, q2: float, qd1: float, qd2: float) -> tuple[float, float, float, float]:
         """Requested joint torque (N m) and the end effector (m): ``(tau1, tau2, x, y)``."""
         terms, (V1, V2, Vd1, Vd2) = field_at_state(self.name, self.model, self.field,
                                                    q1, q2, qd1, qd2)
@@ -115,7 +125,7 @@ class CableComputedTorqueController(Component):
         tau2 = M12 * a1 + M22 * a2 - h * qd1 * qd1 + g2
         return tau1, tau2, x, y
 
-    def step(self, q1, q2, qd1, qd2):
+    def step(self, q1: float, q2: float, qd1: float, qd2: float) -> dict[str, Any]:
         """Tensions at one state: dict with ``T``, ``tau``, ``saturated``, ``violation``,
         ``torque_error``, ``x``, ``y``."""
         tau1, tau2, x, y = self.torque(q1, q2, qd1, qd2)
@@ -137,7 +147,7 @@ class CableComputedTorqueController(Component):
         return {"T": T, "tau": (tau1, tau2), "saturated": saturated, "violation": viol,
                 "torque_error": math.hypot(e1, e2), "x": x, "y": y}
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         s = self.step(*self.u.tolist())
         n = self.n
         y = self.y
@@ -153,7 +163,7 @@ class CableComputedTorqueController(Component):
         self.saturated_steps += s["saturated"]
         self.max_torque_error = max(self.max_torque_error, s["torque_error"])
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not getattr(self, "steps", 0):
             return {}
         return {"max_tension_violation_N": self.max_violation,

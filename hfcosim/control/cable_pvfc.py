@@ -45,6 +45,8 @@ Sampling: the torque is held over the control period h.  As in
 The virtual coordinates are integrated exactly under the held ``tau_v``.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -56,6 +58,11 @@ from ..models.cables import CableArm, CableRouting, circle_path
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .tension import RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows, saturate, violation
 from .velocity_field import CircleField
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
 
 __all__ = ["CablePVFCController", "FIELD_FIELDS", "CABLE_FIELDS", "field_from_config",
            "cable_setup_from_config", "EMPTY", "KERNELS"]
@@ -90,7 +97,7 @@ CABLE_FIELDS = {
 }
 
 
-def field_from_config(cfg):
+def field_from_config(cfg: dict[str, Any]) -> CircleField:
     """The :class:`CircleField` of a config table with :data:`FIELD_FIELDS`."""
     return CircleField(cfg["centre"], cfg["radius"], cfg["sigma"], cfg["speed"],
                        cfg["normal_gain"], cfg["direction"])
@@ -109,7 +116,9 @@ def _limits(cfg, n, where, file):
                          key=f"{where}.tension", file=file)
 
 
-def cable_setup_from_config(cfg, where, file=None, check_path=True):
+def cable_setup_from_config(
+        cfg: dict[str, Any], where: str, file: str | None = None,
+        check_path: bool = True) -> tuple[TwoLinkArm, CableArm, TensionLimits, CircleField]:
     """Model, cable model and limits of a cable controller config, checked.
 
     Checks, each a ConfigError naming the key: the arm model; the routing rows; the
@@ -214,9 +223,11 @@ class CablePVFCController(Component):
         **MODEL_FIELDS,
     }
 
-    def __init__(self, name, model, cables, limits, field, virtual_inertia, E_bar, gamma=1.0,
-                 gamma_rule="c", gamma_min=0.0, gamma_max=100.0, virtual_speed0=None,
-                 sampling_correction="midpoint", file=None, kernel="auto"):
+    def __init__(self, name: str, model: TwoLinkArm, cables: CableArm, limits: TensionLimits,
+                 field: CircleField, virtual_inertia: float, E_bar: float, gamma: float = 1.0,
+                 gamma_rule: str = "c", gamma_min: float = 0.0, gamma_max: float = 100.0,
+                 virtual_speed0: float | None = None, sampling_correction: str = "midpoint",
+                 file: str | None = None, kernel: str = "auto") -> None:
         n = cables.n
         self.n = n
         self.nv = n - 2
@@ -258,7 +269,7 @@ class CablePVFCController(Component):
     # -- config ------------------------------------------------------------------
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         where = f"components.{name}"
         model, cables, limits, field = cable_setup_from_config(cfg, where, file)
         if not cfg["gamma_min"] <= cfg["gamma"] <= cfg["gamma_max"]:
@@ -280,7 +291,7 @@ class CablePVFCController(Component):
                               f"E_bar > {worst:.6g} J", file=file, key=f"{where}.E_bar")
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CablePVFCController:
         where = f"components.{name}"
         model, cables, limits, field = cable_setup_from_config(cfg, where, context.file,
                                                                check_path=False)
@@ -291,7 +302,7 @@ class CablePVFCController(Component):
 
     # -- life cycle ----------------------------------------------------------------
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.h = h
         self.qdv = None             # virtual velocities, set at the first output
         self._tauv = [0.0] * self.nv
@@ -333,7 +344,8 @@ class CablePVFCController(Component):
 
     # -- the law -------------------------------------------------------------------
 
-    def torque_parts(self, q1, q2, qd1, qd2, qdv, gamma_pred=None):
+    def torque_parts(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+                     gamma_pred: float | None = None) -> dict[str, Any]:
         """The affine parts of the PVFC torque at one augmented state.
 
         Parameters
@@ -403,7 +415,8 @@ class CablePVFCController(Component):
             tG, tR = apply(qd1 + half * a1, qd2 + half * a2, uv)
         return {"tau_G": tG, "tau_R": tR, "g": (g1, g2), "x": x, "y": y, "margin": margin}
 
-    def step(self, q1, q2, qd1, qd2, qdv, gamma_pred=None):
+    def step(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+             gamma_pred: float | None = None) -> dict[str, Any]:
         """Tensions and gamma at one augmented state (no side effects on the run state).
 
         Returns
@@ -456,7 +469,7 @@ class CablePVFCController(Component):
                 "intervals": intervals, "interval": interval, "saturated": saturated,
                 "violation": viol, "x": parts["x"], "y": parts["y"], "margin": parts["margin"]}
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         q1, q2, qd1, qd2 = self.u.tolist()
         if self.qdv is None:
             self._init_virtual(q1, q2, qd1, qd2)
@@ -524,12 +537,12 @@ class CablePVFCController(Component):
         if s["margin"] < self.min_margin:
             self.min_margin = s["margin"]
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         inv = h / self.mf
         self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv)]
         self._gamma_prev = self._gamma
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not getattr(self, "steps", 0):
             return {}
         nominal = self.gamma_nominal
@@ -552,16 +565,16 @@ class CablePVFCController(Component):
 
     # -- helpers for tests and the benchmark ------------------------------------------
 
-    def structure(self, q):
+    def structure(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """A(q) of the controller's cable model, shape (2, n)."""
         return self.cables.structure_matrix(q)
 
-    def prepare(self, h):
+    def prepare(self, h: float) -> CablePVFCController:
         """Ready the controller for :meth:`step` calls outside a run (benchmarks, tests)."""
         self.setup(0.0, h)
         return self
 
     @staticmethod
-    def ball_condition(T, limits):
+    def ball_condition(T: Sequence[float], limits: TensionLimits) -> float:
         """``||T - T0|| - r`` (<= 0 inside the ball of 5.3.10), N."""
         return float(np.linalg.norm(np.asarray(T) - np.asarray(limits.T0)) - limits.r)

@@ -1,8 +1,15 @@
 """Pieces shared by the arm controllers: the controller's own model and gain checks."""
 
+from __future__ import annotations
+
 from ..config import Field
 from ..errors import ConfigError, SimulationError
 from ..models import TwoLinkArm
+from collections.abc import Sequence
+from typing import Any
+
+from ..models.twolink import ArmTerms
+from .velocity_field import CircleField
 
 __all__ = ["MODEL_FIELDS", "model_from_config", "diagonal_gain", "field_at_state",
            "impedance_torque"]
@@ -16,7 +23,7 @@ MODEL_FIELDS = {
 }
 
 
-def model_from_config(cfg, where, file=None):
+def model_from_config(cfg: dict[str, Any], where: str, file: str | None = None) -> TwoLinkArm:
     """The controller's TwoLinkArm estimate from ``model``, ``mass_scale`` and ``com_scale``.
 
     Raises
@@ -36,7 +43,7 @@ def model_from_config(cfg, where, file=None):
     return model.scaled(cfg["mass_scale"], cfg["com_scale"])
 
 
-def diagonal_gain(doc):
+def diagonal_gain(doc: str) -> Field:
     """Field of a diagonal gain matrix given by its 2 diagonal elements, each > 0.
 
     A diagonal matrix is positive definite exactly when every element is > 0, so the
@@ -45,7 +52,8 @@ def diagonal_gain(doc):
     return Field("vector", length=2, gt=0.0, doc=f"{doc}; diagonal, positive definite")
 
 
-def field_at_state(name, model, field, q1, q2, qd1, qd2):
+def field_at_state(name: str, model: TwoLinkArm, field: CircleField, q1: float, q2: float, qd1: float,
+                   qd2: float) -> tuple[ArmTerms, tuple[float, float, float, float]]:
     """The model's terms and the joint-space velocity field at one measured state.
 
     Parameters
@@ -79,8 +87,10 @@ def field_at_state(name, model, field, q1, q2, qd1, qd2):
     return t, V
 
 
-def impedance_torque(name, terms, q1, q2, qd1, qd2, vx, vy, ex, ey, fx, fy, Md, Dd,
-                     fcx=0.0, fcy=0.0):
+def impedance_torque(name: str, terms: ArmTerms, q1: float, q2: float, qd1: float, qd2: float,
+                     vx: float, vy: float, ex: float, ey: float, fx: float, fy: float,
+                     Md: Sequence[float], Dd: Sequence[float], fcx: float = 0.0,
+                     fcy: float = 0.0) -> tuple[float, float]:
     """Model-based impedance torque (eq. 2.4.2; with ``fc`` the PRIC form 4.4.1), N m.
 
     Computes ``tau = M J^-1 {Md^-1 (-Dd xdot - e + fe + fc) - Jdot qd} + C qd + g - J^T fe``

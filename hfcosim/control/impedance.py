@@ -14,11 +14,18 @@ acceleration offset of x = J qd is ``Jdot qd``, used here.)  M, C, g, J are the
 controller's own estimates (:class:`hfcosim.models.TwoLinkArm`), never the plant's.
 """
 
+from __future__ import annotations
+
 import math
 
 from ..cosim.component import Component
 from ..errors import SimulationError
 from .common import MODEL_FIELDS, diagonal_gain, impedance_torque, model_from_config
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
 
 __all__ = ["ImpedanceController"]
 
@@ -48,7 +55,8 @@ class ImpedanceController(Component):
         **MODEL_FIELDS,
     }
 
-    def __init__(self, name, model, Md, Dd, Kd):
+    def __init__(self, name: str, model: TwoLinkArm, Md: Sequence[float], Dd: Sequence[float],
+                 Kd: Sequence[float]) -> None:
         super().__init__(name, ["q1", "q2", "qd1", "qd2", "fx", "fy", "xc", "yc"],
                          ["tau1", "tau2"])
         self.model = model
@@ -56,15 +64,16 @@ class ImpedanceController(Component):
         self.stateful = False
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         model_from_config(cfg, f"components.{name}", file)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ImpedanceController:
         model = model_from_config(cfg, f"components.{name}", context.file)
         return cls(name, model, *(tuple(cfg[k]) for k in ("Md", "Dd", "Kd")))
 
-    def torque(self, q1, q2, qd1, qd2, fx, fy, xc, yc):
+    def torque(self, q1: float, q2: float, qd1: float, qd2: float, fx: float, fy: float, xc: float,
+               yc: float) -> tuple[float, float]:
         """Joint torques (N m) of eq. 2.4.2 at one measured state."""
         t = self.model.terms(q1, q2, qd1, qd2)
         kd1, kd2 = self.Kd
@@ -72,7 +81,7 @@ class ImpedanceController(Component):
                                 t.J11 * qd1 + t.J12 * qd2, t.J21 * qd1 + t.J22 * qd2,
                                 kd1 * (t.x - xc), kd2 * (t.y - yc), fx, fy, self.Md, self.Dd)
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         tau1, tau2 = self.torque(*self.u.tolist())
         if not (math.isfinite(tau1) and math.isfinite(tau2)):
             raise SimulationError(f"component {self.name!r}: non-finite torque at t = {t:g} s")

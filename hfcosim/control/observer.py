@@ -13,6 +13,8 @@
   without an observer (PIC, RPIC) report the same ``x - x_r`` figure as PRIC.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -20,6 +22,8 @@ from scipy.linalg import expm
 
 from ..cosim.component import Component
 from .common import diagonal_gain
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["ReferenceImpedance", "AxisObserver", "ImpedanceReference"]
 
@@ -35,7 +39,7 @@ class ReferenceImpedance:
         Step, s.
     """
 
-    def __init__(self, Md, Dd, Kd, h):
+    def __init__(self, Md: Sequence[float], Dd: Sequence[float], Kd: Sequence[float], h: float) -> None:
         self._steps = []
         for m, d, k in zip(Md, Dd, Kd):
             # state (xr, vr), input (xd, fe):  d/dt [xr, vr] = A [xr, vr] + B [xd, fe]
@@ -48,11 +52,11 @@ class ReferenceImpedance:
                                                         F[1, 0], F[1, 1], F[1, 2], F[1, 3])))
         self.reset(0.0, 0.0, 0.0, 0.0)
 
-    def reset(self, x, y, vx, vy):
+    def reset(self, x: float, y: float, vx: float, vy: float) -> None:
         """Start the reference at position (x, y), m, and velocity (vx, vy), m/s."""
         self.x, self.y, self.vx, self.vy = float(x), float(y), float(vx), float(vy)
 
-    def step(self, xc, yc, fx, fy):
+    def step(self, xc: float, yc: float, fx: float, fy: float) -> None:
         """Advance one step with centre (xc, yc), m, and force (fx, fy), N, held."""
         a, b, c, d, e, f, g, k = self._steps[0]
         x, v = self.x, self.vx
@@ -77,7 +81,8 @@ class AxisObserver:
         of its time constants ``T/b`` when ``x_e`` returns.
     """
 
-    def __init__(self, A, B, C, D, limit=math.inf):
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                 limit: float = math.inf) -> None:
         A = np.asarray(A, float)
         if A.shape != (2, 2) or A[0, 1] != 0.0 or A[1, 0] != 0.0:
             raise ValueError("AxisObserver needs the diagonal (modal) realisation of "
@@ -89,13 +94,13 @@ class AxisObserver:
         self.limit = float(limit)
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Zero the state (the integrator starts from rest)."""
         self.s1 = self.s2 = 0.0
         self._xe = 0.0
         self._frozen = False
 
-    def output(self, xe):
+    def output(self, xe: float) -> float:
         """``f_c = -Q x_e`` at this step (N) for the deviation ``x_e`` (m)."""
         q = self.c1 * self.s1 + self.c2 * self.s2 + self.d * xe
         self._xe = xe
@@ -109,7 +114,7 @@ class AxisObserver:
         self._frozen = False
         return -q
 
-    def advance(self):
+    def advance(self) -> None:
         """Move the state one step with the ``x_e`` of the last :meth:`output`."""
         xe = self._xe
         if not self._frozen:
@@ -140,24 +145,24 @@ class ImpedanceReference(Component):
         "Kd": diagonal_gain("target stiffness Kd, N/m"),
     }
 
-    def __init__(self, name, Md, Dd, Kd):
+    def __init__(self, name: str, Md: Sequence[float], Dd: Sequence[float], Kd: Sequence[float]) -> None:
         inputs = ["x", "y", "vx", "vy", "fx", "fy", "xc", "yc"]
         super().__init__(name, inputs, ["xr", "yr", "xe", "ye"],
                          feedthrough={"xe": ["x"], "ye": ["y"]})
         self.Md, self.Dd, self.Kd = Md, Dd, Kd
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ImpedanceReference:
         return cls(name, *[tuple(float(v) for v in cfg[k]) for k in ("Md", "Dd", "Kd")])
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.ref = ReferenceImpedance(self.Md, self.Dd, self.Kd, h)
         self._started = False
         self._sum_sq = 0.0
         self._n = 0
         self._max = 0.0
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         x, y, vx, vy, _, _, _, _ = self.u.tolist()
         ref = self.ref
         if not self._started:
@@ -175,11 +180,11 @@ class ImpedanceReference(Component):
         out[2] = ex
         out[3] = ey
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         _, _, _, _, fx, fy, xc, yc = self.u.tolist()
         self.ref.step(xc, yc, fx, fy)
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not getattr(self, "_n", 0):
             return {}
         return {"rms_error_to_reference_m": math.sqrt(self._sum_sq / self._n),

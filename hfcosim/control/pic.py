@@ -43,6 +43,11 @@ from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
 from ..models.twolink import ArmTerms
 from .common import MODEL_FIELDS, diagonal_gain, impedance_torque, model_from_config
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
 
 __all__ = ["CentrePath", "alpha_rule", "PassiveImpedanceController", "PIC_FIELDS", "PICStep"]
 
@@ -85,20 +90,21 @@ class CentrePath:
     initial end-effector position, so that ``E0 = 0``).
     """
 
-    def __init__(self, start, end, t_start, duration):
+    def __init__(self, start: Sequence[float] | None, end: Sequence[float], t_start: float,
+                 duration: float) -> None:
         self.start = None if start is None else (float(start[0]), float(start[1]))
         self.end = (float(end[0]), float(end[1]))
         self.t_start = float(t_start)
         self.duration = float(duration)
 
-    def set_start(self, x, y):
+    def set_start(self, x: float, y: float) -> None:
         self.start = (float(x), float(y))
 
     @property
-    def t_end(self):
+    def t_end(self) -> float:
         return self.t_start + self.duration
 
-    def at(self, tau):
+    def at(self, tau: float) -> tuple[float, float, float, float]:
         """``(x, y, Vx, Vy)``: position (m) and tangent velocity ``dp/dtau`` (m/s)."""
         (x0, y0), (x1, y1) = self.start, self.end
         u = (tau - self.t_start) / self.duration
@@ -111,7 +117,7 @@ class CentrePath:
         return x0 + s * (x1 - x0), y0 + s * (y1 - y0), ds * (x1 - x0), ds * (y1 - y0)
 
 
-def alpha_rule(z, w, rule="smooth", sharpness=4.0):
+def alpha_rule(z: float, w: float, rule: str = "smooth", sharpness: float = 4.0) -> float:
     """Scaling ``alpha`` of the centre velocity that keeps ``alpha z >= -w`` (see module doc).
 
     Parameters
@@ -189,8 +195,10 @@ class PassiveImpedanceController(Component):
     #: Output ports added by subclasses after the common ones.
     extra_outputs = ()
 
-    def __init__(self, name, model, Md, Dd, Kd, path, S0, gamma_S=1.0, alpha_rule="smooth",
-                 alpha_sharpness=4.0, file=None):
+    def __init__(self, name: str, model: TwoLinkArm, Md: Sequence[float], Dd: Sequence[float],
+                 Kd: Sequence[float], path: CentrePath, S0: float, gamma_S: float = 1.0,
+                 alpha_rule: str = "smooth", alpha_sharpness: float = 4.0,
+                 file: str | None = None) -> None:
         outputs = ["tau1", "tau2", "xc", "yc", "alpha", "S", *self.extra_outputs]
         joint = ["q1", "q2", "qd1", "qd2"]
         inputs = joint + ["fx", "fy"]
@@ -207,11 +215,11 @@ class PassiveImpedanceController(Component):
         self._file = file
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         model_from_config(cfg, f"components.{name}", file)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> PassiveImpedanceController:
         where = f"components.{name}"
         gains = [tuple(float(v) for v in cfg[k]) for k in ("Md", "Dd", "Kd")]
         path = CentrePath(cfg.get("centre_start"), cfg["centre_end"], cfg["t_start"],
@@ -230,7 +238,7 @@ class PassiveImpedanceController(Component):
 
     # -- life cycle ----------------------------------------------------------------
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         if not self.S0 > 0.0:
             raise self._config_error(f"S0 = {self.S0} cannot keep S > 0: give S0 > 0 (J)", "S0")
         if not self.gamma_S >= 0.0:
@@ -279,12 +287,14 @@ class PassiveImpedanceController(Component):
         self._last_t = t
         return _new_step(PICStep, (q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey))
 
-    def torque(self, q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey, fcx=0.0, fcy=0.0):
+    def torque(self, q1: float, q2: float, qd1: float, qd2: float, fx: float, fy: float,
+               terms: ArmTerms, vx: float, vy: float, xc: float, yc: float, ex: float, ey: float,
+               fcx: float = 0.0, fcy: float = 0.0) -> tuple[float, float]:
         """Model-based impedance torque (4.1.15 / 4.2.9; with ``fc`` it is 4.4.1), N m."""
         return impedance_torque(self.name, terms, q1, q2, qd1, qd2, vx, vy, ex, ey, fx, fy,
                                 self.Md, self.Dd, fcx, fcy)
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         args = self._compute(t)
         tau1, tau2 = self.torque(*args)
         self._write(t, tau1, tau2, args)
@@ -300,7 +310,7 @@ class PassiveImpedanceController(Component):
         y[4] = self._alpha
         y[5] = self.S
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         S = self.S + h * self._Sdot
         self.S = S
         if S < self.S_min:
@@ -308,7 +318,7 @@ class PassiveImpedanceController(Component):
         self.tau += h * self._alpha
         self._centre = self.path.at(self.tau)
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not hasattr(self, "S"):
             return {}
         return {

@@ -23,6 +23,8 @@ wind-up);
 the start, no limit, no leak (the thesis' Q exactly).
 """
 
+from __future__ import annotations
+
 import math
 
 from ..config import Field
@@ -30,6 +32,8 @@ from ..errors import ConfigError
 from ..design.observer import METHODS, observer_filter
 from .observer import AxisObserver, ReferenceImpedance
 from .pic import PIC_FIELDS, PassiveImpedanceController
+from pathlib import Path
+from typing import Any
 
 __all__ = ["ObserverPassiveImpedanceController"]
 
@@ -65,8 +69,9 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
     }
     extra_outputs = ("xr", "yr", "fcx", "fcy")
 
-    def __init__(self, *args, T, b, observer_method="tustin", observer_leak=0.0,
-                 observer_start=None, fc_max=None, **kwargs):
+    def __init__(self, *args: Any, T: float, b: float, observer_method: str = "tustin",
+                 observer_leak: float = 0.0,
+                 observer_start: float | None = None, fc_max: float | None = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.T, self.b = float(T), float(b)
         self.observer_method = observer_method
@@ -75,7 +80,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.fc_max = math.inf if fc_max is None else float(fc_max)
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         super().check_config(name, cfg, file, base_dir)
         leak, pole = cfg["observer_leak"], cfg["b"] / cfg["T"]
         if leak > 0 and abs(leak - pole) <= 1e-9 * pole:
@@ -88,7 +93,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         return {k: cfg.get(k) for k in ("T", "b", "observer_method", "observer_leak",
                                         "observer_start", "fc_max")}
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
         if not (self.T > 0):
             raise self._config_error(f"T = {self.T} must be > 0 (s^2)", "T")
@@ -113,7 +118,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.saturated_steps = 0
         self._fc = (0.0, 0.0)
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         args = self._compute(t)
         x, y, vx, vy = args.terms.x, args.terms.y, args.vx, args.vy
         ref = self.ref
@@ -149,7 +154,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         out[8] = fcx
         out[9] = fcy
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         xc, yc = self._centre[0], self._centre[1]
         super().advance(t, h)
         if self._active:
@@ -158,7 +163,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         _, _, _, _, fx, fy = self.u.tolist()
         self.ref.step(xc, yc, fx, fy)
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         out = super().metrics()
         if out and self._n:
             out.update({

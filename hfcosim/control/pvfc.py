@@ -33,6 +33,8 @@ velocity that actually does the work: the energy error per step drops from
 The flywheel is virtual: the controller integrates it exactly for the held ``tau_3``.
 """
 
+from __future__ import annotations
+
 import math
 
 from ..config import Field
@@ -40,6 +42,10 @@ from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .velocity_field import CircleField
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
 
 __all__ = ["PassiveVelocityFieldController"]
 
@@ -95,8 +101,9 @@ class PassiveVelocityFieldController(Component):
         **MODEL_FIELDS,
     }
 
-    def __init__(self, name, model, field, flywheel_inertia, E_bar, gamma=1.0,
-                 flywheel_speed0=None, sampling_correction="midpoint", file=None):
+    def __init__(self, name: str, model: TwoLinkArm, field: CircleField, flywheel_inertia: float,
+                 E_bar: float, gamma: float = 1.0, flywheel_speed0: float | None = None,
+                 sampling_correction: str = "midpoint", file: str | None = None) -> None:
         inputs = ["q1", "q2", "qd1", "qd2"]
         super().__init__(name, inputs, ["tau1", "tau2", "flywheel_speed", "flywheel_energy",
                                         "contour_error"],
@@ -112,11 +119,11 @@ class PassiveVelocityFieldController(Component):
         self._file = file
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         model_from_config(cfg, f"components.{name}", file)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> PassiveVelocityFieldController:
         where = f"components.{name}"
         field = CircleField(cfg["centre"], cfg["radius"], cfg["sigma"], cfg["speed"],
                             cfg["normal_gain"], cfg["direction"])
@@ -124,7 +131,7 @@ class PassiveVelocityFieldController(Component):
                    cfg["E_bar"], cfg["gamma"], cfg.get("flywheel_speed0"),
                    cfg["sampling_correction"], file=context.file)
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.h = h
         w0 = self.flywheel_speed0
         self.qd3 = math.sqrt(2.0 * self.E_bar / self.MF) if w0 is None else float(w0)
@@ -190,7 +197,7 @@ class PassiveVelocityFieldController(Component):
         d = math.hypot(x - self.field.centre[0], y - self.field.centre[1]) - self.field.radius
         return t1 + g1, t2 + g2, t3, d
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         q1, q2, qd1, qd2 = self.u.tolist()
         tau1, tau2, tau3, d = self._law(q1, q2, qd1, qd2, self.qd3)
         if not (math.isfinite(tau1) and math.isfinite(tau2) and math.isfinite(tau3)):
@@ -204,11 +211,11 @@ class PassiveVelocityFieldController(Component):
         y[3] = 0.5 * self.MF * qd3 * qd3
         y[4] = d
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         # the virtual flywheel under the held tau3: exact for a free inertia
         self.qd3 += h * self._tau3 / self.MF
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not hasattr(self, "qd3"):
             return {}
         return {"min_field_energy_margin_J": self.min_margin,

@@ -1,9 +1,13 @@
 """Reference sources: impedance-centre paths and set points."""
 
+from __future__ import annotations
+
 import math
 
 from ..config import Field
 from ..cosim.component import Component
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["Ramp2D"]
 
@@ -27,16 +31,17 @@ class Ramp2D(Component):
     }
     stateful = False
 
-    def __init__(self, name, start, end, t_start=0.0, duration=1.0):
+    def __init__(self, name: str, start: Sequence[float], end: Sequence[float], t_start: float = 0.0,
+                 duration: float = 1.0) -> None:
         super().__init__(name, [], ["x", "y", "vx", "vy"], feedthrough=False)
         self.start, self.end = tuple(start), tuple(end)
         self.t_start, self.duration = float(t_start), float(duration)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> Ramp2D:
         return cls(name, cfg["start"], cfg["end"], cfg["t_start"], cfg["duration"])
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         tau = min(max((t - self.t_start) / self.duration, 0.0), 1.0)
         s = 0.5 * (1.0 - math.cos(math.pi * tau))
         ds = 0.5 * math.pi * math.sin(math.pi * tau) / self.duration if 0.0 < tau < 1.0 else 0.0

@@ -25,10 +25,15 @@ quantity with the plant's true parameters from the recorded joint angles.  ``g_h
 is the model's gravity torque (zero in the horizontal plane of thesis 4.5).
 """
 
+from __future__ import annotations
+
 import math
 
 from ..config import Field
 from .pic import PIC_FIELDS, PassiveImpedanceController
+from typing import Any
+
+from ..models.twolink import ArmTerms
 
 __all__ = ["RobustPassiveImpedanceController"]
 
@@ -60,7 +65,7 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
     }
     extra_outputs = ("eig_M_minus_Mhat",)
 
-    def __init__(self, *args, force_feedback="derived", **kwargs):
+    def __init__(self, *args: Any, force_feedback: str = "derived", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.force_feedback = force_feedback
 
@@ -68,12 +73,14 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
     def _extra_from_config(cls, name, cfg, context):
         return {"force_feedback": cfg["force_feedback"]}
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
         self.min_eig = math.inf
         self._eig = math.inf
 
-    def torque(self, q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey, fcx=0.0, fcy=0.0):
+    def torque(self, q1: float, q2: float, qd1: float, qd2: float, fx: float, fy: float,
+               terms: ArmTerms, vx: float, vy: float, xc: float, yc: float, ex: float, ey: float,
+               fcx: float = 0.0, fcy: float = 0.0) -> tuple[float, float]:
         """``-J^T (Dd x_dot + Kd (x - xd)) + g_hat`` (4.3.4 as derived), N m."""
         M11, M12, M22 = terms.M11, terms.M12, terms.M22
         g1, g2 = terms.g1, terms.g2
@@ -99,7 +106,7 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
         super()._write(t, tau1, tau2, args)
         self.y[6] = self._eig
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         out = super().metrics()
         if out:
             out["min_eig_M_minus_Mhat_model"] = self.min_eig

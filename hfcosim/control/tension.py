@@ -22,11 +22,14 @@ chapter 5 shares, written for one control step with plain Python floats:
 Units: tensions N, torques N m, A in m.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
 
 from ..errors import ConfigError
+from collections.abc import Sequence
 
 __all__ = ["TensionLimits", "pinv_rows", "closed_form", "gamma_intervals", "choose_gamma",
            "saturate", "violation", "augmented_inverse", "qp_tensions", "RULES",
@@ -69,7 +72,8 @@ class TensionLimits:
         ``T_min > T_max`` for some cable, or a negative ``T_min`` (cables only pull).
     """
 
-    def __init__(self, T_min, T_max, n=6, key="tension", file=None):
+    def __init__(self, T_min: float | Sequence[float], T_max: float | Sequence[float], n: int = 6,
+                 key: str = "tension", file: str | None = None) -> None:
         def vec(v, name):
             if isinstance(v, (int, float)):
                 return (float(v),) * n
@@ -96,7 +100,8 @@ class TensionLimits:
         self.r = min(0.5 * (b - a) for a, b in zip(lo, hi))
 
 
-def pinv_rows(row1, row2):
+def pinv_rows(row1: Sequence[float],
+              row2: Sequence[float]) -> tuple[float, float, float, tuple[float, float, float]]:
     """``(A A^T)^-1`` of a 2 x n ``A`` given by its rows, as plain floats.
 
     ``A^+ x = A^T (A A^T)^-1 x``; with ``y = (A A^T)^-1 x``, ``||A^+ x||^2 = y^T (A A^T) y``.
@@ -123,7 +128,8 @@ def pinv_rows(row1, row2):
     return a22 * inv, -a12 * inv, a11 * inv, (a11, a12, a22)
 
 
-def closed_form(row1, row2, tau1, tau2, T0):
+def closed_form(row1: Sequence[float], row2: Sequence[float], tau1: float, tau2: float,
+                T0: Sequence[float]) -> list[float]:
     """Pott's closed-form tensions ``T = T0 + A^+ (tau - A T0)``, N (a list).
 
     Equal to ``A^+ tau + N_A N_A^T T0`` (``N_A N_A^T = I - A^+ A``) and to the thesis'
@@ -138,7 +144,8 @@ def closed_form(row1, row2, tau1, tau2, T0):
     return [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2)]
 
 
-def gamma_intervals(TG, tR, limits, gamma_min=0.0, gamma_max=math.inf):
+def gamma_intervals(TG: Sequence[float], tR: Sequence[float], limits: TensionLimits, gamma_min: float = 0.0,
+                    gamma_max: float = math.inf) -> dict[str, tuple[float, float] | None]:
     """Admissible gamma for ``T(gamma) = TG + gamma tR`` by rules (a), (b), (c).
 
     Parameters
@@ -204,7 +211,7 @@ def gamma_intervals(TG, tR, limits, gamma_min=0.0, gamma_max=math.inf):
     return {"a": rule_a, "b": rule_b, "c": clip(lo_c, hi_c)}
 
 
-def choose_gamma(interval, nominal):
+def choose_gamma(interval: tuple[float, float] | None, nominal: float) -> float | None:
     """The gamma of ``interval`` closest to ``nominal``; ``None`` if the interval is empty."""
     if interval is None:
         return None
@@ -212,7 +219,7 @@ def choose_gamma(interval, nominal):
     return lo if nominal < lo else hi if nominal > hi else nominal
 
 
-def saturate(T, limits):
+def saturate(T: list[float], limits: TensionLimits) -> list[float]:
     """Tensions clipped to the box, in place; returns T."""
     for i, (tmin, tmax) in enumerate(zip(limits.T_min, limits.T_max)):
         t = T[i]
@@ -223,7 +230,7 @@ def saturate(T, limits):
     return T
 
 
-def violation(T, limits):
+def violation(T: list[float], limits: TensionLimits) -> float:
     """Largest violation of the box by ``T``, N (0 inside); rounding overshoots of at most
     :data:`ROUNDING_TOLERANCE_N` are put back on the limit in place."""
     worst = 0.0
@@ -242,7 +249,10 @@ def violation(T, limits):
     return worst
 
 
-def augmented_inverse(A, tau_virtual, T0, tau_real=None):
+def augmented_inverse(
+        A: np.ndarray, tau_virtual: Sequence[float] | np.ndarray, T0: Sequence[float] | np.ndarray,
+        tau_real: Sequence[float] | np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The thesis' augmented inverse ``A_bar^-1 = (A^+  N_A K)`` with the optimal K.
 
     Parameters
@@ -285,7 +295,9 @@ def augmented_inverse(A, tau_virtual, T0, tau_real=None):
     return Abar_inv, K, N, B
 
 
-def qp_tensions(A, tau, limits, T_ref=None, relax_weight=1e6):
+def qp_tensions(A: np.ndarray, tau: Sequence[float] | np.ndarray, limits: TensionLimits,
+                T_ref: Sequence[float] | np.ndarray | None = None,
+                relax_weight: float = 1e6) -> tuple[np.ndarray, bool]:
     """QP distribution ``min ||T - T_ref||^2  s.t.  A T = tau,  T_min <= T <= T_max``.
 
     Solved with quadprog (Goldfarb-Idnani dual active set, dense).  When the equality

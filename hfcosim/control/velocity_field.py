@@ -27,7 +27,10 @@ Python floats, and :meth:`CircleField.joint_field` maps both to joint space thro
 arm kinematics: ``V_q = J^-1 V`` and ``V_q_dot = J^-1 (dV/dp x_dot - Jdot V_q)``.
 """
 
+from __future__ import annotations
+
 import math
+from collections.abc import Sequence
 
 __all__ = ["CircleField"]
 
@@ -51,8 +54,9 @@ class CircleField:
         +1 clockwise (as printed), -1 counter-clockwise.
     """
 
-    def __init__(self, centre=(0.8, 0.8), radius=0.5, sigma=0.2, speed=1.0, normal_gain=1.0,
-                 direction=1):
+    def __init__(self, centre: Sequence[float] = (0.8, 0.8), radius: float = 0.5, sigma: float = 0.2,
+                 speed: float = 1.0, normal_gain: float = 1.0,
+                 direction: int = 1) -> None:
         if not radius > 0 or not sigma > 0 or not speed > 0 or not normal_gain >= 0:
             raise ValueError("radius, sigma, speed must be > 0 and normal_gain >= 0")
         if direction not in (1, -1):
@@ -64,15 +68,15 @@ class CircleField:
         self.normal_gain = float(normal_gain)
         self.direction = int(direction)
 
-    def contour_error(self, x, y):
+    def contour_error(self, x: float, y: float) -> float:
         """Signed distance ``d = r - R`` from the circle, m (> 0 outside)."""
         return math.hypot(x - self.centre[0], y - self.centre[1]) - self.radius
 
-    def value(self, x, y):
+    def value(self, x: float, y: float) -> tuple[float, float]:
         """Field ``(Vx, Vy)`` at ``(x, y)``, m/s."""
         return self.value_and_jacobian(x, y)[:2]
 
-    def value_and_jacobian(self, x, y):
+    def value_and_jacobian(self, x: float, y: float) -> tuple[float, float, float, float, float, float]:
         """Field and its Jacobian at ``(x, y)``.
 
         Returns
@@ -112,7 +116,9 @@ class CircleField:
         J22 = v0 * (by * gP * ny + P * b22)
         return Vx, Vy, J11, J12, J21, J22
 
-    def joint_field(self, x, y, vx, vy, J11, J12, J21, J22, Jd11, Jd12, Jd21, Jd22):
+    def joint_field(self, x: float, y: float, vx: float, vy: float, J11: float, J12: float,
+                    J21: float, J22: float, Jd11: float, Jd12: float, Jd21: float,
+                    Jd22: float) -> tuple[float, float, float, float]:
         """Field in joint space and its time derivative along the motion.
 
         Parameters

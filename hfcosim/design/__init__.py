@@ -1,9 +1,13 @@
-"""Control design with python-control: the PRIC disturbance observer and its Bode report.
+"""design: control design with python-control, the PRIC disturbance observer and its Bode report.
 
 * :mod:`hfcosim.design.observer` - Q(s), loop, closed disturbance path, admittance;
   discretisation at the control period (used by the PRIC controller at setup).
 * :mod:`hfcosim.design.bode` - Bode plots, margins and bandwidths as PNG and CSV.
 * :mod:`hfcosim.design.cli` - the ``hfcosim design bode CONFIG`` command (``add_parser``).
 
-python-control is imported by the functions that need it, not by this package.
+May import: numpy, python-control (by the functions that need it, not by this package),
+:mod:`hfcosim.errors`, :mod:`hfcosim.config` (the command loads a config) and the plot
+helpers of :mod:`hfcosim.scenarios.plotting` (for the PNG files).
 """
+
+__all__: list[str] = []

@@ -1,4 +1,4 @@
-"""Contact-point and centre-of-gravity estimation from 6-axis force sensors (thesis ch. 3).
+"""estimation: contact-point and centre-of-gravity estimation from 6-axis force sensors (ch. 3).
 
 Pure functions (numpy only) that turn a measured wrench into contact estimates and two
 arms' contacts into the CoG of a held cylinder; every result carries ``valid`` and
@@ -8,6 +8,13 @@ arms' contacts into the CoG of a held cylinder; every result carries ``valid`` a
 * :func:`estimate_two_contacts` - two contacts with known normals (3.1.28-3.1.33)
 * :func:`estimate_cog` - CoG of a uniform cylinder held by two arms (3.1.34-3.1.36)
 * :func:`transform_wrench`, :func:`transform_point`, :func:`compose_poses` - frames (3.1.1)
+
+Also owns the Kalman design and smoothing (:mod:`.kalman`) and the components that run
+them in a scenario (:mod:`.sensor`, :mod:`.components`).
+
+May import: numpy, scipy, filterpy, :mod:`hfcosim.errors`; the component modules also
+:mod:`hfcosim.config` (``Field``), :mod:`hfcosim.cosim.component` and hal's sensor model
+(:mod:`hal.ftmodel`).
 """
 
 from .cog import THESIS_CYLINDER, CogEstimate, CylinderObject, estimate_cog

@@ -185,7 +185,7 @@ class WrenchFilter(Component):
     inputs : fx, fy, fz, mx, my, mz (N, N m); ``valid`` (sensor validity); ``seq`` (sensor
         sample counter: the filter updates when it changes, and predicts through skipped
         samples).
-    outputs : fx, fy, fz, mx, my, mz, the filtered wrench; ``valid`` (0 until the first
+    outputs : fx, fy, fz, mx, my, mz, the filtered wrench (N, N m); ``valid`` (0 until the first
         valid sample and while the input is invalid).
 
     The model, the tuning from the sensor noise and the time constant, and the exact
@@ -341,7 +341,7 @@ class ContactEstimator(Component):
 
     Ports
     -----
-    inputs : fx, fy, fz, mx, my, mz (sensor wrench); ``valid``; qA, qB, qD, qE, qH
+    inputs : fx, fy, fz, mx, my, mz (sensor wrench, N and N m); ``valid``; qA, qB, qD, qE, qH
         (measured joint angles, rad).
     outputs : one contact: px, py, pz (point, m), fx, fy, fz (force on the arm, N); two
         contacts: pa_*, fa_*, pb_*, fb_*; all in the origin frame; ``valid``;

@@ -33,7 +33,11 @@ consecutive column directions is below pi (Stiemke's lemma).  ``pi - gap`` is th
 positive-spanning margin reported by :meth:`CableArm.check_path`.
 """
 
+from __future__ import annotations
+
 import math
+from collections.abc import Sequence
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,12 +70,12 @@ class Cable:
     to_point: tuple
 
     @property
-    def kind(self):
+    def kind(self) -> str:
         """``"shoulder"`` (base-link 1), ``"elbow"`` (link 1-link 2) or ``"biarticular"``."""
         return {(0, 1): "shoulder", (1, 2): "elbow", (0, 2): "biarticular"}[
             (self.from_body, self.to_body)]
 
-    def row(self):
+    def row(self) -> list[float]:
         """``[from_body, from_x, from_y, to_body, to_x, to_y]`` (the config form)."""
         return [float(self.from_body), *map(float, self.from_point),
                 float(self.to_body), *map(float, self.to_point)]
@@ -81,7 +85,8 @@ class CableRouting(tuple):
     """The cables of an arm, a tuple of :class:`Cable` (cable ``i`` is ``T_{i+1}``)."""
 
     @classmethod
-    def from_rows(cls, rows, key="routing", file=None):
+    def from_rows(cls, rows: Sequence[Sequence[float]], key: str = "routing",
+                  file: str | None = None) -> CableRouting:
         """Routing from rows ``[from_body, from_x, from_y, to_body, to_x, to_y]``.
 
         Raises
@@ -114,11 +119,11 @@ class CableRouting(tuple):
                                 (float(row[4]), float(row[5]))))
         return cls(cables)
 
-    def rows(self):
+    def rows(self) -> list[list[float]]:
         """The routing as config rows (see :meth:`from_rows`)."""
         return [c.row() for c in self]
 
-    def fmu_parameters(self):
+    def fmu_parameters(self) -> dict[str, float]:
         """CableArm FMU parameters ``cable<i>_from_body`` ... ``cable<i>_to_y`` (1-based)."""
         out = {}
         for i, c in enumerate(self, start=1):
@@ -142,7 +147,8 @@ DEFAULT_ROUTING = CableRouting.from_rows([
 ])
 
 
-def circle_path(arm, centre, radius, samples=360, elbow=1):
+def circle_path(arm: TwoLinkArm, centre: Sequence[float], radius: float, samples: int = 360,
+                elbow: int = 1) -> np.ndarray:
     """Joint configurations on a task circle (inverse kinematics, one elbow branch).
 
     Parameters
@@ -192,7 +198,8 @@ class CableArm:
         The cables.
     """
 
-    def __init__(self, arm, routing=DEFAULT_ROUTING):
+    def __init__(self, arm: TwoLinkArm,
+                 routing: CableRouting | Sequence[Sequence[float]] = DEFAULT_ROUTING) -> None:
         if not isinstance(arm, TwoLinkArm):
             raise TypeError("arm must be a TwoLinkArm")
         self.arm = arm
@@ -204,7 +211,8 @@ class CableArm:
 
     # -- scalar kernel -----------------------------------------------------------
 
-    def structure_rows(self, q1, q2):
+    def structure_rows(self, q1: float,
+                       q2: float) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
         """A(q) as two tuples of plain floats (row 1: joint 1, row 2: joint 2), m.
 
         Also returns the cable lengths: ``(row1, row2, lengths)``.
@@ -239,7 +247,7 @@ class CableArm:
 
     # -- array API ---------------------------------------------------------------
 
-    def attachment_points(self, q):
+    def attachment_points(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """World positions of both ends of every cable, shape (n, 2, 2): [i, end, xy], m."""
         q1, q2 = float(q[0]), float(q[1])
         L1 = self.arm.L1
@@ -257,27 +265,27 @@ class CableArm:
         return np.array([[world(c.from_body, c.from_point), world(c.to_body, c.to_point)]
                          for c in self.routing])
 
-    def lengths(self, q):
+    def lengths(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """Cable lengths l_i(q), m, shape (n,)."""
         pts = self.attachment_points(q)
         return np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1)
 
-    def structure_matrix(self, q):
+    def structure_matrix(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """A(q) = -(dl/dq)^T of eq. 5.1.2, shape (2, n): joint torque per tension, m."""
         row1, row2, _ = self.structure_rows(float(q[0]), float(q[1]))
         return np.array([row1, row2])
 
-    def length_jacobian(self, q):
+    def length_jacobian(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """dl/dq, shape (n, 2), m/rad (cable shortening speed is -dl/dq qd)."""
         return -self.structure_matrix(q).T
 
-    def null_space(self, q):
+    def null_space(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """Orthonormal basis N_A of the null space of A(q), shape (n, n - 2)."""
         _, _, vt = np.linalg.svd(self.structure_matrix(q))
         return vt[2:].T
 
     @staticmethod
-    def spanning_gap(A):
+    def spanning_gap(A: np.ndarray) -> float:
         """Largest angular gap (rad) between the directions of the nonzero columns of A.
 
         Below pi exactly when the columns positively span the plane, which for a
@@ -292,7 +300,8 @@ class CableArm:
         gaps = np.diff(np.r_[angles, angles[0] + 2.0 * math.pi])
         return float(gaps.max())
 
-    def check_path(self, path, rank_tol=1e-6):
+    def check_path(self, path: Sequence[Sequence[float]] | np.ndarray,
+                   rank_tol: float = 1e-6) -> dict[str, Any]:
         """Rank and positive-null-space check of A(q) over a sequence of configurations.
 
         Parameters
