@@ -297,12 +297,14 @@ def test_reference_impedance_step_is_exact_for_held_inputs():
     ref = ReferenceImpedance(MD, DD, KD, h)
     ref.reset(0.1, -0.2, 0.3, 0.0)
     xc, yc, fx, fy = 0.5, 0.1, 2.0, -1.0
-    for k in range(5):
+    for _ in range(5):
         ref.step(xc, yc, fx, fy)
     for axis, (m, d, kk, s0, xd, f) in enumerate([(MD[0], DD[0], KD[0], (0.1, 0.3), xc, fx),
                                                   (MD[1], DD[1], KD[1], (-0.2, 0.0), yc, fy)]):
-        sol = solve_ivp(lambda t, s: [s[1], (f - d * s[1] - kk * (s[0] - xd)) / m], (0, 5 * h), s0,
-                        rtol=1e-12, atol=1e-14)
+        def rhs(t, s, m=m, d=d, kk=kk, xd=xd, f=f):
+            return [s[1], (f - d * s[1] - kk * (s[0] - xd)) / m]
+
+        sol = solve_ivp(rhs, (0, 5 * h), s0, rtol=1e-12, atol=1e-14)
         got = (ref.x, ref.vx) if axis == 0 else (ref.y, ref.vy)
         np.testing.assert_allclose(got, sol.y[:, -1], rtol=1e-9, atol=1e-12)
 

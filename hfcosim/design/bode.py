@@ -17,6 +17,8 @@ below the DC gain) of the closed path and of the admittance come from
 All responses are computed with ``control.frequency_response``.
 """
 
+from __future__ import annotations
+
 import csv
 import math
 from pathlib import Path
@@ -25,6 +27,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from . import observer as obs
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["ObserverDesign", "designs_from_config", "bode_report"]
 
@@ -32,7 +36,8 @@ __all__ = ["ObserverDesign", "designs_from_config", "bode_report"]
 class ObserverDesign:
     """The observer of one PRIC axis: parameters, systems, margins and bandwidths."""
 
-    def __init__(self, label, Md, Dd, Kd, T, b, h, method="tustin", leak=0.0):
+    def __init__(self, label: str, Md: float, Dd: float, Kd: float, T: float, b: float, h: float,
+                 method: str = "tustin", leak: float = 0.0) -> None:
         import control as ct
         self.label = label
         self.Md, self.Dd, self.Kd, self.T, self.b = Md, Dd, Kd, T, b
@@ -46,7 +51,7 @@ class ObserverDesign:
         self.L = obs.loop_tf(T, b, leak)
         self.L_d = self.Q_d * self.Y_d
 
-    def systems(self):
+    def systems(self) -> dict[str, tuple[Any, Any, str]]:
         """``{name: (continuous, discrete, title)}``."""
         return {
             "Q": (self.Q, self.Q_d, f"observer Q(s), discrete: {self.method}"),
@@ -54,11 +59,11 @@ class ObserverDesign:
             "admittance": (self.Y, self.Y_d, "desired admittance 1/(Md s^2 + Dd s + Kd), discrete: zoh"),
         }
 
-    def frequencies(self, n=500):
+    def frequencies(self, n: int = 500) -> np.ndarray:
         """rad/s, from 0.01 rad/s to just below the Nyquist frequency."""
         return np.logspace(-2, math.log10(0.999 * math.pi / self.h), n)
 
-    def margins(self):
+    def margins(self) -> dict[str, Any]:
         """Loop margins and bandwidths as a dict (dB, deg, rad/s)."""
         import warnings
 
@@ -101,7 +106,7 @@ def _bandwidth_from_response(sys, w):
     return float(10 ** (math.log10(w[i - 1]) + frac * (math.log10(w[i]) - math.log10(w[i - 1]))))
 
 
-def designs_from_config(config):
+def designs_from_config(config: dict[str, Any]) -> list[ObserverDesign]:
     """One :class:`ObserverDesign` per PRIC controller and distinct axis of a resolved config."""
     file = config.get("_file")
     h = config["scenario"]["step"]
@@ -109,7 +114,7 @@ def designs_from_config(config):
     for name, cfg in config["components"].items():
         if cfg.get("type") != "pric":
             continue
-        axes = list(zip(("x", "y"), cfg["Md"], cfg["Dd"], cfg["Kd"]))
+        axes = list(zip(("x", "y"), cfg["Md"], cfg["Dd"], cfg["Kd"], strict=False))
         if axes[0][1:] == axes[1][1:]:
             axes = [("x=y",) + axes[0][1:]]
         for axis, Md, Dd, Kd in axes:
@@ -128,7 +133,7 @@ def _safe(label):
     return label.replace("=", "").replace(".", "_")
 
 
-def bode_report(config, outdir, log=print):
+def bode_report(config: dict[str, Any], outdir: str | Path, log: Callable[[str], None] = print) -> list[Path]:
     """Write the Bode PNGs and CSVs of every observer in ``config`` into ``outdir``.
 
     Returns
@@ -171,7 +176,7 @@ def bode_report(config, outdir, log=print):
                 wr = csv.writer(f)
                 wr.writerow(["omega_rad_s", "mag_dB_continuous", "phase_deg_continuous",
                              "mag_dB_discrete", "phase_deg_discrete"])
-                for row in zip(w, mag_c, ph_c, mag_d, ph_d):
+                for row in zip(w, mag_c, ph_c, mag_d, ph_d, strict=False):
                     wr.writerow([f"{v:.8g}" for v in row])
             written.append(path)
         m = design.margins()

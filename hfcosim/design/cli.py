@@ -9,10 +9,13 @@ The main CLI adds the command with :func:`add_parser`; ``python -m hfcosim.desig
 runs it stand-alone.  Exit status as for ``hfcosim``: 0 success, 2 bad input.
 """
 
+from __future__ import annotations
+
 import argparse
 import sys
 
 from ..errors import HfcosimError
+from collections.abc import Sequence
 
 __all__ = ["add_parser", "main"]
 
@@ -32,7 +35,7 @@ def _cmd_design(args):
     return args.design_func(args)
 
 
-def add_parser(subparsers):
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add ``design`` (with the ``bode`` action) to the ``hfcosim`` sub-command parsers."""
     design = subparsers.add_parser("design", help="control design: Bode plots, margins",
                                    description="Control-design reports computed with "
@@ -53,7 +56,7 @@ def add_parser(subparsers):
     return design
 
 
-def main(argv=None):
+def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry point (``python -m hfcosim.design.cli bode CONFIG``)."""
     parser = argparse.ArgumentParser(prog="hfcosim")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

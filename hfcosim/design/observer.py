@@ -24,9 +24,12 @@ ZOH-sampled ``1/Z``) deviates from the continuous one by at most 2.9 % (Tustin),
 (FOH) and 7.2 % (ZOH) up to the Nyquist frequency; ``hfcosim design bode`` prints it.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
+from typing import Any
 
 __all__ = ["METHODS", "observer_tf", "loop_tf", "disturbance_path_tf", "admittance_tf",
            "observer_filter", "discrete_disturbance_path", "compare_methods",
@@ -41,7 +44,7 @@ def _ct():
     return control
 
 
-def check_observer_parameters(Md, Dd, Kd, T, b, leak=0.0):
+def check_observer_parameters(Md: float, Dd: float, Kd: float, T: float, b: float, leak: float = 0.0) -> None:
     """Raise ValueError naming the parameter if the observer cannot be built."""
     for name, value in (("Md", Md), ("Dd", Dd), ("Kd", Kd), ("T", T), ("b", b)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -55,30 +58,31 @@ def _den(T, b, leak):
     return [T, b + T * leak, b * leak]
 
 
-def observer_tf(Md, Dd, Kd, T, b, leak=0.0):
+def observer_tf(Md: float, Dd: float, Kd: float, T: float, b: float, leak: float = 0.0) -> Any:
     """``Q(s) = (Md s^2 + Dd s + Kd) / ((T s + b)(s + leak))`` of one axis (4.4.5)."""
     check_observer_parameters(Md, Dd, Kd, T, b, leak)
     return _ct().tf([Md, Dd, Kd], _den(T, b, leak))
 
 
-def admittance_tf(Md, Dd, Kd):
+def admittance_tf(Md: float, Dd: float, Kd: float) -> Any:
     """Desired admittance ``x / f = 1 / (Md s^2 + Dd s + Kd)``, m/N."""
     return _ct().tf([1.0], [Md, Dd, Kd])
 
 
-def loop_tf(T, b, leak=0.0):
+def loop_tf(T: float, b: float, leak: float = 0.0) -> Any:
     """Observer loop gain ``L(s) = Q(s) / Z(s) = 1 / ((T s + b)(s + leak))``."""
     return _ct().tf([1.0], _den(T, b, leak))
 
 
-def disturbance_path_tf(T, b, leak=0.0):
+def disturbance_path_tf(T: float, b: float, leak: float = 0.0) -> Any:
     """``-f_c / f_m = 1 / ((T s + b)(s + leak) + 1)``; thesis: ``1/(T s^2 + b s + 1)``."""
     den = _den(T, b, leak)
     den[2] += 1.0
     return _ct().tf([1.0], den)
 
 
-def observer_filter(Md, Dd, Kd, T, b, h, method="tustin", leak=0.0):
+def observer_filter(Md: float, Dd: float, Kd: float, T: float, b: float, h: float, method: str = "tustin",
+                    leak: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Discrete modal state-space realisation ``(A, B, C, D)`` of ``Q`` sampled at ``h``.
 
     ``Q`` goes transfer function -> state space (``tf2ss``) -> modal coordinates (the
@@ -112,7 +116,8 @@ def observer_filter(Md, Dd, Kd, T, b, h, method="tustin", leak=0.0):
             float(np.asarray(d.D).reshape(-1)[0]))
 
 
-def discrete_disturbance_path(Md, Dd, Kd, T, b, h, method="tustin", leak=0.0):
+def discrete_disturbance_path(Md: float, Dd: float, Kd: float, T: float, b: float, h: float,
+                              method: str = "tustin", leak: float = 0.0) -> Any:
     """Discrete ``-f_c / f_m``: ``Q_d`` in feedback with the ZOH-sampled admittance.
 
     The arm receives ``f_c`` held over each period (ZOH), hence the ZOH equivalent of
@@ -124,7 +129,8 @@ def discrete_disturbance_path(Md, Dd, Kd, T, b, h, method="tustin", leak=0.0):
     return ct.feedback(Qd * Pd, 1)
 
 
-def compare_methods(Md, Dd, Kd, T, b, h, leak=0.0, n=400):
+def compare_methods(Md: float, Dd: float, Kd: float, T: float, b: float, h: float, leak: float = 0.0,
+                    n: int = 400) -> dict[str, Any]:
     """Largest deviation of the discrete closed disturbance path from the continuous one.
 
     Returns

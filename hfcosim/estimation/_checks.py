@@ -50,7 +50,8 @@ def vec3(x, name):
         try:
             arr = np.asarray(x)
         except (TypeError, ValueError) as exc:  # ragged sequences, odd objects
-            raise InvalidInput(f"{name} must be a 3-vector of real numbers, got {_describe(x)} ({exc})") from None
+            raise InvalidInput(f"{name} must be a 3-vector of real numbers, got {_describe(x)} "
+                               f"({exc})") from None
         if arr.dtype.kind not in _REAL_KINDS:
             raise InvalidInput(f"{name} must be a 3-vector of real numbers, got {_describe(x)}")
         return vec3(arr, name)
@@ -114,7 +115,8 @@ def points(x, name):
     try:
         arr = np.asarray(x)
     except (TypeError, ValueError):
-        raise InvalidInput(f"{name} must be a 3-vector or an array of shape (k, 3), got {_describe(x)}") from None
+        raise InvalidInput(f"{name} must be a 3-vector or an array of shape (k, 3), "
+                           f"got {_describe(x)}") from None
     if arr.dtype.kind not in _REAL_KINDS:
         raise InvalidInput(f"{name} must hold real numbers, got {_describe(x)}")
     if arr.shape == (3,):

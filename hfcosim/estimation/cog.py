@@ -22,6 +22,8 @@ Hence (3.1.36) ``L_R = ||F_L|| / (||F_R|| + ||F_L||) L_RL`` and
 ``G = (||F_R|| A_R + ||F_L|| A_L) / (||F_R|| + ||F_L||)``, exact for exact data.
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 
@@ -29,6 +31,7 @@ import numpy as np
 
 from ._checks import InvalidInput, frozen, nonnegative, points, positive, vec3
 from .frames import EstimationInputError
+from collections.abc import Sequence
 
 __all__ = ["CylinderObject", "THESIS_CYLINDER", "CogEstimate", "estimate_cog"]
 
@@ -70,9 +73,11 @@ class CylinderObject:
                     object.__setattr__(self, name, positive(value, name))
         except InvalidInput as exc:
             raise EstimationInputError(f"CylinderObject: {exc}") from None
-        if self.length is not None and self.contact_distance is not None and self.contact_distance > self.length:
+        if (self.length is not None and self.contact_distance is not None
+                and self.contact_distance > self.length):
             raise EstimationInputError(
-                f"CylinderObject: contact_distance = {self.contact_distance} m exceeds length = {self.length} m"
+                f"CylinderObject: contact_distance = {self.contact_distance} m exceeds "
+                f"length = {self.length} m"
             )
 
 
@@ -153,9 +158,16 @@ def _axis_points(pts, frc, radius, fmin, side):
 
 
 def estimate_cog(
-    points_right, forces_right, points_left, forces_left, cylinder, *, gravity=None, min_force=1e-6,
-    min_separation=1e-6,
-):
+    points_right: Sequence[Sequence[float]] | np.ndarray,
+    forces_right: Sequence[Sequence[float]] | np.ndarray,
+    points_left: Sequence[Sequence[float]] | np.ndarray,
+    forces_left: Sequence[Sequence[float]] | np.ndarray,
+    cylinder: CylinderObject,
+    *,
+    gravity: Sequence[float] | np.ndarray | None = None,
+    min_force: float = 1e-6,
+    min_separation: float = 1e-6,
+) -> CogEstimate:
     """Estimate the CoG of a uniform cylinder held by two arms (3.1.34-3.1.36).
 
     Parameters
@@ -192,7 +204,8 @@ def estimate_cog(
                          min_separation)
 
 
-def _estimate(points_right, forces_right, points_left, forces_left, cylinder, gravity, min_force, min_separation):
+def _estimate(points_right, forces_right, points_left, forces_left, cylinder, gravity, min_force,
+              min_separation):
     try:
         fmin = nonnegative(min_force, "min_force")
         smin = nonnegative(min_separation, "min_separation")

@@ -23,6 +23,8 @@ are the force the object exerts on the arm and its moment about the sensor origi
 the sensor frame.
 """
 
+from __future__ import annotations
+
 import math
 import re
 from collections import Counter
@@ -36,6 +38,8 @@ from .cog import CylinderObject, estimate_cog
 from .contact import contact_normals, estimate_contact, estimate_two_contacts
 from .kalman import MODELS, KalmanBank, design_filter, rts_smooth
 from .sensor import WRENCH_PORTS
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = [
     "THESIS_LINKS",
@@ -96,7 +100,8 @@ class ArmKinematics:
     FRAMES = ("A", "B", "D", "S", "E", "H")
     _AXES = (2, 0, 2, 2, 2, 1)
 
-    def __init__(self, side, links=THESIS_LINKS, shoulder_offset=SHOULDER_OFFSET_DEG, sensor_roll=0.0):
+    def __init__(self, side: str, links: Sequence[float] = THESIS_LINKS,
+                 shoulder_offset: float = SHOULDER_OFFSET_DEG, sensor_roll: float = 0.0) -> None:
         if side not in ("right", "left"):
             raise ConfigError(f"arm side must be 'right' or 'left', got {side!r}")
         links = tuple(float(v) for v in links)
@@ -108,7 +113,7 @@ class ArmKinematics:
         self.shoulder_offset = float(shoulder_offset)
         self.sensor_roll = float(sensor_roll)
 
-    def frames(self, q):
+    def frames(self, q: Sequence[float]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Poses of A, B, D, S, E, H in the origin frame.
 
         Parameters
@@ -124,7 +129,7 @@ class ArmKinematics:
         qa, qb, qd, qe, qh = (float(v) for v in q)
         angles = (qa, qb + self.sign * self.shoulder_offset * _DEG, qd, self.sensor_roll, qe, qh)
         rot, pos, out = np.eye(3), np.zeros(3), {}
-        for name, axis, angle, length in zip(self.FRAMES, self._AXES, angles, self.links):
+        for name, axis, angle, length in zip(self.FRAMES, self._AXES, angles, self.links, strict=False):
             pos = pos + rot @ np.array([0.0, 0.0, self.sign * length])
             if name == "E":  # the sensor mount turns only S: E is oriented relative to D
                 rot = out["D"][0]
@@ -132,14 +137,14 @@ class ArmKinematics:
             out[name] = (rot, pos)
         return out
 
-    def sensor_in_flexion(self, q):
+    def sensor_in_flexion(self, q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Pose ``(hR_s, h p_s)`` of the sensor frame S in the flexion frame H."""
         f = self.frames(q)
         r_os, p_os = f["S"]
         r_oh, p_oh = f["H"]
         return r_oh.T @ r_os, r_oh.T @ (p_os - p_oh)
 
-    def flexion_in_origin(self, q):
+    def flexion_in_origin(self, q: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
         """Pose ``(oR_h, o p_h)`` of the flexion frame H in the origin frame."""
         return self.frames(q)["H"]
 
@@ -212,8 +217,10 @@ class WrenchFilter(Component):
     }
     stateful = False
 
-    def __init__(self, name, model="random_walk", time_constant=0.2, sigma_force=0.05, sigma_moment=0.0025,
-                 lsb_force=0.02, lsb_moment=0.001, sample_rate=1000.0, smoother="none"):
+    def __init__(self, name: str, model: str = "random_walk", time_constant: float = 0.2,
+                 sigma_force: float = 0.05, sigma_moment: float = 0.0025,
+                 lsb_force: float = 0.02, lsb_moment: float = 0.001, sample_rate: float = 1000.0,
+                 smoother: str = "none") -> None:
         super().__init__(name, WRENCH_PORTS + ("valid", "seq"), WRENCH_PORTS + ("valid",), feedthrough=True)
         var_f = sigma_force ** 2 + lsb_force ** 2 / 12.0
         var_m = sigma_moment ** 2 + lsb_moment ** 2 / 12.0
@@ -228,7 +235,7 @@ class WrenchFilter(Component):
         self._reset_log()
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> WrenchFilter:
         keys = ("model", "time_constant", "sigma_force", "sigma_moment", "lsb_force", "lsb_moment",
                 "sample_rate", "smoother")
         return cls(name, **{k: cfg[k] for k in keys})
@@ -240,12 +247,12 @@ class WrenchFilter(Component):
         self._samples = []     # (wrench list, valid) of every sample, for the smoother
         self._grid_index = []  # per master step: index of the latest sample (-1: none)
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.bank.reset()
         self._reset_log()
         self._out = [0.0] * 7
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         u = self.u.tolist()
         seq = u[7]
         if seq != self._last_seq:
@@ -267,7 +274,7 @@ class WrenchFilter(Component):
             self._grid_index.append(len(self._samples) - 1)
         self.y[:] = self._out
 
-    def smoothed_on_grid(self):
+    def smoothed_on_grid(self) -> np.ndarray | None:
         """RTS-smoothed wrench at every master step of the run (``smoother = "rts"``).
 
         Returns
@@ -286,7 +293,7 @@ class WrenchFilter(Component):
         out[idx >= 0] = smooth[idx[idx >= 0]]
         return out
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         n = self.name
         return {
             f"{n}.updates": self.updates,
@@ -369,13 +376,18 @@ class ContactEstimator(Component):
     }
     stateful = False
 
-    def __init__(self, name, arm, contacts=1, arm_radius=0.05, object_radius=0.0825, theta_a=30.0, theta_b=60.0,
-                 reference=(0.0, 1.0, 0.0), object_axis=(0.0, 0.0, 1.0), nominal_angles=None, min_force=0.5,
-                 links=THESIS_LINKS, shoulder_offset=SHOULDER_OFFSET_DEG, sensor_roll=0.0):
+    def __init__(self, name: str, arm: str, contacts: int = 1, arm_radius: float = 0.05,
+                 object_radius: float = 0.0825, theta_a: float = 30.0, theta_b: float = 60.0,
+                 reference: Sequence[float] = (0.0, 1.0, 0.0),
+                 object_axis: Sequence[float] = (0.0, 0.0, 1.0),
+                 nominal_angles: Sequence[float] | None = None, min_force: float = 0.5,
+                 links: Sequence[float] = THESIS_LINKS, shoulder_offset: float = SHOULDER_OFFSET_DEG,
+                 sensor_roll: float = 0.0) -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         outputs = _CONTACT_OUTPUTS[contacts] + ("valid", "residual")
-        super().__init__(name, WRENCH_PORTS + ("valid", "qA", "qB", "qD", "qE", "qH"), outputs, feedthrough=True)
+        super().__init__(name, WRENCH_PORTS + ("valid", "qA", "qB", "qD", "qE", "qH"), outputs,
+                         feedthrough=True)
         self.kinematics = ArmKinematics(arm, links, shoulder_offset, sensor_roll)
         self.arm = arm
         self.contacts = contacts
@@ -401,12 +413,12 @@ class ContactEstimator(Component):
         self._held = [0.0] * (len(outputs) - 2)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ContactEstimator:
         keys = ("arm", "contacts", "arm_radius", "object_radius", "theta_a", "theta_b", "reference",
                 "object_axis", "nominal_angles", "min_force", "links", "shoulder_offset", "sensor_roll")
         return cls(name, **{k: cfg[k] for k in keys})
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 2)
         self._q = None
@@ -419,7 +431,8 @@ class ContactEstimator(Component):
             self._q = q
         return self._poses_cache
 
-    def estimate(self, wrench, q):
+    def estimate(self, wrench: Sequence[float],
+                 q: Sequence[float]) -> tuple[bool, str, list[float] | None, float]:
         """One estimate (no state is changed).
 
         Parameters
@@ -462,7 +475,7 @@ class ContactEstimator(Component):
             values += [p[0] + p_oh[0], p[1] + p_oh[1], p[2] + p_oh[2], *_mv(r_oh, force.tolist())]
         return True, "", values, est.residual
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         u = self.u.tolist()
         if u[6] < 0.5:
             valid, reason, values, residual = False, "input not valid (sensor or filter)", None, 0.0
@@ -473,7 +486,7 @@ class ContactEstimator(Component):
             self._held = values
         self.y[:] = self._held + [1.0 if valid else 0.0, residual]
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return self._validity.metrics(self.name)
 
 
@@ -514,8 +527,9 @@ class CogEstimator(Component):
     }
     stateful = False
 
-    def __init__(self, name, contacts=1, object_radius=0.0825, object_mass=3.8, object_length=1.0,
-                 contact_distance=0.6, gravity=(0.0, 9.8, 0.0), min_force=0.5):
+    def __init__(self, name: str, contacts: int = 1, object_radius: float = 0.0825,
+                 object_mass: float = 3.8, object_length: float = 1.0, contact_distance: float = 0.6,
+                 gravity: Sequence[float] = (0.0, 9.8, 0.0), min_force: float = 0.5) -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         inputs = []
@@ -527,8 +541,8 @@ class CogEstimator(Component):
         outputs = [f"{w}_{c}" for w in ("cog", "right", "left") for c in "xyz"]
         if contacts == 2:
             outputs += [f"{w}_{c}" for w in ("ra", "rb", "la", "lb") for c in "xyz"]
-        outputs += ["lever_right", "lever_left", "load_right", "load_left", "moment_residual", "force_residual",
-                    "valid"]
+        outputs += ["lever_right", "lever_left", "load_right", "load_left", "moment_residual",
+                    "force_residual", "valid"]
         super().__init__(name, inputs, outputs, feedthrough=True)
         try:
             self.cylinder = CylinderObject(object_radius, object_mass or None, object_length or None,
@@ -543,12 +557,12 @@ class CogEstimator(Component):
         self._held = [0.0] * (len(outputs) - 1)
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CogEstimator:
         keys = ("contacts", "object_radius", "object_mass", "object_length", "contact_distance", "gravity",
                 "min_force")
         return cls(name, **{k: cfg[k] for k in keys})
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 1)
 
@@ -558,7 +572,7 @@ class CogEstimator(Component):
         forces = [values[6 * j + 3:6 * j + 6] for j in range(contacts)]
         return points, forces
 
-    def estimate(self, right, left):
+    def estimate(self, right: Sequence[float], left: Sequence[float]) -> tuple[bool, str, list[float] | None]:
         """One estimate from each arm's contact values (ContactEstimator port order).
 
         Returns
@@ -578,7 +592,7 @@ class CogEstimator(Component):
                    est.force_residual if est.force_residual is not None else 0.0]
         return True, "", values
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         u = self.u.tolist()
         n = self._per_arm
         right, left = u[:n - 1], u[n:2 * n - 1]
@@ -592,5 +606,5 @@ class CogEstimator(Component):
             self._held = values
         self.y[:] = self._held + [1.0 if valid else 0.0]
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return self._validity.metrics(self.name)

@@ -21,6 +21,8 @@ with ``G = F`` for one contact.  Geometrically ``||F x p + M||^2 = |F|^2 dist(p,
 the estimate is the point of the (inward-facing half of the) surface nearest to ``L``.
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 
@@ -28,6 +30,7 @@ import numpy as np
 
 from ._checks import InvalidInput, frozen, nonnegative, positive, scalar, unit3, vec3
 from .frames import EstimationInputError
+from collections.abc import Sequence
 
 __all__ = [
     "ContactEstimate",
@@ -129,7 +132,8 @@ def _invalid_two(reason):
     return TwoContactEstimate(None, None, None, None, INVALID, None, None, False, reason)
 
 
-def estimate_contact(force, moment, radius, *, min_force=1e-6, axial_tol=1e-9):
+def estimate_contact(force: Sequence[float] | np.ndarray, moment: Sequence[float] | np.ndarray,
+                     radius: float, *, min_force: float = 1e-6, axial_tol: float = 1e-9) -> ContactEstimate:
     """Estimate the single contact point on a cylinder from a force and moment.
 
     Closed-form solution of problem (3.1.6): minimise ``||F x p + M||^2`` subject to
@@ -169,9 +173,12 @@ def estimate_contact(force, moment, radius, *, min_force=1e-6, axial_tol=1e-9):
     try:
         fx, fy, fz = vec3(force, "force")
         mx, my, mz = vec3(moment, "moment")
-        r = radius if (type(radius) is float and radius > 0.0 and radius < math.inf) else positive(radius, "radius")
-        fmin = min_force if (type(min_force) is float and min_force >= 0.0) else nonnegative(min_force, "min_force")
-        atol = axial_tol if (type(axial_tol) is float and axial_tol >= 0.0) else nonnegative(axial_tol, "axial_tol")
+        r = (radius if (type(radius) is float and radius > 0.0 and radius < math.inf)
+             else positive(radius, "radius"))
+        fmin = (min_force if (type(min_force) is float and min_force >= 0.0)
+                else nonnegative(min_force, "min_force"))
+        atol = (axial_tol if (type(axial_tol) is float and axial_tol >= 0.0)
+                else nonnegative(axial_tol, "axial_tol"))
     except InvalidInput as exc:
         return _invalid_contact(str(exc))
 
@@ -310,7 +317,8 @@ def _solve_cylinder(f, m, r, g):
     return best[2], best[3]
 
 
-def contact_normals(theta_a, theta_b, reference, axis):
+def contact_normals(theta_a: float, theta_b: float, reference: Sequence[float] | np.ndarray,
+                    axis: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Directions I_OA, I_OB from the object centre to two contacts (Fig. 3.6).
 
     The two contacts lie on one cross-section of the held object (a cylinder with axis
@@ -361,8 +369,16 @@ def contact_normals(theta_a, theta_b, reference, axis):
 
 
 def estimate_two_contacts(
-    force, moment, radius, *, normal_a, normal_b, object_radius, min_force=1e-6, axial_tol=1e-9
-):
+    force: Sequence[float] | np.ndarray,
+    moment: Sequence[float] | np.ndarray,
+    radius: float,
+    *,
+    normal_a: Sequence[float] | np.ndarray,
+    normal_b: Sequence[float] | np.ndarray,
+    object_radius: float,
+    min_force: float = 1e-6,
+    axial_tol: float = 1e-9,
+) -> TwoContactEstimate:
     """Estimate two contacts A, B of one arm with a cylindrical object (3.1.28-3.1.33).
 
     Model (thesis Fig. 3.4/3.6): both contacts lie on one cross-section circle (radius
@@ -457,7 +473,8 @@ def estimate_two_contacts(
     mb = _cross(p_b, force_b)
     ex, ey, ez = m[0] - ma[0] - mb[0], m[1] - ma[1] - mb[1], m[2] - ma[2] - mb[2]
     residual = _sqrt(ex * ex + ey * ey + ez * ez)
-    dfx, dfy, dfz = (f[0] - force_a[0] - force_b[0], f[1] - force_a[1] - force_b[1], f[2] - force_a[2] - force_b[2])
+    dfx, dfy, dfz = (f[0] - force_a[0] - force_b[0], f[1] - force_a[1] - force_b[1],
+                     f[2] - force_a[2] - force_b[2])
     fres = _sqrt(dfx * dfx + dfy * dfy + dfz * dfz)
     values = p_a + p_b + force_a + force_b + (residual, fres)
     if not all(_isfinite(v) for v in values):

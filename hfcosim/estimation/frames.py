@@ -9,12 +9,15 @@ rotation matrix ``R = oR_s`` (columns: the axes of s expressed in o) and the pos
 * a moment about the frame origin: ``m_o = R m_s + t x (R f_s)``  (3.1.1)
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import HfcosimError
 from ._checks import InvalidInput, frozen, vec3
+from collections.abc import Sequence
 
 __all__ = ["EstimationInputError", "Wrench", "transform_wrench", "transform_point", "compose_poses"]
 
@@ -66,7 +69,9 @@ def _rotation(rotation):
     return rot
 
 
-def transform_wrench(force, moment, rotation, translation):
+def transform_wrench(force: Sequence[float] | np.ndarray, moment: Sequence[float] | np.ndarray,
+                     rotation: Sequence[Sequence[float]] | np.ndarray,
+                     translation: Sequence[float] | np.ndarray) -> Wrench:
     """Express a wrench in another frame (3.1.1).
 
     Parameters
@@ -102,7 +107,8 @@ def transform_wrench(force, moment, rotation, translation):
     return Wrench(fo, mo, True, "")
 
 
-def transform_point(point, rotation, translation):
+def transform_point(point: Sequence[float] | np.ndarray, rotation: Sequence[Sequence[float]] | np.ndarray,
+                    translation: Sequence[float] | np.ndarray) -> np.ndarray:
     """Express a point in another frame: ``p_o = R p_s + t`` (3.1.34).
 
     Parameters
@@ -134,7 +140,10 @@ def transform_point(point, rotation, translation):
     return frozen(rot @ p + t)
 
 
-def compose_poses(rotation_ab, translation_ab, rotation_bc, translation_bc):
+def compose_poses(rotation_ab: Sequence[Sequence[float]] | np.ndarray,
+                  translation_ab: Sequence[float] | np.ndarray,
+                  rotation_bc: Sequence[Sequence[float]] | np.ndarray,
+                  translation_bc: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Compose two poses: frame c in b and frame b in a give frame c in a.
 
     ``aR_c = aR_b bR_c`` and ``a p_ac = aR_b b p_bc + a p_ab``, as in the chain

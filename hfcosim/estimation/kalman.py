@@ -33,6 +33,8 @@ recorded series. It is vectorised over channels and gives the same result as fil
 ``KalmanFilter.rts_smoother``.
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 
@@ -41,6 +43,8 @@ from filterpy.common import Q_continuous_white_noise
 from scipy.linalg import solve_discrete_are, solve_discrete_lyapunov
 
 from ..errors import ConfigError
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["MODELS", "KalmanDesign", "design_filter", "KalmanBank", "rts_smooth"]
 
@@ -93,11 +97,11 @@ class KalmanDesign:
     noise_gain: np.ndarray
 
     @property
-    def states(self):
+    def states(self) -> int:
         """Number of states per channel (1 or 2)."""
         return self.F.shape[0]
 
-    def to_filterpy(self, channel, z0):
+    def to_filterpy(self, channel: int, z0: float) -> Any:
         """A ``filterpy.kalman.KalmanFilter`` of one channel, initialised at measurement ``z0``."""
         from filterpy.kalman import KalmanFilter
         n = self.states
@@ -112,7 +116,8 @@ class KalmanDesign:
         return kf
 
 
-def design_filter(model, dt, variance, time_constant):
+def design_filter(model: str, dt: float, variance: float | Sequence[float],
+                  time_constant: float) -> KalmanDesign:
     """Per-channel Kalman filter tuned from the measurement noise and a time constant.
 
     Parameters
@@ -153,10 +158,11 @@ def design_filter(model, dt, variance, time_constant):
     else:
         F = np.array([[1.0, dt], [0.0, 1.0]])
         H = np.array([[1.0, 0.0]])
-        Q = np.array([Q_continuous_white_noise(dim=2, dt=dt, spectral_density=v * dt / tau ** 4) for v in var])
+        Q = np.array([Q_continuous_white_noise(dim=2, dt=dt, spectral_density=v * dt / tau ** 4)
+                      for v in var])
         P0 = np.array([np.diag([v, v / tau ** 2]) for v in var])
     gains, priors, noise = [], [], []
-    for v, q in zip(var, Q):
+    for v, q in zip(var, Q, strict=False):
         prior = solve_discrete_are(F.T, H.T, q, np.array([[v]]))
         k = (prior @ H.T / (H @ prior @ H.T + v)).ravel()
         closed = (np.eye(len(k)) - np.outer(k, H)) @ F
@@ -179,7 +185,7 @@ class KalmanBank:
     design : KalmanDesign
     """
 
-    def __init__(self, design):
+    def __init__(self, design: KalmanDesign) -> None:
         self.design = design
         self.m = len(design.variance)
         self.n = design.states
@@ -195,7 +201,7 @@ class KalmanBank:
         self._k_ss = [design.steady_gain[i].tolist() for i in first]
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Forget the state: the next valid sample initialises the filter again."""
         self.initialised = False
         self.x = [0.0] * self.m
@@ -207,7 +213,7 @@ class KalmanBank:
         self._k = 0
 
     @property
-    def converged(self):
+    def converged(self) -> bool:
         """True once every group runs at the steady-state gain."""
         return all(self._converged)
 
@@ -237,12 +243,12 @@ class KalmanBank:
             gain = [k0, k1]
         old, ss = self._gain[g], self._k_ss[g]
         self._gain[g] = gain
-        if all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, ss)) and all(
-                abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, old)):
+        if all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, ss, strict=False)) and all(
+                abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, old, strict=False)):
             self._converged[g] = True
             self._gain[g] = list(ss)
 
-    def update(self, z, valid=True):
+    def update(self, z: Sequence[float], valid: bool = True) -> list[float]:
         """Process one sample.
 
         Parameters
@@ -303,7 +309,7 @@ class KalmanBank:
         return post.tolist()
 
 
-def rts_smooth(z, design, valid=None):
+def rts_smooth(z: np.ndarray, design: KalmanDesign, valid: np.ndarray | None = None) -> np.ndarray:
     """Rauch-Tung-Striebel smoothing of recorded channels (offline).
 
     The forward pass is the exact Kalman filter of :class:`KalmanBank`, initialised at

@@ -9,9 +9,12 @@ samples the output holds the last sample, as a host reading the bus does. With
 the noise-free reference path of the chapter-3 scenarios.
 """
 
+from __future__ import annotations
+
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError
+from typing import Any
 
 __all__ = ["ForceTorqueSensor", "WRENCH_PORTS"]
 
@@ -61,7 +64,7 @@ class ForceTorqueSensor(Component):
 
     stateful = False
 
-    def __init__(self, name, **model_options):
+    def __init__(self, name: str, **model_options: Any) -> None:
         super().__init__(name, WRENCH_PORTS, WRENCH_PORTS + ("valid", "seq", "saturated"), feedthrough=True)
         from hal.errors import HalConfigError
         from hal.ftmodel import FTSensorModel
@@ -73,7 +76,7 @@ class ForceTorqueSensor(Component):
         self.samples = self.error_samples = self.saturated_samples = 0
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ForceTorqueSensor:
         return cls(
             name,
             sigma_force=cfg["sigma_force"], sigma_moment=cfg["sigma_moment"],
@@ -85,12 +88,12 @@ class ForceTorqueSensor(Component):
         )
 
     @property
-    def ideal(self):
+    def ideal(self) -> bool:
         """True when the sensor passes the true wrench through (no noise, bias or rounding)."""
         m = self.model
         return not m.sigma.any() and not m.bias.any() and not m.quantise
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self._t0 = t0
         self._last_index = None
         self.samples = 0
@@ -98,7 +101,7 @@ class ForceTorqueSensor(Component):
         self.saturated_samples = 0
         self._held = [0.0] * 6 + [0.0, 0.0, 0.0]
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         index = self.model.sample_index(t, self._t0)
         if index != self._last_index:
             self._last_index = index
@@ -109,7 +112,7 @@ class ForceTorqueSensor(Component):
             self._held = wrench + [0.0 if error else 1.0, float(self.samples), 1.0 if saturated else 0.0]
         self.y[:] = self._held
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return {
             f"{self.name}.samples": self.samples,
             f"{self.name}.error_samples": self.error_samples,
