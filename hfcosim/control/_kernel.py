@@ -17,12 +17,17 @@ from __future__ import annotations
 
 import ctypes
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..fmu import compiler
 from ..errors import CompilerNotFoundError, ConfigError, SimulationError
+
+if TYPE_CHECKING:
+    from .cable_pvfc import CablePVFCController
 
 __all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES"]
 
@@ -200,7 +205,7 @@ class CableKernel:
         that are not ``T1 ... Tn`` followed by :data:`PORT_FIELDS`.
     """
 
-    def __init__(self, ctrl, lib: ctypes.CDLL) -> None:
+    def __init__(self, ctrl: CablePVFCController, lib: ctypes.CDLL) -> None:
         n, nv = ctrl.n, ctrl.nv
         if not 3 <= n <= MAX_CABLES:
             raise ValueError(f"the C kernel holds 3 to {MAX_CABLES} cables, got {n}")
@@ -239,7 +244,8 @@ class CableKernel:
         self._out_p = ctypes.addressof(out)
         self._qdv_p = self.qdv.ctypes.data
 
-    def call(self, q1: float, q2: float, qd1: float, qd2: float, qdv, gamma_pred: float) -> int:
+    def call(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+             gamma_pred: float) -> int:
         """Run one step into :attr:`out`; the status code (0: OK)."""
         self.qdv[:self.nv] = qdv
         return self._fn(self._p, q1, q2, qd1, qd2, self._qdv_p, gamma_pred, self._out_p)
@@ -274,8 +280,8 @@ class CableKernel:
                 "b": None if empty[1] else (o.gamma_b_lo, o.gamma_b_hi),
                 "c": None if empty[2] else (o.gamma_c_lo, o.gamma_c_hi)}
 
-    def step(self, q1: float, q2: float, qd1: float, qd2: float, qdv,
-             gamma_pred: float | None = None) -> dict:
+    def step(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+             gamma_pred: float | None = None) -> dict[str, Any]:
         """Same result as ``CablePVFCController.step`` (a dict), computed by the C kernel."""
         c = self.ctrl
         gp = c.gamma_nominal if gamma_pred is None else gamma_pred
