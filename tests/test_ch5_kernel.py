@@ -6,6 +6,7 @@ the same tensions, torques, gamma, intervals (same emptiness), flags and margins
 metrics, and raise the same exceptions.
 """
 
+import ctypes
 import json
 import math
 from pathlib import Path
@@ -51,7 +52,8 @@ def states(count, seed):
     for i in range(count):
         q = PATH[rng.integers(len(PATH))] + rng.normal(scale=0.03, size=2)
         t = ARM.terms(q[0], q[1], 0.0, 0.0)
-        V1, V2, _, _ = FIELD.joint_field(t[6], t[7], 0.0, 0.0, *t[8:12], 0.0, 0.0, 0.0, 0.0)
+        V1, V2, _, _ = FIELD.joint_field(t.x, t.y, 0.0, 0.0, t.J11, t.J12, t.J21, t.J22,
+                                         0.0, 0.0, 0.0, 0.0)
         qdv = list(rng.uniform(0.5, 3.0, 4))
         if i % 3 == 1:
             qd = rng.uniform(0.0, 1.5) * np.array([V1, V2]) + rng.normal(scale=0.1, size=2)
@@ -76,7 +78,7 @@ def close(a, b):
 def assert_same(p, c, where):
     assert len(p["T"]) == len(c["T"]) and len(p["tau_v"]) == len(c["tau_v"]), where
     for key in ("T", "tau", "tau_v"):
-        for a, b in zip(p[key], c[key]):
+        for a, b in zip(p[key], c[key], strict=False):
             assert close(a, b), (where, key, p[key], c[key])
     for key in ("gamma", "violation", "x", "y", "margin"):
         assert close(p[key], c[key]), (where, key, p[key], c[key])
@@ -224,12 +226,12 @@ def test_non_finite_tension_in_output_is_the_same_error():
 
 
 def test_auto_falls_back_to_python_without_a_compiler(monkeypatch):
-    import hfcosim.fmu.build as fmubuild
+    import hfcosim.fmu.compiler as compiler
 
     def no_compiler():
         raise CompilerNotFoundError("no compiler")
 
-    monkeypatch.setattr(fmubuild, "find_compiler", no_compiler)
+    monkeypatch.setattr(compiler, "find_compiler", no_compiler)
     assert _kernel._build() is None                    # no crash, no library
     monkeypatch.setattr(_kernel, "load", lambda: None)
     c = controller(kernel="auto")
@@ -258,3 +260,44 @@ def test_kernel_config_key():
 def test_auto_uses_c_when_it_builds():
     assert controller(kernel="auto")._kernel is not None
     assert controller(kernel="python")._kernel is None
+
+
+# ---------------------------------------------------------------- C structs and their mirrors
+
+def compiled_unchecked():
+    """The kernel library without the layout check of load(); skip without a compiler."""
+    try:
+        lib = _kernel.compile_library()
+    except CompilerNotFoundError:
+        pytest.skip("no C compiler: the C kernel is not built")
+    assert lib is not None, "the C kernel does not compile"
+    return lib
+
+
+def test_ctypes_mirrors_match_the_c_structs():
+    """Every member of hf_cable_params and hf_cable_out: same name, offset and size."""
+    lib = compiled_unchecked()
+    assert _kernel.layout_mismatches(lib) == []
+    names = [name for name, _, _ in _kernel.c_layout(lib, 1)]
+    assert names[1:1 + len(_kernel.PORT_FIELDS)] == list(_kernel.PORT_FIELDS)
+    assert len(_kernel.c_layout(lib, 0)) == len(_kernel.Params._fields_)
+
+
+def test_a_wrong_mirror_is_detected():
+    lib = compiled_unchecked()
+    fields = list(_kernel.Outputs._fields_)
+    fields[1], fields[2] = fields[2], fields[1]          # tau1 and tau2 swapped
+
+    class Swapped(ctypes.Structure):
+        _fields_ = fields
+
+    class Short(ctypes.Structure):
+        _fields_ = list(_kernel.Params._fields_)[:-1]    # one member missing
+
+    assert any("member 1" in p for p in _kernel.layout_mismatches(lib, outputs=Swapped))
+    assert _kernel.layout_mismatches(lib, params=Short)
+
+
+def test_port_block_is_the_controllers_outputs_after_the_tensions():
+    c = controller(kernel="python")
+    assert list(c.outputs[c.n:]) == list(_kernel.PORT_FIELDS)

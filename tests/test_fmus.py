@@ -20,6 +20,7 @@ from fmpy.fmi1 import FMICallException
 
 import hfcosim
 from hfcosim.fmu import build as fmubuild
+from hfcosim.fmu import compiler
 from hfcosim.errors import CompilerNotFoundError, FMUBuildError
 
 from conftest import open_fmu
@@ -202,7 +203,7 @@ def test_source_changes_change_the_hash(sources, monkeypatch):
     assert fmubuild.source_hash("Wall") != wall
 
     wall_edited = fmubuild.source_hash("Wall")
-    monkeypatch.setattr(fmubuild, "CFLAGS", fmubuild.CFLAGS + ("-g",))
+    monkeypatch.setattr(compiler, "CFLAGS", compiler.CFLAGS + ("-g",))
     assert fmubuild.source_hash("Wall") != wall_edited
 
 
@@ -220,7 +221,7 @@ def test_warnings_are_errors(sources, monkeypatch):
     assert not list(fmubuild.cache_dir().glob("*"))  # nothing half-written
 
     # The same source builds without -Werror: the warning is what failed the build.
-    monkeypatch.setattr(fmubuild, "CFLAGS", tuple(f for f in fmubuild.CFLAGS if f != "-Werror"))
+    monkeypatch.setattr(compiler, "CFLAGS", tuple(f for f in compiler.CFLAGS if f != "-Werror"))
     assert fmubuild.build("Wall")["Wall"].is_file()
 
 
@@ -250,10 +251,10 @@ def test_unknown_model_lists_the_known_ones():
 def test_missing_compiler_raises_one_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("PATH", str(tmp_path))  # an empty folder: no compiler on PATH
-    monkeypatch.setattr(fmubuild.sysconfig, "get_config_var", lambda name: "gcc")
+    monkeypatch.setattr(compiler.sysconfig, "get_config_var", lambda name: "gcc")
     monkeypatch.setenv("HFCOSIM_FMU_CACHE", str(tmp_path / "cache"))
     with pytest.raises(CompilerNotFoundError) as info:
-        fmubuild.find_compiler()
+        compiler.find_compiler()
     assert str(info.value) == NO_COMPILER_MESSAGE
     with pytest.raises(CompilerNotFoundError) as info:
         fmubuild.build("Wall")
@@ -263,7 +264,7 @@ def test_missing_compiler_raises_one_clear_error(tmp_path, monkeypatch):
 def test_cc_may_carry_arguments(monkeypatch):
     gcc = shutil.which("gcc") or pytest.skip("gcc not on PATH")
     monkeypatch.setenv("CC", "gcc -pipe")
-    assert fmubuild.find_compiler() == [gcc, "-pipe"]
+    assert compiler.find_compiler() == [gcc, "-pipe"]
 
 
 def test_source_root_and_cache_dir_locations(tmp_path, monkeypatch):
@@ -341,8 +342,8 @@ def test_model_structure_lists_exactly_the_real_dependencies(unpacked, name, gen
         fmu.setContinuousStates(state, len(states))
         derivatives = (ctypes.c_double * max(1, len(states)))()
         fmu.getDerivatives(derivatives, len(states))
-        values = dict(zip(declared_outputs, fmu.getReal([refs[n] for n in declared_outputs])))
-        values.update(zip(declared_derivatives, list(derivatives)))
+        values = dict(zip(declared_outputs, fmu.getReal([refs[n] for n in declared_outputs]), strict=False))
+        values.update(zip(declared_derivatives, list(derivatives), strict=False))
         return values
 
     base = evaluate(base_state)
@@ -367,7 +368,7 @@ def test_model_structure_lists_exactly_the_real_dependencies(unpacked, name, gen
     def initial_values(values):
         fmu, refs = open_instance(unpacked, name, "CoSimulation", values, initialize=False)
         fmu.enterInitializationMode()
-        result = dict(zip(declared_initial, fmu.getReal([refs[n] for n in declared_initial])))
+        result = dict(zip(declared_initial, fmu.getReal([refs[n] for n in declared_initial]), strict=False))
         fmu.freeInstance()
         return result
 
@@ -596,7 +597,7 @@ def test_wall_force_matches_the_formula_and_never_pulls(unpacked):
     ]
     for x, y, xd, yd in cases:
         fmu.setReal([refs[n] for n in ("x", "y", "xd", "yd")], [x, y, xd, yd])
-        got = dict(zip(outputs, fmu.getReal([refs[n] for n in outputs])))
+        got = dict(zip(outputs, fmu.getReal([refs[n] for n in outputs]), strict=False))
         expected = wall_expected(parameters, x, y, xd, yd)
         for name in outputs:
             assert got[name] == pytest.approx(float(expected[name]), rel=1e-14, abs=1e-14), name

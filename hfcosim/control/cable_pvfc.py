@@ -45,6 +45,8 @@ Sampling: the torque is held over the control period h.  As in
 The virtual coordinates are integrated exactly under the held ``tau_v``.
 """
 
+from __future__ import annotations
+
 import math
 
 import numpy as np
@@ -56,6 +58,11 @@ from ..models.cables import CableArm, CableRouting, circle_path
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .tension import RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows, saturate, violation
 from .velocity_field import CircleField
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ..models import TwoLinkArm
 
 __all__ = ["CablePVFCController", "FIELD_FIELDS", "CABLE_FIELDS", "field_from_config",
            "cable_setup_from_config", "EMPTY", "KERNELS"]
@@ -90,7 +97,7 @@ CABLE_FIELDS = {
 }
 
 
-def field_from_config(cfg):
+def field_from_config(cfg: dict[str, Any]) -> CircleField:
     """The :class:`CircleField` of a config table with :data:`FIELD_FIELDS`."""
     return CircleField(cfg["centre"], cfg["radius"], cfg["sigma"], cfg["speed"],
                        cfg["normal_gain"], cfg["direction"])
@@ -109,7 +116,9 @@ def _limits(cfg, n, where, file):
                          key=f"{where}.tension", file=file)
 
 
-def cable_setup_from_config(cfg, where, file=None, check_path=True):
+def cable_setup_from_config(
+        cfg: dict[str, Any], where: str, file: str | None = None,
+        check_path: bool = True) -> tuple[TwoLinkArm, CableArm, TensionLimits, CircleField]:
     """Model, cable model and limits of a cable controller config, checked.
 
     Checks, each a ConfigError naming the key: the arm model; the routing rows; the
@@ -214,9 +223,11 @@ class CablePVFCController(Component):
         **MODEL_FIELDS,
     }
 
-    def __init__(self, name, model, cables, limits, field, virtual_inertia, E_bar, gamma=1.0,
-                 gamma_rule="c", gamma_min=0.0, gamma_max=100.0, virtual_speed0=None,
-                 sampling_correction="midpoint", file=None, kernel="auto"):
+    def __init__(self, name: str, model: TwoLinkArm, cables: CableArm, limits: TensionLimits,
+                 field: CircleField, virtual_inertia: float, E_bar: float, gamma: float = 1.0,
+                 gamma_rule: str = "c", gamma_min: float = 0.0, gamma_max: float = 100.0,
+                 virtual_speed0: float | None = None, sampling_correction: str = "midpoint",
+                 file: str | None = None, kernel: str = "auto") -> None:
         n = cables.n
         self.n = n
         self.nv = n - 2
@@ -258,7 +269,7 @@ class CablePVFCController(Component):
     # -- config ------------------------------------------------------------------
 
     @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
+    def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
         where = f"components.{name}"
         model, cables, limits, field = cable_setup_from_config(cfg, where, file)
         if not cfg["gamma_min"] <= cfg["gamma"] <= cfg["gamma_max"]:
@@ -270,15 +281,17 @@ class CablePVFCController(Component):
         worst = 0.0
         for q in path:
             t = model.terms(q[0], q[1], 0.0, 0.0)
-            V1, V2, _, _ = field.joint_field(t[6], t[7], 0.0, 0.0, *t[8:12], 0.0, 0.0, 0.0, 0.0)
-            worst = max(worst, 0.5 * (V1 * (t[0] * V1 + t[1] * V2) + V2 * (t[1] * V1 + t[2] * V2)))
+            V1, V2, _, _ = field.joint_field(t.x, t.y, 0.0, 0.0, t.J11, t.J12, t.J21, t.J22,
+                                             0.0, 0.0, 0.0, 0.0)
+            worst = max(worst, 0.5 * (V1 * (t.M11 * V1 + t.M12 * V2)
+                                      + V2 * (t.M12 * V1 + t.M22 * V2)))
         if not cfg["E_bar"] > worst:
             raise ConfigError(f"E_bar = {cfg['E_bar']} J does not exceed the field's kinetic "
                               f"energy 1/2 V^T M V = {worst:.6g} J on the task circle; allowed: "
                               f"E_bar > {worst:.6g} J", file=file, key=f"{where}.E_bar")
 
     @classmethod
-    def from_config(cls, name, cfg, context):
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CablePVFCController:
         where = f"components.{name}"
         model, cables, limits, field = cable_setup_from_config(cfg, where, context.file,
                                                                check_path=False)
@@ -289,7 +302,7 @@ class CablePVFCController(Component):
 
     # -- life cycle ----------------------------------------------------------------
 
-    def setup(self, t0, h):
+    def setup(self, t0: float, h: float) -> None:
         self.h = h
         self.qdv = None             # virtual velocities, set at the first output
         self._tauv = [0.0] * self.nv
@@ -320,7 +333,7 @@ class CablePVFCController(Component):
             self.qdv = [float(self.virtual_speed0)] * self.nv
         else:
             t = self.model.terms(q1, q2, qd1, qd2)
-            kin = 0.5 * (t[0] * qd1 * qd1 + 2.0 * t[1] * qd1 * qd2 + t[2] * qd2 * qd2)
+            kin = 0.5 * (t.M11 * qd1 * qd1 + 2.0 * t.M12 * qd1 * qd2 + t.M22 * qd2 * qd2)
             spare = self.E_bar - kin
             if spare < 0.0:
                 raise ConfigError(f"the arm's initial kinetic energy {kin:.6g} J exceeds E_bar "
@@ -331,7 +344,8 @@ class CablePVFCController(Component):
 
     # -- the law -------------------------------------------------------------------
 
-    def torque_parts(self, q1, q2, qd1, qd2, qdv, gamma_pred=None):
+    def torque_parts(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+                     gamma_pred: float | None = None) -> dict[str, Any]:
         """The affine parts of the PVFC torque at one augmented state.
 
         Parameters
@@ -382,7 +396,7 @@ class CablePVFCController(Component):
             suv = sum(uv)
             Pu = P1 * u1 + P2 * u2 + Pv * suv
             wu = w1 * u1 + w2 * u2 + wv * suv
-            pu = p1 * u1 + p2 * u2 + mf * sum(a * b for a, b in zip(qdv, uv))
+            pu = p1 * u1 + p2 * u2 + mf * sum(a * b for a, b in zip(qdv, uv, strict=False))
             a, c = k * Pu, k * wu
             tG = [a * w1 - c * P1, a * w2 - c * P2] + [a * wv - c * Pv] * nv
             tR = [pu * P1 - Pu * p1, pu * P2 - Pu * p2] + [pu * Pv - Pu * mf * d for d in qdv]
@@ -401,7 +415,8 @@ class CablePVFCController(Component):
             tG, tR = apply(qd1 + half * a1, qd2 + half * a2, uv)
         return {"tau_G": tG, "tau_R": tR, "g": (g1, g2), "x": x, "y": y, "margin": margin}
 
-    def step(self, q1, q2, qd1, qd2, qdv, gamma_pred=None):
+    def step(self, q1: float, q2: float, qd1: float, qd2: float, qdv: Sequence[float],
+             gamma_pred: float | None = None) -> dict[str, Any]:
         """Tensions and gamma at one augmented state (no side effects on the run state).
 
         Returns
@@ -423,13 +438,13 @@ class CablePVFCController(Component):
         lim = self.limits
         T0 = lim.T0
         e1, e2 = tG[0] + g1, tG[1] + g2
-        for a, b, t in zip(row1, row2, T0):
+        for a, b, t in zip(row1, row2, T0, strict=False):
             e1 -= a * t
             e2 -= b * t
         y1, y2 = s11 * e1 + s12 * e2, s12 * e1 + s22 * e2
         z1, z2 = s11 * tR[0] + s12 * tR[1], s12 * tR[0] + s22 * tR[1]
-        TG = [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2)]
-        tRt = [a * z1 + b * z2 for a, b in zip(row1, row2)]
+        TG = [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2, strict=False)]
+        tRt = [a * z1 + b * z2 for a, b in zip(row1, row2, strict=False)]
         intervals = gamma_intervals(TG, tRt, lim, self.gamma_min, self.gamma_max)
         nominal = self.gamma_nominal
         rule = self.rule
@@ -442,19 +457,19 @@ class CablePVFCController(Component):
             if gamma is None:
                 # flagged step: the gamma of the most central tensions, then saturate
                 ww = sum(t * t for t in tRt)
-                wv = sum(t * (c - g) for t, c, g in zip(tRt, T0, TG))
+                wv = sum(t * (c - g) for t, c, g in zip(tRt, T0, TG, strict=False))
                 gamma = min(max(wv / ww if ww > 0 else nominal, self.gamma_min), self.gamma_max)
                 saturated = True
-        T = [a + gamma * b for a, b in zip(TG, tRt)]
+        T = [a + gamma * b for a, b in zip(TG, tRt, strict=False)]
         if saturated:
             saturate(T, lim)
         viol = violation(T, lim)
         return {"T": T, "tau": (tG[0] + gamma * tR[0] + g1, tG[1] + gamma * tR[1] + g2),
-                "tau_v": [a + gamma * b for a, b in zip(tG[2:], tR[2:])], "gamma": gamma,
+                "tau_v": [a + gamma * b for a, b in zip(tG[2:], tR[2:], strict=False)], "gamma": gamma,
                 "intervals": intervals, "interval": interval, "saturated": saturated,
                 "violation": viol, "x": parts["x"], "y": parts["y"], "margin": parts["margin"]}
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         q1, q2, qd1, qd2 = self.u.tolist()
         if self.qdv is None:
             self._init_virtual(q1, q2, qd1, qd2)
@@ -494,15 +509,17 @@ class CablePVFCController(Component):
             k.raise_for(status, q1, q2, t)
         n = self.n
         o = k.out
-        self.y[:n + 15] = o[:n + 15]
-        v = o[n:n + 23 + self.nv].tolist()
-        self._tauv = v[23:]
-        self._gamma = v[2]
+        y = self.y
+        y[:n] = k.tensions
+        y[n:] = k.ports
+        self._tauv = k.tau_v.tolist()
+        gamma = o.gamma
+        self._gamma = gamma
         if self.t0_intervals is None:
-            self.t0_intervals = {key: (None if v[18 + j] else [v[5 + 2 * j], v[6 + 2 * j]])
-                                 for j, key in enumerate("abc")}
-        self._account({"violation": v[12], "saturated": v[11] != 0.0, "gamma": v[2],
-                       "margin": v[17]})
+            self.t0_intervals = {key: (None if v is None else [v[0], v[1]])
+                                 for key, v in k.intervals().items()}
+        self._account({"violation": o.tension_violation, "saturated": o.saturated != 0.0,
+                       "gamma": gamma, "margin": o.margin})
 
     def _account(self, s):
         self.steps += 1
@@ -520,12 +537,12 @@ class CablePVFCController(Component):
         if s["margin"] < self.min_margin:
             self.min_margin = s["margin"]
 
-    def advance(self, t, h):
+    def advance(self, t: float, h: float) -> None:
         inv = h / self.mf
-        self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv)]
+        self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv, strict=False)]
         self._gamma_prev = self._gamma
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         if not getattr(self, "steps", 0):
             return {}
         nominal = self.gamma_nominal
@@ -548,16 +565,16 @@ class CablePVFCController(Component):
 
     # -- helpers for tests and the benchmark ------------------------------------------
 
-    def structure(self, q):
+    def structure(self, q: Sequence[float] | np.ndarray) -> np.ndarray:
         """A(q) of the controller's cable model, shape (2, n)."""
         return self.cables.structure_matrix(q)
 
-    def prepare(self, h):
+    def prepare(self, h: float) -> CablePVFCController:
         """Ready the controller for :meth:`step` calls outside a run (benchmarks, tests)."""
         self.setup(0.0, h)
         return self
 
     @staticmethod
-    def ball_condition(T, limits):
+    def ball_condition(T: Sequence[float], limits: TensionLimits) -> float:
         """``||T - T0|| - r`` (<= 0 inside the ball of 5.3.10), N."""
         return float(np.linalg.norm(np.asarray(T) - np.asarray(limits.T0)) - limits.r)
