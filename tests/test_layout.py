@@ -22,7 +22,7 @@ LAYERS = {
     "hfcosim.experiments": 6,
     "hfcosim.hil": 7,
     "hfcosim.experiments.reproduce": 8, "hfcosim.experiments.sweep": 8,
-    "hfcosim.cli": 9, "hfcosim.__main__": 9,
+    "hfcosim.cli": 9, "hfcosim.__main__": 9, "hfcosim.api": 9,
 }
 
 
@@ -48,11 +48,24 @@ def _layer(module):
     return None if best is None else best[1]
 
 
+def _runtime_nodes(tree):
+    """Every node except those under ``if TYPE_CHECKING:`` (imports for annotations only)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and getattr(child.test, "id", None) == "TYPE_CHECKING":
+                stack.extend(child.orelse)
+                continue
+            stack.append(child)
+
+
 def _imports(module):
-    """Every hfcosim/hal module that ``module`` imports, at module level or in a function."""
+    """Every hfcosim/hal module that ``module`` imports at run time, at module level or in a function."""
     path, is_pkg = MODULES[module]
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _runtime_nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

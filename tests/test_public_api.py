@@ -15,7 +15,7 @@ import hfcosim
 from hfcosim.cosim.component import Component
 
 PACKAGES = ("hfcosim.models", "hfcosim.control", "hfcosim.estimation", "hfcosim.design")
-MODULES = ("hfcosim.compiler", "hfcosim.fmubuild")
+MODULES = ("hfcosim.fmu.compiler", "hfcosim.fmu.build")
 
 
 def public_modules():
@@ -107,4 +107,5 @@ def test_the_package_docstrings_say_what_they_may_import():
         doc = importlib.import_module(package).__doc__ or ""
         assert doc.startswith(package.split(".")[-1] + ":"), package
         assert "May import" in doc, package
-    assert hfcosim.compiler.__doc__ and "Imports only" in hfcosim.compiler.__doc__
+    compiler = importlib.import_module("hfcosim.fmu.compiler")
+    assert compiler.__doc__ and "Imports only" in compiler.__doc__

@@ -8,7 +8,7 @@ and their own models.
 
 May import: numpy, scipy, :mod:`hfcosim.errors`, :mod:`hfcosim.config` (``Field``),
 :mod:`hfcosim.cosim.component`, :mod:`hfcosim.models`, :mod:`hfcosim.design.observer`,
-:mod:`hfcosim.compiler` and :mod:`hfcosim.fmubuild` (the cache folder of the compiled
+:mod:`hfcosim.fmu.compiler` and :mod:`hfcosim.fmu.build` (the cache folder of the compiled
 kernel).  Import the controller modules themselves (``hfcosim.control.pic``...); this
 package imports nothing.
 """
