@@ -78,7 +78,7 @@ def close(a, b):
 def assert_same(p, c, where):
     assert len(p["T"]) == len(c["T"]) and len(p["tau_v"]) == len(c["tau_v"]), where
     for key in ("T", "tau", "tau_v"):
-        for a, b in zip(p[key], c[key], strict=False):
+        for a, b in zip(p[key], c[key]):
             assert close(a, b), (where, key, p[key], c[key])
     for key in ("gamma", "violation", "x", "y", "margin"):
         assert close(p[key], c[key]), (where, key, p[key], c[key])

@@ -342,8 +342,8 @@ def test_model_structure_lists_exactly_the_real_dependencies(unpacked, name, gen
         fmu.setContinuousStates(state, len(states))
         derivatives = (ctypes.c_double * max(1, len(states)))()
         fmu.getDerivatives(derivatives, len(states))
-        values = dict(zip(declared_outputs, fmu.getReal([refs[n] for n in declared_outputs]), strict=False))
-        values.update(zip(declared_derivatives, list(derivatives), strict=False))
+        values = dict(zip(declared_outputs, fmu.getReal([refs[n] for n in declared_outputs])))
+        values.update(zip(declared_derivatives, list(derivatives)))
         return values
 
     base = evaluate(base_state)
@@ -368,7 +368,7 @@ def test_model_structure_lists_exactly_the_real_dependencies(unpacked, name, gen
     def initial_values(values):
         fmu, refs = open_instance(unpacked, name, "CoSimulation", values, initialize=False)
         fmu.enterInitializationMode()
-        result = dict(zip(declared_initial, fmu.getReal([refs[n] for n in declared_initial]), strict=False))
+        result = dict(zip(declared_initial, fmu.getReal([refs[n] for n in declared_initial])))
         fmu.freeInstance()
         return result
 
@@ -597,7 +597,7 @@ def test_wall_force_matches_the_formula_and_never_pulls(unpacked):
     ]
     for x, y, xd, yd in cases:
         fmu.setReal([refs[n] for n in ("x", "y", "xd", "yd")], [x, y, xd, yd])
-        got = dict(zip(outputs, fmu.getReal([refs[n] for n in outputs]), strict=False))
+        got = dict(zip(outputs, fmu.getReal([refs[n] for n in outputs])))
         expected = wall_expected(parameters, x, y, xd, yd)
         for name in outputs:
             assert got[name] == pytest.approx(float(expected[name]), rel=1e-14, abs=1e-14), name

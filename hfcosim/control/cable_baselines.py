@@ -142,8 +142,8 @@ class CableComputedTorqueController(Component):
             saturate(T, lim)
             saturated = T != before
         viol = violation(T, lim)
-        e1 = sum(a * t for a, t in zip(row1, T, strict=False)) - tau1
-        e2 = sum(a * t for a, t in zip(row2, T, strict=False)) - tau2
+        e1 = sum(a * t for a, t in zip(row1, T)) - tau1
+        e2 = sum(a * t for a, t in zip(row2, T)) - tau2
         return {"T": T, "tau": (tau1, tau2), "saturated": saturated, "violation": viol,
                 "torque_error": math.hypot(e1, e2), "x": x, "y": y}
 

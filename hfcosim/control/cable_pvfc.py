@@ -396,7 +396,7 @@ class CablePVFCController(Component):
             suv = sum(uv)
             Pu = P1 * u1 + P2 * u2 + Pv * suv
             wu = w1 * u1 + w2 * u2 + wv * suv
-            pu = p1 * u1 + p2 * u2 + mf * sum(a * b for a, b in zip(qdv, uv, strict=False))
+            pu = p1 * u1 + p2 * u2 + mf * sum(a * b for a, b in zip(qdv, uv))
             a, c = k * Pu, k * wu
             tG = [a * w1 - c * P1, a * w2 - c * P2] + [a * wv - c * Pv] * nv
             tR = [pu * P1 - Pu * p1, pu * P2 - Pu * p2] + [pu * Pv - Pu * mf * d for d in qdv]
@@ -438,13 +438,13 @@ class CablePVFCController(Component):
         lim = self.limits
         T0 = lim.T0
         e1, e2 = tG[0] + g1, tG[1] + g2
-        for a, b, t in zip(row1, row2, T0, strict=False):
+        for a, b, t in zip(row1, row2, T0):
             e1 -= a * t
             e2 -= b * t
         y1, y2 = s11 * e1 + s12 * e2, s12 * e1 + s22 * e2
         z1, z2 = s11 * tR[0] + s12 * tR[1], s12 * tR[0] + s22 * tR[1]
-        TG = [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2, strict=False)]
-        tRt = [a * z1 + b * z2 for a, b in zip(row1, row2, strict=False)]
+        TG = [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2)]
+        tRt = [a * z1 + b * z2 for a, b in zip(row1, row2)]
         intervals = gamma_intervals(TG, tRt, lim, self.gamma_min, self.gamma_max)
         nominal = self.gamma_nominal
         rule = self.rule
@@ -457,15 +457,15 @@ class CablePVFCController(Component):
             if gamma is None:
                 # flagged step: the gamma of the most central tensions, then saturate
                 ww = sum(t * t for t in tRt)
-                wv = sum(t * (c - g) for t, c, g in zip(tRt, T0, TG, strict=False))
+                wv = sum(t * (c - g) for t, c, g in zip(tRt, T0, TG))
                 gamma = min(max(wv / ww if ww > 0 else nominal, self.gamma_min), self.gamma_max)
                 saturated = True
-        T = [a + gamma * b for a, b in zip(TG, tRt, strict=False)]
+        T = [a + gamma * b for a, b in zip(TG, tRt)]
         if saturated:
             saturate(T, lim)
         viol = violation(T, lim)
         return {"T": T, "tau": (tG[0] + gamma * tR[0] + g1, tG[1] + gamma * tR[1] + g2),
-                "tau_v": [a + gamma * b for a, b in zip(tG[2:], tR[2:], strict=False)], "gamma": gamma,
+                "tau_v": [a + gamma * b for a, b in zip(tG[2:], tR[2:])], "gamma": gamma,
                 "intervals": intervals, "interval": interval, "saturated": saturated,
                 "violation": viol, "x": parts["x"], "y": parts["y"], "margin": parts["margin"]}
 
@@ -539,7 +539,7 @@ class CablePVFCController(Component):
 
     def advance(self, t: float, h: float) -> None:
         inv = h / self.mf
-        self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv, strict=False)]
+        self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv)]
         self._gamma_prev = self._gamma
 
     def metrics(self) -> dict[str, Any]:

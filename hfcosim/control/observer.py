@@ -41,7 +41,7 @@ class ReferenceImpedance:
 
     def __init__(self, Md: Sequence[float], Dd: Sequence[float], Kd: Sequence[float], h: float) -> None:
         self._steps = []
-        for m, d, k in zip(Md, Dd, Kd, strict=False):
+        for m, d, k in zip(Md, Dd, Kd):
             # state (xr, vr), input (xd, fe):  d/dt [xr, vr] = A [xr, vr] + B [xd, fe]
             big = np.zeros((4, 4))
             big[0, 1] = 1.0

@@ -100,7 +100,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         if not (self.b > 0):
             raise self._config_error(f"b = {self.b} must be > 0 (s)", "b")
         self.observers = []
-        for m, d, k in zip(self.Md, self.Dd, self.Kd, strict=False):
+        for m, d, k in zip(self.Md, self.Dd, self.Kd):
             try:
                 A, B, C, D = observer_filter(m, d, k, self.T, self.b, h, self.observer_method,
                                              self.observer_leak)

@@ -84,7 +84,7 @@ class TensionLimits:
             return v
 
         lo, hi = vec(T_min, "min"), vec(T_max, "max")
-        for i, (a, b) in enumerate(zip(lo, hi, strict=False)):
+        for i, (a, b) in enumerate(zip(lo, hi)):
             if not (math.isfinite(a) and math.isfinite(b)):
                 raise ConfigError(f"cable {i + 1}: limits must be finite, got [{a}, {b}] N",
                                   file=file, key=f"{key}_min")
@@ -96,8 +96,8 @@ class TensionLimits:
                                   f"pull (allowed: T_min >= 0)", file=file, key=f"{key}_min")
         self.n = n
         self.T_min, self.T_max = lo, hi
-        self.T0 = tuple(0.5 * (a + b) for a, b in zip(lo, hi, strict=False))
-        self.r = min(0.5 * (b - a) for a, b in zip(lo, hi, strict=False))
+        self.T0 = tuple(0.5 * (a + b) for a, b in zip(lo, hi))
+        self.r = min(0.5 * (b - a) for a, b in zip(lo, hi))
 
 
 def pinv_rows(row1: Sequence[float],
@@ -117,7 +117,7 @@ def pinv_rows(row1: Sequence[float],
         When A has lost rank (``det A A^T`` is zero to rounding).
     """
     a11 = a12 = a22 = 0.0
-    for u, v in zip(row1, row2, strict=False):
+    for u, v in zip(row1, row2):
         a11 += u * u
         a12 += u * v
         a22 += v * v
@@ -137,11 +137,11 @@ def closed_form(row1: Sequence[float], row2: Sequence[float], tau1: float, tau2:
     torques.
     """
     s11, s12, s22, _ = pinv_rows(row1, row2)
-    e1 = tau1 - sum(a * t for a, t in zip(row1, T0, strict=False))
-    e2 = tau2 - sum(a * t for a, t in zip(row2, T0, strict=False))
+    e1 = tau1 - sum(a * t for a, t in zip(row1, T0))
+    e2 = tau2 - sum(a * t for a, t in zip(row2, T0))
     y1 = s11 * e1 + s12 * e2
     y2 = s12 * e1 + s22 * e2
-    return [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2, strict=False)]
+    return [t + a * y1 + b * y2 for t, a, b in zip(T0, row1, row2)]
 
 
 def gamma_intervals(TG: Sequence[float], tR: Sequence[float], limits: TensionLimits, gamma_min: float = 0.0,
@@ -174,7 +174,7 @@ def gamma_intervals(TG: Sequence[float], tR: Sequence[float], limits: TensionLim
     T0, r = limits.T0, limits.r
     ww = wv = vv = 0.0
     lo_c, hi_c = gamma_min, gamma_max
-    for tg, tr, t0, tmin, tmax in zip(TG, tR, T0, limits.T_min, limits.T_max, strict=False):
+    for tg, tr, t0, tmin, tmax in zip(TG, tR, T0, limits.T_min, limits.T_max):
         v = t0 - tg
         ww += tr * tr
         wv += tr * v
@@ -221,7 +221,7 @@ def choose_gamma(interval: tuple[float, float] | None, nominal: float) -> float 
 
 def saturate(T: list[float], limits: TensionLimits) -> list[float]:
     """Tensions clipped to the box, in place; returns T."""
-    for i, (tmin, tmax) in enumerate(zip(limits.T_min, limits.T_max, strict=False)):
+    for i, (tmin, tmax) in enumerate(zip(limits.T_min, limits.T_max)):
         t = T[i]
         if t < tmin:
             T[i] = tmin
@@ -234,7 +234,7 @@ def violation(T: list[float], limits: TensionLimits) -> float:
     """Largest violation of the box by ``T``, N (0 inside); rounding overshoots of at most
     :data:`ROUNDING_TOLERANCE_N` are put back on the limit in place."""
     worst = 0.0
-    for i, (tmin, tmax) in enumerate(zip(limits.T_min, limits.T_max, strict=False)):
+    for i, (tmin, tmax) in enumerate(zip(limits.T_min, limits.T_max)):
         t = T[i]
         if t < tmin:
             if tmin - t <= ROUNDING_TOLERANCE_N:

@@ -114,7 +114,7 @@ def designs_from_config(config: dict[str, Any]) -> list[ObserverDesign]:
     for name, cfg in config["components"].items():
         if cfg.get("type") != "pric":
             continue
-        axes = list(zip(("x", "y"), cfg["Md"], cfg["Dd"], cfg["Kd"], strict=False))
+        axes = list(zip(("x", "y"), cfg["Md"], cfg["Dd"], cfg["Kd"]))
         if axes[0][1:] == axes[1][1:]:
             axes = [("x=y",) + axes[0][1:]]
         for axis, Md, Dd, Kd in axes:
@@ -176,7 +176,7 @@ def bode_report(config: dict[str, Any], outdir: str | Path, log: Callable[[str],
                 wr = csv.writer(f)
                 wr.writerow(["omega_rad_s", "mag_dB_continuous", "phase_deg_continuous",
                              "mag_dB_discrete", "phase_deg_discrete"])
-                for row in zip(w, mag_c, ph_c, mag_d, ph_d, strict=False):
+                for row in zip(w, mag_c, ph_c, mag_d, ph_d):
                     wr.writerow([f"{v:.8g}" for v in row])
             written.append(path)
         m = design.margins()

@@ -129,7 +129,7 @@ class ArmKinematics:
         qa, qb, qd, qe, qh = (float(v) for v in q)
         angles = (qa, qb + self.sign * self.shoulder_offset * _DEG, qd, self.sensor_roll, qe, qh)
         rot, pos, out = np.eye(3), np.zeros(3), {}
-        for name, axis, angle, length in zip(self.FRAMES, self._AXES, angles, self.links, strict=False):
+        for name, axis, angle, length in zip(self.FRAMES, self._AXES, angles, self.links):
             pos = pos + rot @ np.array([0.0, 0.0, self.sign * length])
             if name == "E":  # the sensor mount turns only S: E is oriented relative to D
                 rot = out["D"][0]

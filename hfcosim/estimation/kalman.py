@@ -162,7 +162,7 @@ def design_filter(model: str, dt: float, variance: float | Sequence[float],
                       for v in var])
         P0 = np.array([np.diag([v, v / tau ** 2]) for v in var])
     gains, priors, noise = [], [], []
-    for v, q in zip(var, Q, strict=False):
+    for v, q in zip(var, Q):
         prior = solve_discrete_are(F.T, H.T, q, np.array([[v]]))
         k = (prior @ H.T / (H @ prior @ H.T + v)).ravel()
         closed = (np.eye(len(k)) - np.outer(k, H)) @ F
@@ -243,8 +243,8 @@ class KalmanBank:
             gain = [k0, k1]
         old, ss = self._gain[g], self._k_ss[g]
         self._gain[g] = gain
-        if all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, ss, strict=False)) and all(
-                abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, old, strict=False)):
+        if all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, ss)) and all(
+                abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, old)):
             self._converged[g] = True
             self._gain[g] = list(ss)
 
