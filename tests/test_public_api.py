@@ -1,8 +1,9 @@
 """The public API of models, control, estimation, design, the compiler and the FMU builder.
 
-Every public module declares ``__all__`` (and each name in it exists); every public function
-and method of the names in ``__all__`` is annotated (parameters and return); every
-co-simulation component documents its ports in its class docstring.
+Every public function and method of the names in a module's ``__all__`` is annotated
+(parameters and return); every co-simulation component has a ports section with units in
+its class docstring; every package docstring says what it may import.  (``__all__`` itself
+is checked for every module by tests/test_layout.py.)
 """
 
 import importlib
@@ -11,7 +12,6 @@ import pkgutil
 
 import pytest
 
-import hfcosim
 from hfcosim.cosim.component import Component
 
 PACKAGES = ("hfcosim.models", "hfcosim.control", "hfcosim.estimation", "hfcosim.design")
@@ -52,14 +52,6 @@ def own_functions(module, obj):
             if tuple not in obj.__mro__:  # NamedTuple-generated methods are not ours
                 out.append((f"{obj.__qualname__}.{name}", member))
     return out
-
-
-@pytest.mark.parametrize("name", public_modules())
-def test_every_public_module_declares_all(name):
-    module = importlib.import_module(name)
-    assert hasattr(module, "__all__"), f"{name} has no __all__"
-    missing = [n for n in module.__all__ if not hasattr(module, n)]
-    assert not missing, f"{name}.__all__ names missing objects: {missing}"
 
 
 @pytest.mark.parametrize("name", public_modules())

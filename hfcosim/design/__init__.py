@@ -6,8 +6,8 @@
 * :mod:`hfcosim.design.cli` - the ``hfcosim design bode CONFIG`` command (``add_parser``).
 
 May import: numpy, python-control (by the functions that need it, not by this package),
-:mod:`hfcosim.errors`, :mod:`hfcosim.config` (the command loads a config) and the plot
-helpers of :mod:`hfcosim.scenarios.plotting` (for the PNG files).
+:mod:`hfcosim.errors`, :mod:`hfcosim.cosim.builder` (the command loads a config) and the
+plot helpers of :mod:`hfcosim.plotting` (for the PNG files).
 """
 
 __all__: list[str] = []
