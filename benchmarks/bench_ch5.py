@@ -33,11 +33,11 @@ from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.control import _kernel  # noqa: E402
 from hfcosim.control.cable_baselines import CableComputedTorqueController  # noqa: E402
 from hfcosim.control.cable_pvfc import CablePVFCController  # noqa: E402
-from hfcosim.control.tension import (
+from hfcosim.control.tension import (  # noqa: E402
     closed_form,
     gamma_intervals,
     qp_tensions,
-    # noqa: E402                                      saturate,
+    saturate,
     violation,
 )
 from hfcosim.models.cables import circle_path  # noqa: E402

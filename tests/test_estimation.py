@@ -75,8 +75,10 @@ def slsqp_reference(force, moment, radius, inward=None, starts=8, seed=0):
         return -2.0 * np.cross(fh, np.cross(fh, x) + mh)
 
     cons = [
-        {"type": "eq", "fun": lambda x: x[0] ** 2 + x[1] ** 2 - 1.0, "jac": lambda x: np.array([2 * x[0], 2 * x[1], 0.0])},
-        {"type": "ineq", "fun": lambda x: -(x[0] * gh[0] + x[1] * gh[1]), "jac": lambda x: np.array([-gh[0], -gh[1], 0.0])},
+        {"type": "eq", "fun": lambda x: x[0] ** 2 + x[1] ** 2 - 1.0,
+         "jac": lambda x: np.array([2 * x[0], 2 * x[1], 0.0])},
+        {"type": "ineq", "fun": lambda x: -(x[0] * gh[0] + x[1] * gh[1]),
+         "jac": lambda x: np.array([-gh[0], -gh[1], 0.0])},
     ]
     rng = np.random.default_rng(seed)
     zc = (np.cross(fh, mh))[2]
@@ -545,7 +547,8 @@ def cog_scene(rng, *, dual=False, obj=THESIS_CYLINDER, g=9.8):
 @pytest.mark.parametrize("dual", [False, True])
 @pytest.mark.parametrize("measured_distance", [False, True])
 def test_cog_exact_for_exact_scene(dual, measured_distance):
-    obj = CylinderObject(radius=0.0825, mass=3.8, length=1.0, contact_distance=None) if measured_distance else THESIS_CYLINDER
+    obj = (CylinderObject(radius=0.0825, mass=3.8, length=1.0, contact_distance=None)
+           if measured_distance else THESIS_CYLINDER)
     rng = np.random.default_rng(50 + dual)
     for _ in range(50):
         cog, gravity, p_r, f_r, p_l, f_l = cog_scene(rng, dual=dual)
