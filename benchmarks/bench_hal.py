@@ -35,9 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import can  # noqa: E402
 import cantools  # noqa: E402
 
-from hal.busload import system_bus_load  # noqa: E402
 from hal.codecs import get_codec  # noqa: E402
-from hal.devices import HardwareInterface  # noqa: E402
+from hal.devices import HardwareInterface, system_bus_load  # noqa: E402
 from hal.emulators import build_emulators  # noqa: E402
 
 H = 1e-3

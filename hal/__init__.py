@@ -12,9 +12,9 @@ Depends on python-can, cantools and numpy only (never on hfcosim).
 """
 
 from .bus import open_bus, open_log, vcan_available
-from .busload import BusLoadReport, FrameSpec, compute_bus_load, system_bus_load
+from .busload import BusLoadReport, FrameSpec, compute_bus_load
 from .codecs import MessageCodec, get_codec, load_database
-from .devices import FTSensor, HalEvent, HardwareInterface, HardwareState, MotorDriver
+from .devices import FTSensor, HalEvent, HardwareInterface, HardwareState, MotorDriver, system_bus_load
 from .emulators import EmulatorGroup, FTSensorEmulator, MotorDriverEmulator, build_emulators
 from .errors import (
     BusLoadError,

@@ -46,8 +46,9 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable
 
+from .canfd import FD_LENGTHS
 from .errors import BusLoadError, BusLoadWarning, HalConfigError
 
 __all__ = [
@@ -59,14 +60,10 @@ __all__ = [
     "fd_frame_bits",
     "frame_time",
     "compute_bus_load",
-    "system_frames",
-    "system_bus_load",
 ]
 
 #: Load (percent) above which :meth:`BusLoadReport.check` warns.
 WARN_PERCENT = 70.0
-
-_FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
 def classic_frame_bits(length: int, extended: bool = False) -> int:
@@ -99,8 +96,8 @@ def fd_frame_bits(length: int, extended: bool = False) -> tuple[int, int]:
     >>> fd_frame_bits(8), fd_frame_bits(16), fd_frame_bits(32)
     ((34, 113), (34, 193), (34, 358))
     """
-    if length not in _FD_LENGTHS:
-        raise HalConfigError(f"CAN FD frame with {length} data bytes", allowed=", ".join(map(str, _FD_LENGTHS)))
+    if length not in FD_LENGTHS:
+        raise HalConfigError(f"CAN FD frame with {length} data bytes", allowed=", ".join(map(str, FD_LENGTHS)))
     arbitration = 36 if extended else 17
     stuff_arbitration = (arbitration - 1) // 4
     n8 = 8 * length
@@ -315,42 +312,3 @@ def compute_bus_load(
     total = math.fsum(r.percent for r in rows)
     return BusLoadReport(rows, float(bitrate), None if data_bitrate is None else float(data_bitrate), total,
                          warn_percent)
-
-
-def system_frames(config: Mapping[str, Any]) -> list[FrameSpec]:
-    """Periodic frames of a hal system configuration (as taken by :class:`hal.devices.HardwareInterface`).
-
-    SYNC at ``rate_hz`` (if the host produces it), per F/T sensor its cyclic
-    frames, per motor driver command and feedback and (if ``heartbeat_hz`` > 0)
-    the heartbeat.  Event-driven frames (EMCY, NMT) are not periodic and are left out.
-    """
-    from .devices.config import parse_system_config  # local import: devices imports this module
-
-    system = parse_system_config(config)
-    frames: list[FrameSpec] = []
-    if system.sync_producer:
-        frames.append(FrameSpec("SYNC", 0x080, 0, system.rate_hz))
-    for dev in system.devices:
-        for fdef in dev.layout.frames.values():
-            if fdef.role == "emergency":
-                continue
-            if fdef.role == "heartbeat":
-                if dev.heartbeat_hz <= 0:
-                    continue
-                rate = dev.heartbeat_hz
-            elif fdef.role == "command":
-                rate = system.rate_hz
-            else:
-                rate = dev.frame_rate_hz(system.rate_hz)
-            frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id), fdef.codec.length,
-                                    rate, fd=fdef.codec.is_fd))
-    return frames
-
-
-def system_bus_load(config: Mapping[str, Any]) -> BusLoadReport:
-    """Worst-case load of a hal system configuration (see :func:`system_frames`)."""
-    from .devices.config import parse_system_config
-
-    system = parse_system_config(config)
-    return compute_bus_load(system_frames(config), bitrate=system.bitrate,
-                            data_bitrate=system.data_bitrate if system.fd else None)

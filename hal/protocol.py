@@ -22,6 +22,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from .canfd import FD_LENGTHS
 from .codecs import MessageCodec, get_codec
 from .errors import HalConfigError
 
@@ -49,8 +50,6 @@ SYNC_ID = 0x080
 MIN_NODE_ID = 1
 MAX_NODE_ID = 127
 
-#: Payload lengths a CAN FD frame can have.
-FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
 class NMTCommand(enum.IntEnum):

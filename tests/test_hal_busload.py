@@ -11,10 +11,8 @@ from hal.busload import (
     classic_frame_bits,
     compute_bus_load,
     fd_frame_bits,
-    system_bus_load,
-    system_frames,
 )
-from hal.devices import HardwareInterface
+from hal.devices import HardwareInterface, system_bus_load, system_frames
 from hal.errors import BusLoadError, BusLoadWarning, HalConfigError
 
 

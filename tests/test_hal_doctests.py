@@ -7,7 +7,8 @@ import importlib
 
 import pytest
 
-MODULES = ["hal.errors", "hal.codecs", "hal.bus", "hal.busload", "hal.faults", "hal.devices.hardware_interface"]
+MODULES = ["hal.errors", "hal.codecs", "hal.bus", "hal.busload", "hal.faults", "hal.devices.hardware_interface",
+           "hal.schema", "hal.canfd"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -142,7 +142,7 @@ def test_deviation_from_the_direct_run_within_the_quantisation_bound(classic, di
 
 
 def test_metrics_and_every_frame_in_the_can_log(classic):
-    from hal.busload import system_bus_load
+    from hal.devices import system_bus_load
     out, outcome = classic
     m = json.loads((out / "metrics.json").read_text())
     for key in ("frames_sent", "frames_received", "bus_load_percent", "latency_p50_us", "latency_p99_us",

@@ -23,13 +23,13 @@ and calls the subclass hooks :meth:`Device._on_frame` (decoded values) and
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import can
 
-from ..errors import HalDecodeError
+from ..errors import HalConfigError, HalDecodeError
 from ..protocol import FrameDef
-from .config import DeviceConfig
+from .config import DeviceConfig, parse_device_config
 
 __all__ = ["HalEvent", "Device"]
 
@@ -100,7 +100,50 @@ class Device:
         Device name.
     node_id : int
         CANopen node id.
+
+    A driver class declares the names it exports, as a ros2_control hardware
+    component does: :attr:`state_interfaces` (read from its :attr:`state` by
+    :meth:`state_getter`) and :attr:`command_interfaces`.  A driver with command
+    interfaces is an *actuator*: it also provides ``command`` (the last checked
+    setpoint), ``safe_effort``, ``check_command(value)``, ``command_message(value)``
+    and ``request_fault_reset()``, which :class:`~hal.devices.HardwareInterface` uses.
     """
+
+    #: Registered type this driver speaks (checked against the config; None: any).
+    device_type: str | None = None
+    #: State interface names (attributes of :attr:`state`, numbers or booleans).
+    state_interfaces: tuple[str, ...] = ()
+    #: Command interface names (empty for a sensor).
+    command_interfaces: tuple[str, ...] = ()
+
+    @classmethod
+    def own_config(cls, config: Any, fd: bool = False) -> DeviceConfig:
+        """``config`` parsed (a mapping) and checked to be of :attr:`device_type`.
+
+        Raises
+        ------
+        HalConfigError
+            Invalid table, or a device of another type.
+        """
+        if not isinstance(config, DeviceConfig):
+            config = parse_device_config(config, fd=fd)
+        if cls.device_type is not None and config.type != cls.device_type:
+            raise HalConfigError(f"{cls.__name__} needs a device of type {cls.device_type}", device=config.name)
+        return config
+
+    @classmethod
+    def state_getter(cls, name: str) -> Callable[[Any], float]:
+        """``get(state) -> float`` for state interface ``name`` (booleans as 0.0 / 1.0).
+
+        Raises
+        ------
+        HalConfigError
+            ``name`` is not one of :attr:`state_interfaces`.
+        """
+        if name not in cls.state_interfaces:
+            raise HalConfigError(f"{cls.__name__} has no state interface {name!r}",
+                                 allowed=", ".join(cls.state_interfaces))
+        return lambda state: float(getattr(state, name))
 
     def __init__(self, config: DeviceConfig) -> None:
         self.config = config

@@ -22,6 +22,11 @@ A system configuration is a plain dict (typically a TOML table)::
 table configures the host driver and its emulator; keys that only the
 emulator uses (noise, time constant, ...) are validated here too, so a typo is
 an error wherever it is read.
+
+Every key is checked by a :class:`hal.schema.Field`: the keys common to all
+devices (:data:`DEVICE_SCHEMA`) here, the keys of a type by the schema of its
+:class:`hal.registry.DeviceType` entry.  :func:`system_bus_load` is the
+worst-case bus load of a system (:mod:`hal.busload` over its frames).
 """
 
 from __future__ import annotations
@@ -30,18 +35,24 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from ..busload import BusLoadReport, FrameSpec, compute_bus_load
 from ..errors import HalConfigError
-from ..protocol import MAX_NODE_ID, MIN_NODE_ID, DeviceLayout, ft_sensor_layout, motor_driver_layout
+from ..protocol import MAX_NODE_ID, MIN_NODE_ID, NMT_ID, SYNC_ID, DeviceLayout
+from ..registry import device_type
+from ..schema import Field, hal_error_factory, validate_table
 
 __all__ = [
     "FAULT_EVENT_KINDS",
     "EVENT_KINDS",
+    "DEVICE_SCHEMA",
+    "SYSTEM_SCHEMA",
     "DeviceConfig",
-    "FTSensorConfig",
-    "MotorDriverConfig",
     "SystemConfig",
     "parse_device_config",
     "parse_system_config",
+    "signal_range",
+    "system_frames",
+    "system_bus_load",
 ]
 
 #: Event kinds that are faults (all trigger the safe state by default).
@@ -59,50 +70,30 @@ FAULT_EVENT_KINDS = (
 #: All event kinds (faults plus informational ones).
 EVENT_KINDS = FAULT_EVENT_KINDS + ("error_frame", "unknown_frame", "recovered", "safe_state")
 
-_SYSTEM_KEYS = {"rate_hz", "bus", "fd", "check_bus_load", "sync_producer", "safe_state_on", "devices",
-                "bitrate", "data_bitrate"}
-_COMMON_KEYS = {"type", "name", "node_id", "transmission", "rate_hz", "timeout_cycles", "stuck_cycles"}
-_FT_KEYS = _COMMON_KEYS | {"force_range", "moment_range", "sigma_force", "sigma_moment", "bias_force",
-                           "bias_moment", "seed"}
-_MD_KEYS = _COMMON_KEYS | {"role", "effort_limits", "position_limits", "velocity_limit", "effort_margin",
-                           "heartbeat_hz", "time_constant", "command_timeout_cycles", "sigma_effort", "seed"}
-_DEVICE_TYPES = ("ft_sensor", "motor_driver")
-_ROLES = ("joint", "winch")
+#: Keys of every device table (a type adds its own: :attr:`hal.registry.DeviceType.schema`).
+DEVICE_SCHEMA = {
+    "type": Field(str, doc="device type (hal.registry.DEVICE_TYPES)"),
+    "name": Field(str, None, doc="device name, if the table is not keyed by it"),
+    "node_id": Field(int, ge=MIN_NODE_ID, le=MAX_NODE_ID, doc="CANopen node id"),
+    "transmission": Field(str, "sync", choices=("sync", "periodic"),
+                          doc="answer every SYNC, or send on an own timer at rate_hz"),
+    "rate_hz": Field(float, None, gt=0.0, doc="transmission rate in periodic mode, Hz"),
+    "timeout_cycles": Field(int, 3, ge=1, doc="host cycles without a cyclic frame before a timeout"),
+    "seed": Field(int, None, ge=0, doc="emulator noise seed"),
+}
 
-
-def _number(value: Any, key: str, device: str | None = None, *, minimum: float | None = None,
-            strict_min: bool = False, allowed: str | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise HalConfigError(f"{value!r} is not a finite number", key=key, device=device,
-                             allowed=allowed or "a finite number")
-    if minimum is not None and (value <= minimum if strict_min else value < minimum):
-        raise HalConfigError(f"{value!r} is too small", key=key, device=device,
-                             allowed=allowed or f"{'>' if strict_min else '>='} {minimum}")
-    return float(value)
-
-
-def _int(value: Any, key: str, device: str | None = None, *, minimum: int = 0, maximum: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum or (
-            maximum is not None and value > maximum):
-        allowed = f"an integer {minimum}..{maximum}" if maximum is not None else f"an integer >= {minimum}"
-        raise HalConfigError(f"{value!r} is not allowed", key=key, device=device, allowed=allowed)
-    return value
-
-
-def _vector3(value: Any, key: str, device: str) -> tuple[float, float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise HalConfigError(f"{value!r} is not a 3-vector", key=key, device=device, allowed="[x, y, z]")
-    return tuple(_number(v, key, device) for v in value)  # type: ignore[return-value]
-
-
-def _pair(value: Any, key: str, device: str) -> tuple[float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise HalConfigError(f"{value!r} is not a pair", key=key, device=device, allowed="[lower, upper]")
-    lo, hi = (_number(v, key, device) for v in value)
-    if not lo < hi:
-        raise HalConfigError(f"lower limit {lo} is not below upper limit {hi}", key=key, device=device,
-                             allowed="[lower, upper] with lower < upper")
-    return lo, hi
+#: Keys of a system table (``bus`` is checked by :func:`hal.bus.bus_options`, ``devices`` entry by entry).
+SYSTEM_SCHEMA = {
+    "rate_hz": Field(float, 1000.0, gt=0.0, doc="control cycle (SYNC) rate, Hz"),
+    "bus": Field("table", None, doc="bus table (see hal.bus.open_bus)"),
+    "fd": Field(bool, None, doc="CAN FD bus and layouts"),
+    "check_bus_load": Field(bool, True, doc="refuse > 100 %, warn > 70 % worst-case bus load"),
+    "sync_producer": Field(bool, True, doc="the host sends SYNC"),
+    "safe_state_on": Field("strings", None, doc="event kinds that trigger the safe state"),
+    "devices": Field("any", None, doc="device tables"),
+    "bitrate": Field(float, None, gt=0.0, doc="nominal bit rate, bit/s"),
+    "data_bitrate": Field(float, None, gt=0.0, doc="data phase bit rate, bit/s"),
+}
 
 
 @dataclass(frozen=True)
@@ -153,81 +144,41 @@ class DeviceConfig:
         return {f.can_id(self.node_id): f.role for f in self.layout.frames.values()}
 
 
-@dataclass(frozen=True)
-class FTSensorConfig(DeviceConfig):
-    """F/T sensor settings (host and emulator).
-
-    Attributes
-    ----------
-    force_range, moment_range : float
-        Rated range per axis, N and N m; beyond it the sample is ``out_of_range``.
-    sigma_force, sigma_moment : float
-        Emulator noise standard deviation per axis, N and N m.
-    bias_force, bias_moment : tuple of float
-        Emulator bias, N and N m (sensor frame).
-    """
-
-    force_range: float = 500.0
-    moment_range: float = 20.0
-    sigma_force: float = 0.05
-    sigma_moment: float = 0.0025
-    bias_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    bias_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class MotorDriverConfig(DeviceConfig):
-    """Motor driver settings (host and emulator).
-
-    Attributes
-    ----------
-    role : str
-        ``"joint"`` (effort = joint torque, N m; safe state zero torque) or
-        ``"winch"`` (effort = cable tension, N; safe state minimum tension).
-    effort_limits : tuple of float
-        Allowed setpoints ``[lower, upper]``; commands outside raise HalRangeError.
-    position_limits : tuple of float or None
-        Allowed measured position, rad (None: unchecked).
-    velocity_limit : float or None
-        Allowed measured speed magnitude, rad/s (None: unchecked).
-    effort_margin : float
-        Tolerance on the measured effort beyond :attr:`effort_limits`.
-    time_constant : float
-        Emulator first-order torque/tension loop time constant, s.
-    command_timeout_cycles : int or None
-        Emulator raises the CommandTimeout fault after this many SYNCs without a command.
-    sigma_effort : float
-        Emulator noise of the measured effort.
-    """
-
-    role: str = "joint"
-    effort_limits: tuple[float, float] = (-1.0, 1.0)
-    position_limits: tuple[float, float] | None = None
-    velocity_limit: float | None = None
-    effort_margin: float = 0.0
-    time_constant: float = 0.001
-    command_timeout_cycles: int | None = None
-    sigma_effort: float = 0.0
-
-    @property
-    def safe_effort(self) -> float:
-        """Setpoint of the safe state: 0 N m for a joint, the minimum tension for a winch."""
-        return 0.0 if self.role == "joint" else self.effort_limits[0]
-
-    @property
-    def effort_unit(self) -> str:
-        return "N m" if self.role == "joint" else "N"
-
-
-def _signal_range(layout: DeviceLayout, role: str, signal: str) -> tuple[float, float]:
+def signal_range(layout: DeviceLayout, role: str, signal: str) -> tuple[float, float]:
+    """``(minimum, maximum)`` a DBC signal of frame ``role`` can carry (physical units)."""
     codec = layout[role].codec
     spec = codec.signals[codec.index(signal)]
     return spec.minimum, spec.maximum
 
 
-def parse_device_config(spec: Mapping[str, Any], *, fd: bool = False, name: str | None = None,
+def _device_schema(stuck_default: int | None, own: Mapping[str, Field]) -> dict[str, Field]:
+    stuck = Field(int, stuck_default if stuck_default is not None else 0, ge=0,
+                  doc="identical samples reported as stuck; 0: off (1 would flag every sample)")
+    return {**DEVICE_SCHEMA, "stuck_cycles": stuck, **own}
+
+
+def _device_name(spec: Mapping[str, Any], name: str | None, key_prefix: str) -> str:
+    dev_name = spec.get("name", name)
+    if name is not None and "name" in spec and spec["name"] != name:
+        raise HalConfigError(f"device table '{name}' sets a different name {spec['name']!r}", key=key_prefix)
+    if not isinstance(dev_name, str) or not dev_name or "/" in dev_name:
+        raise HalConfigError(f"device name {dev_name!r} is not allowed", key=f"{key_prefix}.name",
+                             allowed="a non-empty string without '/'")
+    return dev_name
+
+
+def _check_common(values: dict[str, Any], key: str, dev_name: str) -> None:
+    if values["transmission"] == "periodic" and "rate_hz" not in values:
+        raise HalConfigError("periodic transmission needs rate_hz", key=f"{key}.rate_hz", device=dev_name,
+                             allowed="> 0 Hz")
+    if values["stuck_cycles"] == 1:
+        raise HalConfigError("stuck_cycles 1 would flag every sample", key=f"{key}.stuck_cycles",
+                             device=dev_name, allowed="0 (off) or an integer >= 2")
+
+
+def parse_device_config(spec: Mapping[str, Any] | DeviceConfig, *, fd: bool = False, name: str | None = None,
                         key_prefix: str = "devices") -> DeviceConfig:
-    """Validate one device table.
+    """Validate one device table (the common keys, then its type's keys and checks).
 
     Parameters
     ----------
@@ -240,124 +191,26 @@ def parse_device_config(spec: Mapping[str, Any], *, fd: bool = False, name: str 
     key_prefix : str
         Dotted prefix for error messages.
     """
-    if isinstance(spec, (DeviceConfig,)):
+    if isinstance(spec, DeviceConfig):
         return spec
     if not isinstance(spec, Mapping):
         raise HalConfigError(f"device entry {spec!r} is not a table", key=key_prefix,
                              allowed="a table with type, name, node_id, ...")
-    dev_name = spec.get("name", name)
-    if name is not None and "name" in spec and spec["name"] != name:
-        raise HalConfigError(f"device table '{name}' sets a different name {spec['name']!r}", key=key_prefix)
-    if not isinstance(dev_name, str) or not dev_name or "/" in dev_name:
-        raise HalConfigError(f"device name {dev_name!r} is not allowed", key=f"{key_prefix}.name",
-                             allowed="a non-empty string without '/'")
+    dev_name = _device_name(spec, name, key_prefix)
     key = f"{key_prefix}.{dev_name}"
-    dtype = spec.get("type")
-    if dtype not in _DEVICE_TYPES:
-        raise HalConfigError(f"unknown device type {dtype!r}", key=f"{key}.type", device=dev_name,
-                             allowed=", ".join(_DEVICE_TYPES))
-    allowed_keys = _FT_KEYS if dtype == "ft_sensor" else _MD_KEYS
-    unknown = sorted(set(spec) - allowed_keys)
-    if unknown:
-        raise HalConfigError(f"unknown keys {unknown} for a {dtype}", key=key, device=dev_name,
-                             allowed=", ".join(sorted(allowed_keys)))
-    if "node_id" not in spec:
-        raise HalConfigError("missing node_id", key=f"{key}.node_id", device=dev_name,
-                             allowed=f"an integer {MIN_NODE_ID}..{MAX_NODE_ID}")
-    node_id = _int(spec["node_id"], f"{key}.node_id", dev_name, minimum=MIN_NODE_ID, maximum=MAX_NODE_ID)
-    transmission = spec.get("transmission", "sync")
-    if transmission not in ("sync", "periodic"):
-        raise HalConfigError(f"unknown transmission {transmission!r}", key=f"{key}.transmission",
-                             device=dev_name, allowed="sync, periodic")
-    rate = spec.get("rate_hz")
-    if transmission == "periodic":
-        if rate is None:
-            raise HalConfigError("periodic transmission needs rate_hz", key=f"{key}.rate_hz", device=dev_name,
-                                 allowed="> 0 Hz")
-        rate = _number(rate, f"{key}.rate_hz", dev_name, minimum=0.0, strict_min=True)
-    elif rate is not None:
-        rate = _number(rate, f"{key}.rate_hz", dev_name, minimum=0.0, strict_min=True)
-    timeout = _int(spec.get("timeout_cycles", 3), f"{key}.timeout_cycles", dev_name, minimum=1)
-    default_stuck = 20 if dtype == "ft_sensor" else None
-    stuck = spec.get("stuck_cycles", default_stuck)
-    if stuck is not None:
-        stuck = _int(stuck, f"{key}.stuck_cycles", dev_name, minimum=0)
-        if stuck == 1:
-            raise HalConfigError("stuck_cycles 1 would flag every sample", key=f"{key}.stuck_cycles",
-                                 device=dev_name, allowed="0 (off) or an integer >= 2")
-        stuck = stuck or None  # 0 switches the check off (TOML has no null)
-    seed = spec.get("seed")
-    if seed is not None:
-        seed = _int(seed, f"{key}.seed", dev_name, minimum=0)
-    common = dict(type=dtype, name=dev_name, node_id=node_id, transmission=transmission, rate_hz=rate,
-                  timeout_cycles=timeout, stuck_cycles=stuck, seed=seed, raw=dict(spec))
-
-    if dtype == "ft_sensor":
-        layout = ft_sensor_layout(fd)
-        f_lo, f_hi = _signal_range(layout, "wrench" if fd else "force", "Fx")
-        m_lo, m_hi = _signal_range(layout, "wrench" if fd else "moment", "Tx")
-        force_range = _number(spec.get("force_range", 500.0), f"{key}.force_range", dev_name, minimum=0.0,
-                              strict_min=True)
-        moment_range = _number(spec.get("moment_range", 20.0), f"{key}.moment_range", dev_name, minimum=0.0,
-                               strict_min=True)
-        if force_range > min(-f_lo, f_hi):
-            raise HalConfigError(f"force_range {force_range} N exceeds what the frame can carry",
-                                 key=f"{key}.force_range", device=dev_name, allowed=f"<= {min(-f_lo, f_hi)} N")
-        if moment_range > min(-m_lo, m_hi):
-            raise HalConfigError(f"moment_range {moment_range} N m exceeds what the frame can carry",
-                                 key=f"{key}.moment_range", device=dev_name, allowed=f"<= {min(-m_lo, m_hi)} N m")
-        return FTSensorConfig(
-            layout=layout, heartbeat_hz=0.0, force_range=force_range, moment_range=moment_range,
-            sigma_force=_number(spec.get("sigma_force", 0.05), f"{key}.sigma_force", dev_name, minimum=0.0),
-            sigma_moment=_number(spec.get("sigma_moment", 0.0025), f"{key}.sigma_moment", dev_name, minimum=0.0),
-            bias_force=_vector3(spec.get("bias_force", (0.0, 0.0, 0.0)), f"{key}.bias_force", dev_name),
-            bias_moment=_vector3(spec.get("bias_moment", (0.0, 0.0, 0.0)), f"{key}.bias_moment", dev_name),
-            **common,
-        )
-
-    layout = motor_driver_layout(fd)
-    role = spec.get("role", "joint")
-    if role not in _ROLES:
-        raise HalConfigError(f"unknown role {role!r}", key=f"{key}.role", device=dev_name,
-                             allowed=", ".join(_ROLES))
-    if "effort_limits" not in spec:
-        unit = "N m" if role == "joint" else "N"
-        raise HalConfigError("missing effort_limits", key=f"{key}.effort_limits", device=dev_name,
-                             allowed=f"[lower, upper] in {unit}")
-    lo, hi = _pair(spec["effort_limits"], f"{key}.effort_limits", dev_name)
-    if role == "joint" and not lo <= 0.0 <= hi:
-        raise HalConfigError(f"joint effort_limits [{lo}, {hi}] N m exclude zero torque (the safe state)",
-                             key=f"{key}.effort_limits", device=dev_name, allowed="lower <= 0 <= upper")
-    if role == "winch" and lo < 0.0:
-        raise HalConfigError(f"winch effort_limits [{lo}, {hi}] N allow negative tension (a cable cannot push)",
-                             key=f"{key}.effort_limits", device=dev_name, allowed="0 <= lower < upper")
-    s_lo, s_hi = _signal_range(layout, "command", "Setpoint")
-    e_lo, e_hi = _signal_range(layout, "feedback", "Effort")
-    if lo < max(s_lo, e_lo) or hi > min(s_hi, e_hi):
-        raise HalConfigError(f"effort_limits [{lo}, {hi}] exceed the frame range", key=f"{key}.effort_limits",
-                             device=dev_name, allowed=f"within [{max(s_lo, e_lo)}, {min(s_hi, e_hi)}]")
-    position_limits = spec.get("position_limits")
-    if position_limits is not None:
-        position_limits = _pair(position_limits, f"{key}.position_limits", dev_name)
-    velocity_limit = spec.get("velocity_limit")
-    if velocity_limit is not None:
-        velocity_limit = _number(velocity_limit, f"{key}.velocity_limit", dev_name, minimum=0.0, strict_min=True)
-    e_res = layout["feedback"].codec.signals[layout["feedback"].codec.index("Effort")].resolution
-    margin_default = 0.05 * max(abs(lo), abs(hi)) + 2 * e_res
-    margin = _number(spec.get("effort_margin", margin_default), f"{key}.effort_margin", dev_name, minimum=0.0)
-    cmd_timeout = spec.get("command_timeout_cycles")
-    if cmd_timeout is not None:
-        cmd_timeout = _int(cmd_timeout, f"{key}.command_timeout_cycles", dev_name, minimum=1)
-    return MotorDriverConfig(
-        layout=layout,
-        heartbeat_hz=_number(spec.get("heartbeat_hz", 10.0), f"{key}.heartbeat_hz", dev_name, minimum=0.0),
-        role=role, effort_limits=(lo, hi), position_limits=position_limits, velocity_limit=velocity_limit,
-        effort_margin=margin,
-        time_constant=_number(spec.get("time_constant", 0.001), f"{key}.time_constant", dev_name, minimum=0.0),
-        command_timeout_cycles=cmd_timeout,
-        sigma_effort=_number(spec.get("sigma_effort", 0.0), f"{key}.sigma_effort", dev_name, minimum=0.0),
-        **common,
-    )
+    entry = device_type(spec.get("type"), key=f"{key}.type", device=dev_name)
+    error = hal_error_factory(dev_name)
+    values = validate_table(spec, _device_schema(entry.stuck_cycles, entry.schema), key, error,
+                            what=f"a {entry.name}")
+    _check_common(values, key, dev_name)
+    layout = entry.layout(fd)
+    own = {k: v for k, v in values.items() if k in entry.schema}
+    extra = entry.finish(own, layout, key, error) if entry.finish is not None else own
+    return entry.config_class(
+        type=entry.name, name=dev_name, node_id=values["node_id"], layout=layout,
+        transmission=values["transmission"], rate_hz=values.get("rate_hz"),
+        timeout_cycles=values["timeout_cycles"], stuck_cycles=values["stuck_cycles"] or None,
+        seed=values.get("seed"), raw=dict(spec), **{"heartbeat_hz": 0.0, **extra})
 
 
 @dataclass(frozen=True)
@@ -410,69 +263,122 @@ def _device_entries(devices: Any) -> list[tuple[str | None, Any]]:
                          allowed="a list of device tables or a table name -> device table")
 
 
+def _bus_table(config: Mapping[str, Any], values: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+    bus = dict(values.get("bus") or {})
+    fd = values.get("fd", bus.get("fd", False))
+    if not isinstance(fd, bool):
+        raise HalConfigError(f"fd {fd!r} is not a boolean", key="bus.fd", allowed="true, false")
+    if "fd" in config and "fd" in bus and bus["fd"] != fd:
+        raise HalConfigError("fd differs between the system table and its bus table", key="bus.fd")
+    bus["fd"] = fd
+    return bus, fd
+
+
+def _bit_rates(values: dict[str, Any], bus: Mapping[str, Any]) -> tuple[float, float]:
+    bitrate = Field(float, gt=0.0, doc="nominal bit rate, bit/s").check(
+        values.get("bitrate", bus.get("bitrate", 1_000_000)), "bus.bitrate")
+    data_bitrate = Field(float, ge=bitrate, doc="data phase bit rate, bit/s, at least the nominal bit rate").check(
+        values.get("data_bitrate", bus.get("data_bitrate", 5_000_000)), "bus.data_bitrate")
+    return bitrate, data_bitrate
+
+
+def _safe_state_on(values: dict[str, Any]) -> frozenset[str]:
+    safe = values.get("safe_state_on", FAULT_EVENT_KINDS)
+    bad = [k for k in safe if k not in EVENT_KINDS]
+    if bad:
+        raise HalConfigError(f"safe_state_on {list(safe)!r} is not a list of event kinds", key="safe_state_on",
+                             allowed=", ".join(EVENT_KINDS))
+    return frozenset(safe)
+
+
+def _check_unique(dev: DeviceConfig, names: set[str], nodes: dict[int, str], ids: dict[int, str]) -> None:
+    if dev.name in names:
+        raise HalConfigError(f"device name '{dev.name}' used twice", key="devices", device=dev.name,
+                             allowed="unique names")
+    if dev.node_id in nodes:
+        raise HalConfigError(f"node id {dev.node_id} used by '{nodes[dev.node_id]}' and '{dev.name}'",
+                             key=f"devices.{dev.name}.node_id", device=dev.name, allowed="unique node ids")
+    for can_id, role in dev.can_ids().items():
+        if can_id in ids or can_id in (NMT_ID, SYNC_ID):
+            other = ids.get(can_id, "NMT/SYNC")
+            raise HalConfigError(f"CAN id of frame '{role}' collides with {other}",
+                                 key=f"devices.{dev.name}.node_id", device=dev.name, can_id=can_id)
+        ids[can_id] = f"{dev.name}.{role}"
+    names.add(dev.name)
+    nodes[dev.node_id] = dev.name
+
+
+def _check_period(dev: DeviceConfig, rate: float) -> None:
+    if dev.transmission != "periodic":
+        return
+    period_cycles = rate / float(dev.rate_hz)  # type: ignore[arg-type]
+    needed = math.ceil(period_cycles - 1e-9) + 1
+    if dev.timeout_cycles < needed:
+        raise HalConfigError(
+            f"timeout_cycles {dev.timeout_cycles} is shorter than the transmission period "
+            f"({period_cycles:g} cycles at {dev.rate_hz:g} Hz)",
+            key=f"devices.{dev.name}.timeout_cycles", device=dev.name, allowed=f">= {needed}")
+
+
+def _parse_devices(devices: Any, fd: bool, rate: float) -> tuple[DeviceConfig, ...]:
+    out: list[DeviceConfig] = []
+    names: set[str] = set()
+    nodes: dict[int, str] = {}
+    ids: dict[int, str] = {}
+    for index, (name, entry) in enumerate(_device_entries(devices)):
+        dev = parse_device_config(entry, fd=fd, name=name, key_prefix="devices" if name else f"devices[{index}]")
+        _check_unique(dev, names, nodes, ids)
+        _check_period(dev, rate)
+        out.append(dev)
+    return tuple(out)
+
+
 def parse_system_config(config: Mapping[str, Any] | SystemConfig) -> SystemConfig:
     """Validate a system configuration (idempotent: a SystemConfig is returned unchanged)."""
     if isinstance(config, SystemConfig):
         return config
     if not isinstance(config, Mapping):
         raise HalConfigError(f"system configuration {config!r} is not a table", allowed="a dict")
-    unknown = sorted(set(config) - _SYSTEM_KEYS)
-    if unknown:
-        raise HalConfigError(f"unknown keys {unknown}", allowed=", ".join(sorted(_SYSTEM_KEYS)))
-    rate = _number(config.get("rate_hz", 1000.0), "rate_hz", minimum=0.0, strict_min=True)
-    bus = config.get("bus", {}) or {}
-    if not isinstance(bus, Mapping):
-        raise HalConfigError(f"bus {bus!r} is not a table", key="bus", allowed="a table (see hal.bus.open_bus)")
-    bus = dict(bus)
-    fd = config.get("fd", bus.get("fd", False))
-    if not isinstance(fd, bool):
-        raise HalConfigError(f"fd {fd!r} is not a boolean", key="fd", allowed="true, false")
-    if "fd" in config and "fd" in bus and bus["fd"] != fd:
-        raise HalConfigError("fd differs between the system table and its bus table", key="bus.fd")
-    bus["fd"] = fd
-    bitrate = _number(config.get("bitrate", bus.get("bitrate", 1_000_000)), "bus.bitrate", minimum=0.0,
-                      strict_min=True)
-    data_bitrate = _number(config.get("data_bitrate", bus.get("data_bitrate", 5_000_000)), "bus.data_bitrate",
-                           minimum=bitrate, allowed=f">= the nominal bit rate {bitrate:g}")
-    safe = config.get("safe_state_on", FAULT_EVENT_KINDS)
-    if isinstance(safe, str) or not isinstance(safe, Sequence) or any(k not in EVENT_KINDS for k in safe):
-        raise HalConfigError(f"safe_state_on {safe!r} is not a list of event kinds", key="safe_state_on",
-                             allowed=", ".join(EVENT_KINDS))
-    flags = {}
-    for flag, default in (("sync_producer", True), ("check_bus_load", True)):
-        value = config.get(flag, default)
-        if not isinstance(value, bool):
-            raise HalConfigError(f"{flag} {value!r} is not a boolean", key=flag, allowed="true, false")
-        flags[flag] = value
-    entries = _device_entries(config.get("devices", []))
-    devices = []
-    names: set[str] = set()
-    nodes: dict[int, str] = {}
-    ids: dict[int, str] = {}
-    for index, (name, entry) in enumerate(entries):
-        dev = parse_device_config(entry, fd=fd, name=name, key_prefix="devices" if name else f"devices[{index}]")
-        if dev.name in names:
-            raise HalConfigError(f"device name '{dev.name}' used twice", key="devices", device=dev.name,
-                                 allowed="unique names")
-        if dev.node_id in nodes:
-            raise HalConfigError(f"node id {dev.node_id} used by '{nodes[dev.node_id]}' and '{dev.name}'",
-                                 key=f"devices.{dev.name}.node_id", device=dev.name, allowed="unique node ids")
-        for can_id, role in dev.can_ids().items():
-            if can_id in ids or can_id in (0x000, 0x080):
-                other = ids.get(can_id, "NMT/SYNC")
-                raise HalConfigError(f"CAN id of frame '{role}' collides with {other}",
-                                     key=f"devices.{dev.name}.node_id", device=dev.name, can_id=can_id)
-            ids[can_id] = f"{dev.name}.{role}"
-        if dev.transmission == "periodic":
-            period_cycles = rate / float(dev.rate_hz)  # type: ignore[arg-type]
-            needed = math.ceil(period_cycles - 1e-9) + 1
-            if dev.timeout_cycles < needed:
-                raise HalConfigError(
-                    f"timeout_cycles {dev.timeout_cycles} is shorter than the transmission period "
-                    f"({period_cycles:g} cycles at {dev.rate_hz:g} Hz)",
-                    key=f"devices.{dev.name}.timeout_cycles", device=dev.name, allowed=f">= {needed}")
-        names.add(dev.name)
-        nodes[dev.node_id] = dev.name
-        devices.append(dev)
+    values = validate_table(config, SYSTEM_SCHEMA, "")
+    bus, fd = _bus_table(config, values)
+    bitrate, data_bitrate = _bit_rates(values, bus)
+    rate = values["rate_hz"]
     return SystemConfig(rate_hz=rate, bus=bus, fd=fd, bitrate=bitrate, data_bitrate=data_bitrate,
-                        safe_state_on=frozenset(safe), devices=tuple(devices), **flags)
+                        sync_producer=values["sync_producer"], check_bus_load=values["check_bus_load"],
+                        safe_state_on=_safe_state_on(values),
+                        devices=_parse_devices(values.get("devices", []), fd, rate))
+
+
+def system_frames(config: Mapping[str, Any] | SystemConfig) -> list[FrameSpec]:
+    """Periodic frames of a hal system configuration (as taken by :class:`hal.devices.HardwareInterface`).
+
+    SYNC at ``rate_hz`` (if the host produces it), per device its cyclic frames, the
+    commands at ``rate_hz`` and (if ``heartbeat_hz`` > 0) the heartbeat.  Event-driven
+    frames (EMCY, NMT) are not periodic and are left out.
+    """
+    system = parse_system_config(config)
+    frames: list[FrameSpec] = []
+    if system.sync_producer:
+        frames.append(FrameSpec("SYNC", SYNC_ID, 0, system.rate_hz))
+    for dev in system.devices:
+        for fdef in dev.layout.frames.values():
+            if fdef.role == "emergency":
+                continue
+            if fdef.role == "heartbeat":
+                if dev.heartbeat_hz <= 0:
+                    continue
+                rate = dev.heartbeat_hz
+            elif fdef.role == "command":
+                rate = system.rate_hz
+            else:
+                rate = dev.frame_rate_hz(system.rate_hz)
+            frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id), fdef.codec.length,
+                                    rate, fd=fdef.codec.is_fd))
+    return frames
+
+
+def system_bus_load(config: Mapping[str, Any] | SystemConfig) -> BusLoadReport:
+    """Worst-case load of a hal system configuration (see :func:`system_frames`)."""
+    system = parse_system_config(config)
+    return compute_bus_load(system_frames(system), bitrate=system.bitrate,
+                            data_bitrate=system.data_bitrate if system.fd else None)

@@ -4,14 +4,66 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from ..protocol import DeviceLayout
+from ..schema import ErrorFactory, Field
 from .base import Device
-from .config import FTSensorConfig, parse_device_config
+from .config import DeviceConfig, signal_range
 
-__all__ = ["FTState", "FTSensor"]
+__all__ = ["FTSensorConfig", "FT_SENSOR_SCHEMA", "finish_ft_sensor", "FTState", "FTSensor"]
+
+
+@dataclass(frozen=True)
+class FTSensorConfig(DeviceConfig):
+    """F/T sensor settings (host and emulator).
+
+    Attributes
+    ----------
+    force_range, moment_range : float
+        Rated range per axis, N and N m; beyond it the sample is ``out_of_range``.
+    sigma_force, sigma_moment : float
+        Emulator noise standard deviation per axis, N and N m.
+    bias_force, bias_moment : tuple of float
+        Emulator bias, N and N m (sensor frame).
+    """
+
+    force_range: float = 500.0
+    moment_range: float = 20.0
+    sigma_force: float = 0.05
+    sigma_moment: float = 0.0025
+    bias_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    bias_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+#: Keys of an ``ft_sensor`` table beyond the common ones.
+FT_SENSOR_SCHEMA = {
+    "force_range": Field(float, 500.0, gt=0.0, doc="rated force range per axis, N"),
+    "moment_range": Field(float, 20.0, gt=0.0, doc="rated moment range per axis, N m"),
+    "sigma_force": Field(float, 0.05, ge=0.0, doc="emulator force noise per axis, N"),
+    "sigma_moment": Field(float, 0.0025, ge=0.0, doc="emulator moment noise per axis, N m"),
+    "bias_force": Field("vector", (0.0, 0.0, 0.0), length=3, doc="emulator force bias [x, y, z], N"),
+    "bias_moment": Field("vector", (0.0, 0.0, 0.0), length=3, doc="emulator moment bias [x, y, z], N m"),
+}
+
+
+def finish_ft_sensor(values: dict[str, Any], layout: DeviceLayout, key: str,
+                     error: ErrorFactory) -> dict[str, Any]:
+    """The rated ranges must fit the frames; vectors as tuples (see :class:`hal.registry.DeviceType`)."""
+    fd = layout.fd
+    f_lo, f_hi = signal_range(layout, "wrench" if fd else "force", "Fx")
+    m_lo, m_hi = signal_range(layout, "wrench" if fd else "moment", "Tx")
+    if values["force_range"] > min(-f_lo, f_hi):
+        raise error(f"force_range {values['force_range']} N exceeds what the frame can carry",
+                    key=f"{key}.force_range", allowed=f"<= {min(-f_lo, f_hi)} N")
+    if values["moment_range"] > min(-m_lo, m_hi):
+        raise error(f"moment_range {values['moment_range']} N m exceeds what the frame can carry",
+                    key=f"{key}.moment_range", allowed=f"<= {min(-m_lo, m_hi)} N m")
+    return {**values, "bias_force": tuple(values["bias_force"]), "bias_moment": tuple(values["bias_moment"]),
+            "heartbeat_hz": 0.0}
+
 
 
 @dataclass(frozen=True)
@@ -75,15 +127,26 @@ class FTSensor(Device):
     """
 
     config: FTSensorConfig
+    device_type = "ft_sensor"
+    #: State interfaces (force N, moment N m, sensor frame; valid 0/1; host cycle of the last sample).
+    state_interfaces = ("force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z", "valid",
+                        "sample_cycle")
+    #: A sensor takes no commands.
+    command_interfaces = ()
+
+    @classmethod
+    def state_getter(cls, name: str) -> Callable[[Any], float]:
+        """As :meth:`Device.state_getter`; ``force_x`` ... ``moment_z`` index the vectors."""
+        if name.startswith(("force_", "moment_")) and name in cls.state_interfaces:
+            part, axis = name.split("_")
+            i = "xyz".index(axis)
+            if part == "force":
+                return lambda state: float(state.force[i])
+            return lambda state: float(state.moment[i])
+        return super().state_getter(name)
 
     def __init__(self, config: FTSensorConfig | Mapping[str, Any], fd: bool = False) -> None:
-        if not isinstance(config, FTSensorConfig):
-            config = parse_device_config(config, fd=fd)  # type: ignore[assignment]
-        if not isinstance(config, FTSensorConfig):
-            from ..errors import HalConfigError
-
-            raise HalConfigError("FTSensor needs a device of type ft_sensor", device=config.name)
-        super().__init__(config)
+        super().__init__(self.own_config(config, fd))
         self._roles = {}
         for role, fdef in self.layout.frames.items():
             idx = [fdef.codec.index(n) for n in fdef.measurement]

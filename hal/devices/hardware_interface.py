@@ -32,14 +32,13 @@ from typing import Any, Callable, Iterable, Mapping
 
 import can
 
-from ..busload import BusLoadReport, system_bus_load
 from ..bus import open_bus
+from ..busload import BusLoadReport
 from ..errors import HalConfigError, HalStateError, HalTimeoutError
 from ..protocol import NMT_ID, SYNC_ID, NMTCommand, nmt_codec
+from ..registry import device_type
 from .base import Device, HalEvent
-from .config import FTSensorConfig, SystemConfig, parse_system_config
-from .ft_sensor import FTSensor, FTState
-from .motor_driver import MotorDriver, MotorState
+from .config import SystemConfig, parse_system_config, system_bus_load
 
 __all__ = ["LifecycleState", "HardwareState", "HardwareInterface"]
 
@@ -62,8 +61,9 @@ class HardwareState:
     ----------
     cycle : int
         Host cycle index (0 for the first read after activation).
-    devices : dict of str to FTState or MotorState
-        State of every device by name.
+    devices : dict of str to state
+        State of every device by name (:class:`FTState`, :class:`MotorState`, or the
+        state of a registered device type).
     events : tuple of HalEvent
         Events detected in this cycle.
     safe_state : bool
@@ -71,11 +71,11 @@ class HardwareState:
     """
 
     cycle: int
-    devices: dict[str, FTState | MotorState]
+    devices: dict[str, Any]
     events: tuple[HalEvent, ...]
     safe_state: bool
 
-    def __getitem__(self, name: str) -> FTState | MotorState:
+    def __getitem__(self, name: str) -> Any:
         return self.devices[name]
 
     def as_dict(self) -> dict[str, float]:
@@ -127,8 +127,8 @@ class HardwareInterface:
         self.system: SystemConfig | None = None
         self.bus_load: BusLoadReport | None = None
         self.devices: dict[str, Device] = {}
-        self.sensors: dict[str, FTSensor] = {}
-        self.actuators: dict[str, MotorDriver] = {}
+        self.sensors: dict[str, Device] = {}
+        self.actuators: dict[str, Any] = {}
         self._dispatch: dict[int, Device] = {}
         self._cycle = 0
         self._safe = False
@@ -167,16 +167,13 @@ class HardwareInterface:
         report = system_bus_load(system) if system.devices else None
         if system.check_bus_load and report is not None:
             report.check(stacklevel=3)
-        devices: dict[str, Device] = {}
-        for dev_cfg in system.devices:
-            drv: Device = FTSensor(dev_cfg) if isinstance(dev_cfg, FTSensorConfig) else MotorDriver(dev_cfg)
-            devices[dev_cfg.name] = drv
+        devices: dict[str, Device] = {d.name: device_type(d.type).driver_class(d) for d in system.devices}
         if self._bus is None:
             self._bus = open_bus(system.bus)
             self._owns_bus = True
         self.system, self.bus_load, self.devices = system, report, devices
-        self.sensors = {n: d for n, d in devices.items() if isinstance(d, FTSensor)}
-        self.actuators = {n: d for n, d in devices.items() if isinstance(d, MotorDriver)}
+        self.sensors = {n: d for n, d in devices.items() if not d.command_interfaces}
+        self.actuators = {n: d for n, d in devices.items() if d.command_interfaces}
         self._dispatch = {cid: d for d in devices.values() for cid in d.rx_ids}
         self._state = LifecycleState.INACTIVE
         return self
@@ -295,7 +292,7 @@ class HardwareInterface:
             An unknown actuator name (nothing is sent).
         """
         self._require("write", LifecycleState.ACTIVE)
-        checked: list[tuple[MotorDriver, float]] = []
+        checked: list[tuple[Any, float]] = []
         if commands:
             for name, value in commands.items():
                 drv = self.actuators.get(name)

@@ -8,12 +8,98 @@ from typing import Any, Mapping
 
 import can
 
-from ..errors import HalConfigError, HalRangeError
-from ..protocol import FaultBits, Mode, NMTState
+from ..errors import HalRangeError
+from ..protocol import DeviceLayout, FaultBits, Mode, NMTState
+from ..schema import ErrorFactory, Field
 from .base import Device
-from .config import MotorDriverConfig, parse_device_config
+from .config import DeviceConfig, signal_range
 
-__all__ = ["MotorState", "MotorDriver"]
+__all__ = ["MotorDriverConfig", "MOTOR_DRIVER_SCHEMA", "finish_motor_driver", "MotorState", "MotorDriver"]
+
+
+@dataclass(frozen=True)
+class MotorDriverConfig(DeviceConfig):
+    """Motor driver settings (host and emulator).
+
+    Attributes
+    ----------
+    role : str
+        ``"joint"`` (effort = joint torque, N m; safe state zero torque) or
+        ``"winch"`` (effort = cable tension, N; safe state minimum tension).
+    effort_limits : tuple of float
+        Allowed setpoints ``[lower, upper]``; commands outside raise HalRangeError.
+    position_limits : tuple of float or None
+        Allowed measured position, rad (None: unchecked).
+    velocity_limit : float or None
+        Allowed measured speed magnitude, rad/s (None: unchecked).
+    effort_margin : float
+        Tolerance on the measured effort beyond :attr:`effort_limits`.
+    time_constant : float
+        Emulator first-order torque/tension loop time constant, s.
+    command_timeout_cycles : int or None
+        Emulator raises the CommandTimeout fault after this many SYNCs without a command.
+    sigma_effort : float
+        Emulator noise of the measured effort.
+    """
+
+    role: str = "joint"
+    effort_limits: tuple[float, float] = (-1.0, 1.0)
+    position_limits: tuple[float, float] | None = None
+    velocity_limit: float | None = None
+    effort_margin: float = 0.0
+    time_constant: float = 0.001
+    command_timeout_cycles: int | None = None
+    sigma_effort: float = 0.0
+
+    @property
+    def safe_effort(self) -> float:
+        """Setpoint of the safe state: 0 N m for a joint, the minimum tension for a winch."""
+        return 0.0 if self.role == "joint" else self.effort_limits[0]
+
+    @property
+    def effort_unit(self) -> str:
+        return "N m" if self.role == "joint" else "N"
+
+
+#: Keys of a ``motor_driver`` table beyond the common ones.
+MOTOR_DRIVER_SCHEMA = {
+    "role": Field(str, "joint", choices=("joint", "winch"),
+                  doc="joint: effort = torque, N m; winch: effort = cable tension, N"),
+    "effort_limits": Field("pair", doc="allowed setpoints, N m (joint) or N (winch)"),
+    "position_limits": Field("pair", None, doc="allowed measured position, rad"),
+    "velocity_limit": Field(float, None, gt=0.0, doc="allowed measured speed magnitude, rad/s"),
+    "effort_margin": Field(float, None, ge=0.0, doc="tolerance on the measured effort beyond effort_limits"),
+    "heartbeat_hz": Field(float, 10.0, ge=0.0, doc="heartbeat rate, Hz; 0: none"),
+    "time_constant": Field(float, 0.001, ge=0.0, doc="emulator torque/tension loop time constant, s"),
+    "command_timeout_cycles": Field(int, None, ge=1, doc="emulator CommandTimeout fault after this many SYNCs"),
+    "sigma_effort": Field(float, 0.0, ge=0.0, doc="emulator noise of the measured effort"),
+}
+
+
+def finish_motor_driver(values: dict[str, Any], layout: DeviceLayout, key: str,
+                        error: ErrorFactory) -> dict[str, Any]:
+    """Role-specific effort limits within the frames; the default effort margin."""
+    lo, hi = values["effort_limits"]
+    role = values["role"]
+    if role == "joint" and not lo <= 0.0 <= hi:
+        raise error(f"joint effort_limits [{lo}, {hi}] N m exclude zero torque (the safe state)",
+                    key=f"{key}.effort_limits", allowed="lower <= 0 <= upper")
+    if role == "winch" and lo < 0.0:
+        raise error(f"winch effort_limits [{lo}, {hi}] N allow negative tension (a cable cannot push)",
+                    key=f"{key}.effort_limits", allowed="0 <= lower < upper")
+    s_lo, s_hi = signal_range(layout, "command", "Setpoint")
+    e_lo, e_hi = signal_range(layout, "feedback", "Effort")
+    if lo < max(s_lo, e_lo) or hi > min(s_hi, e_hi):
+        raise error(f"effort_limits [{lo}, {hi}] exceed the frame range", key=f"{key}.effort_limits",
+                    allowed=f"within [{max(s_lo, e_lo)}, {min(s_hi, e_hi)}]")
+    feedback = layout["feedback"].codec
+    e_res = feedback.signals[feedback.index("Effort")].resolution
+    out = dict(values)
+    out.setdefault("effort_margin", 0.05 * max(abs(lo), abs(hi)) + 2 * e_res)
+    for name in ("position_limits", "velocity_limit", "command_timeout_cycles"):
+        out.setdefault(name, None)
+    return out
+
 
 
 @dataclass(frozen=True)
@@ -100,13 +186,14 @@ class MotorDriver(Device):
     """
 
     config: MotorDriverConfig
+    device_type = "motor_driver"
+    #: State interfaces (rad, rad/s, N m or N; valid and fault 0/1; host cycle of the last feedback).
+    state_interfaces = ("position", "velocity", "effort", "valid", "fault", "sample_cycle")
+    #: The effort setpoint (N m for a joint, N for a winch), sent by :meth:`HardwareInterface.write`.
+    command_interfaces = ("command",)
 
     def __init__(self, config: MotorDriverConfig | Mapping[str, Any], fd: bool = False) -> None:
-        if not isinstance(config, MotorDriverConfig):
-            config = parse_device_config(config, fd=fd)  # type: ignore[assignment]
-        if not isinstance(config, MotorDriverConfig):
-            raise HalConfigError("MotorDriver needs a device of type motor_driver", device=config.name)
-        super().__init__(config)
+        super().__init__(self.own_config(config, fd))
         self.role = config.role
         self.mode = Mode.CYCLIC_SYNC_TORQUE if config.role == "joint" else Mode.CYCLIC_SYNC_TENSION
         cmd = self.layout["command"]

@@ -14,10 +14,11 @@ from typing import Any, Callable, Iterator, Mapping
 import can
 
 from ..bus import open_bus
-from ..devices.config import FTSensorConfig, SystemConfig, parse_system_config
+from ..devices.config import SystemConfig, parse_system_config
 from ..errors import HalConfigError
 from ..faults import FaultInjector
 from ..protocol import NMT_ID, SYNC_ID
+from ..registry import device_type
 from .base import Emulator, make_rng
 from .ft_sensor import FTSensorEmulator, WrenchSource
 from .motor_driver import MotorDriverEmulator, PlantState
@@ -180,12 +181,8 @@ def build_emulators(
         for dev in system.devices:
             df = injector.for_device(dev.name) if injector is not None else None
             rng = None if dev.seed is not None else (seed if seed is not None else 0)
-            if isinstance(dev, FTSensorConfig):
-                emulators.append(FTSensorEmulator(shared, dev, sources.get(dev.name), faults=df, rng=rng,
-                                                  autostart=autostart))
-            else:
-                emulators.append(MotorDriverEmulator(shared, dev, sources.get(dev.name), faults=df, rng=rng,
-                                                     autostart=autostart))
+            cls = device_type(dev.type).emulator_class
+            emulators.append(cls(shared, dev, sources.get(dev.name), faults=df, rng=rng, autostart=autostart))
     except Exception:
         if owns:
             shared.shutdown()

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..bus import open_bus
 from ..devices.config import DeviceConfig, parse_device_config
-from ..errors import HalError, HalStateError
+from ..errors import HalConfigError, HalError, HalStateError
 from ..faults import NO_FAULTS, DeviceFaults, FaultInjector
 from ..protocol import NMT_ID, SYNC_ID, FrameDef, NMTCommand, NMTState, nmt_codec
 
@@ -83,6 +83,14 @@ class Emulator:
         Frame counters.
     """
 
+    #: Registered type this emulator answers for (checked against the config; None: any).
+    device_type: str | None = None
+    #: What the plant source callable (third constructor argument) returns, in order:
+    #: ``(name, state interfaces)``; one value per entry of length 1, else a sequence.
+    source_signals: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    #: The emulator has an ``applied_effort`` (N m or N) that drives a plant input.
+    drives_plant: bool = False
+
     def __init__(self, bus: can.BusABC | Mapping[str, Any], config: DeviceConfig | Mapping[str, Any], *,
                  fd: bool | None = None, faults: DeviceFaults | FaultInjector | None = None,
                  rng: np.random.Generator | int | None = None, autostart: bool = False) -> None:
@@ -92,6 +100,9 @@ class Emulator:
             fd = _bus_is_fd(self.bus)
         if not isinstance(config, DeviceConfig):
             config = parse_device_config(config, fd=fd)
+        if self.device_type is not None and config.type != self.device_type:
+            raise HalConfigError(f"{type(self).__name__} needs a device of type {self.device_type}",
+                                 device=config.name)
         self.config = config
         self.name = config.name
         self.node_id = config.node_id

@@ -7,7 +7,7 @@ from typing import Any, Callable, Mapping, Sequence
 import can
 import numpy as np
 
-from ..devices.config import FTSensorConfig
+from ..devices.ft_sensor import FTSensorConfig
 from ..errors import HalConfigError
 from ..faults import DeviceFaults, FaultInjector
 from ..ftmodel import FTSensorModel
@@ -50,14 +50,16 @@ class FTSensorEmulator(Emulator):
     """
 
     config: FTSensorConfig
+    device_type = "ft_sensor"
+    #: The source returns ``(force, moment)``: 3 + 3 axes, reported as these state interfaces.
+    source_signals = (("force", ("force_x", "force_y", "force_z")),
+                      ("moment", ("moment_x", "moment_y", "moment_z")))
 
     def __init__(self, bus: can.BusABC | Mapping[str, Any], config: FTSensorConfig | Mapping[str, Any],
                  wrench_source: WrenchSource | None = None, *, fd: bool | None = None,
                  faults: DeviceFaults | FaultInjector | None = None, rng: np.random.Generator | int | None = None,
                  autostart: bool = False) -> None:
         super().__init__(bus, config, fd=fd, faults=faults, rng=rng, autostart=autostart)
-        if not isinstance(self.config, FTSensorConfig):
-            raise HalConfigError("FTSensorEmulator needs a device of type ft_sensor", device=self.name)
         self.wrench_source: WrenchSource = wrench_source or _zero_wrench
         cfg = self.config
         frames = list(self.layout.frames.values())

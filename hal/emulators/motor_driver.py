@@ -8,8 +8,7 @@ from typing import Any, Callable, Mapping
 import can
 import numpy as np
 
-from ..devices.config import MotorDriverConfig
-from ..errors import HalConfigError
+from ..devices.motor_driver import MotorDriverConfig
 from ..faults import DeviceFaults, FaultInjector
 from ..protocol import FAULT_ERROR_CODES, FaultBits, FrameDef, Mode, NMTState
 from .base import Emulator
@@ -61,14 +60,17 @@ class MotorDriverEmulator(Emulator):
     """
 
     config: MotorDriverConfig
+    device_type = "motor_driver"
+    #: The source returns ``(position, velocity)`` (rad, rad/s), reported as these state interfaces.
+    source_signals = (("position", ("position",)), ("velocity", ("velocity",)))
+    #: :attr:`applied_effort` drives a plant input.
+    drives_plant = True
 
     def __init__(self, bus: can.BusABC | Mapping[str, Any], config: MotorDriverConfig | Mapping[str, Any],
                  plant_state: PlantState | None = None, *, fd: bool | None = None,
                  faults: DeviceFaults | FaultInjector | None = None, rng: np.random.Generator | int | None = None,
                  autostart: bool = False) -> None:
         super().__init__(bus, config, fd=fd, faults=faults, rng=rng, autostart=autostart)
-        if not isinstance(self.config, MotorDriverConfig):
-            raise HalConfigError("MotorDriverEmulator needs a device of type motor_driver", device=self.name)
         self.plant_state: PlantState = plant_state or _at_rest
         cfg = self.config
         self.mode_expected = Mode.CYCLIC_SYNC_TORQUE if cfg.role == "joint" else Mode.CYCLIC_SYNC_TENSION

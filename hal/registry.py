@@ -1,0 +1,145 @@
+"""The open set of CAN device types: one :class:`DeviceType` entry per type in :data:`DEVICE_TYPES`.
+
+An entry is everything hal needs to know about a device type: its config class and the
+schema of its keys (plus a function for the checks across keys), its frame layout, its
+host driver class and its emulator class.  The driver class declares the state and command
+interface names it exports (``state_interfaces`` / ``command_interfaces``, as a
+ros2_control hardware component does); the emulator class declares the plant signals it
+samples (``source_signals``).  :class:`~hal.devices.HardwareInterface`,
+:func:`~hal.emulators.build_emulators`, the config parser and hfcosim's HIL runner look
+types up here and never test classes.
+
+The built-in types (``ft_sensor``, ``motor_driver``) are registered by :mod:`hal.devices`;
+a new type joins with one :func:`register_device_type` call (docs/hal.md, "Adding a
+device").  Imports nothing of hal but its errors and schema (bottom layer); a class may be
+given as ``"module:Class"`` and is imported on first use (a driver package need not import
+its emulator).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from .errors import HalConfigError
+from .schema import Field
+
+__all__ = ["DeviceType", "DEVICE_TYPES", "register_device_type", "device_type", "device_type_names"]
+
+
+def _resolve(ref: Any) -> Any:
+    if isinstance(ref, str):
+        module, _, name = ref.partition(":")
+        return getattr(importlib.import_module(module), name)
+    return ref
+
+
+@dataclass(frozen=True)
+class DeviceType:
+    """One CAN device type.
+
+    Parameters
+    ----------
+    name : str
+        The ``type`` of a device table (``"motor_driver"``).
+    config_class : type
+        Frozen dataclass derived from :class:`hal.devices.DeviceConfig`.
+    schema : mapping of str to Field
+        The type's own keys (the common keys of every device are added by the parser).
+    layout : callable
+        ``layout(fd) -> DeviceLayout``: the frames of the type (classic or FD family).
+    driver : type or str
+        Host driver class (a :class:`hal.devices.Device`), or ``"module:Class"``.
+    emulator : type or str
+        Emulator class (a :class:`hal.emulators.Emulator`), or ``"module:Class"``.
+    finish : callable, optional
+        ``finish(values, layout, key, error) -> dict``: checks across keys and derived
+        defaults; returns the keyword arguments of ``config_class`` beyond the common
+        ones (default: ``values`` unchanged).
+    stuck_cycles : int or None
+        Default of ``stuck_cycles`` (None: the stuck check is off).
+    doc : str
+        One line for listings.
+    """
+
+    name: str
+    config_class: type
+    schema: Mapping[str, Field]
+    layout: Callable[[bool], Any]
+    driver: Any
+    emulator: Any
+    finish: Callable[..., dict[str, Any]] | None = None
+    stuck_cycles: int | None = None
+    doc: str = ""
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def driver_class(self) -> type:
+        """The host driver class (imported on first use if given as a string)."""
+        if "driver" not in self._cache:
+            self._cache["driver"] = _resolve(self.driver)
+        return self._cache["driver"]
+
+    @property
+    def emulator_class(self) -> type:
+        """The emulator class (imported on first use if given as a string)."""
+        if "emulator" not in self._cache:
+            self._cache["emulator"] = _resolve(self.emulator)
+        return self._cache["emulator"]
+
+    @property
+    def state_interfaces(self) -> tuple[str, ...]:
+        """State interface names the driver exports (``position``, ``force_x``, ...)."""
+        return tuple(self.driver_class.state_interfaces)
+
+    @property
+    def command_interfaces(self) -> tuple[str, ...]:
+        """Command interface names the driver takes (empty for a sensor)."""
+        return tuple(self.driver_class.command_interfaces)
+
+    @property
+    def is_actuator(self) -> bool:
+        """The driver takes commands."""
+        return bool(self.command_interfaces)
+
+
+#: Registered device types by name (registration order).
+DEVICE_TYPES: dict[str, DeviceType] = {}
+
+
+def register_device_type(entry: DeviceType | None = None, /, *, replace: bool = False,
+                         **fields: Any) -> DeviceType:
+    """Add a device type to :data:`DEVICE_TYPES` (a :class:`DeviceType` or its fields).
+
+    Raises
+    ------
+    HalConfigError
+        The name is taken (and ``replace`` is false).
+    """
+    entry = entry if entry is not None else DeviceType(**fields)
+    if entry.name in DEVICE_TYPES and not replace:
+        raise HalConfigError(f"device type {entry.name!r} is registered already",
+                             allowed="a new name, or replace=True")
+    DEVICE_TYPES[entry.name] = entry
+    return entry
+
+
+def device_type_names() -> tuple[str, ...]:
+    """Names of the registered device types."""
+    return tuple(DEVICE_TYPES)
+
+
+def device_type(name: Any, *, key: str | None = None, device: str | None = None) -> DeviceType:
+    """The entry of device type ``name``.
+
+    Raises
+    ------
+    HalConfigError
+        Unknown type (the message lists the registered ones).
+    """
+    entry = DEVICE_TYPES.get(name) if isinstance(name, str) else None
+    if entry is None:
+        raise HalConfigError(f"unknown device type {name!r}", key=key, device=device,
+                             allowed=", ".join(DEVICE_TYPES))
+    return entry
