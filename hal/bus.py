@@ -5,6 +5,10 @@ Supported interfaces
 ``virtual`` (default)
     python-can's in-process virtual bus; ``channel`` names the bus (all buses
     opened with the same channel in one process see each other's frames).
+``loopback``
+    hal's in-process bus (:class:`hal.interfaces.LoopbackBus`), the same delivery
+    rules as ``virtual`` at about half the cost per frame; ``copy = false`` hands
+    the sender's message object to the receivers.
 ``socketcan``
     Linux SocketCAN (``vcan0`` for a virtual kernel bus, ``can0`` for real
     hardware); ``fd = true`` opens a CAN FD socket (the interface needs MTU 72).
@@ -35,18 +39,21 @@ from typing import Any, Mapping
 
 import can
 
+from . import interfaces
 from .errors import HalBusError, HalConfigError
 
 __all__ = ["DEFAULT_CHANNELS", "bus_options", "open_bus", "vcan_available", "open_log"]
 
 #: Channel used when the configuration gives none.
-DEFAULT_CHANNELS = {"virtual": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+
+interfaces.register()
 
 _HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages"}
 
 
 def _known_interfaces() -> list[str]:
-    return sorted(set(can.interfaces.VALID_INTERFACES) | {"remote"})
+    return sorted(set(can.interfaces.BACKENDS) | {"remote"})
 
 
 def bus_options(config: Mapping[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:

@@ -48,7 +48,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
-from .canfd import FD_LENGTHS
+from .canfd import FD_LENGTHS, fd_length
 from .errors import BusLoadError, BusLoadWarning, HalConfigError
 
 __all__ = [
@@ -60,6 +60,7 @@ __all__ = [
     "fd_frame_bits",
     "frame_time",
     "compute_bus_load",
+    "frames_bus_time",
 ]
 
 #: Load (percent) above which :meth:`BusLoadReport.check` warns.
@@ -312,3 +313,26 @@ def compute_bus_load(
     total = math.fsum(r.percent for r in rows)
     return BusLoadReport(rows, float(bitrate), None if data_bitrate is None else float(data_bitrate), total,
                          warn_percent)
+
+
+def frames_bus_time(counts: Mapping[tuple[int, bool, bool, bool], int], bitrate: float,
+                    data_bitrate: float) -> float:
+    """Worst-case bus time (s) of frames counted by ``(length, FD, BRS, extended id)``.
+
+    For the load a CAN log measured: an FD frame's payload is rounded up to the next
+    CAN FD length, a classical frame's capped at 8 bytes; the data phase runs at
+    ``data_bitrate`` when the bit rate switches (bit/s).
+
+    Examples
+    --------
+    >>> frames_bus_time({(8, False, False, False): 1000}, 1e6, 5e6)   # 1000 x 135 bit at 1 Mbit/s
+    0.135
+    """
+    total = 0.0
+    for (length, fd, brs, ext), n in counts.items():
+        if fd:
+            nominal, data = fd_frame_bits(fd_length(length), ext)
+            total += n * (nominal / bitrate + data / (data_bitrate if brs else bitrate))
+        else:
+            total += n * classic_frame_bits(min(length, 8), ext) / bitrate
+    return total

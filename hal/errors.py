@@ -69,9 +69,14 @@ class HalError(Exception):
         self.allowed = allowed
         super().__init__(self._format())
 
-    def _format(self) -> str:
+    def describe(self, *, with_key: bool = True) -> str:
+        """The message with where and what is allowed; ``with_key=False`` leaves the config key out
+        (for a caller that reports the key itself)."""
+        return self._format(with_key)
+
+    def _format(self, with_key: bool = True) -> str:
         where = []
-        if self.key is not None:
+        if self.key is not None and with_key:
             where.append(f"config key '{self.key}'")
         if self.device is not None:
             where.append(f"device '{self.device}'")

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from hfcosim.hil.cli import add_parsers, main
+from hfcosim.cli import main
+from hfcosim.hil.cli import add_parsers
 
 pytestmark = pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
 

@@ -8,12 +8,12 @@ import pytest
 
 from hfcosim.errors import ConfigError, HfcosimError
 from hfcosim.hil import HILConfigError, load_hil_config, run_hil
-from hfcosim.hil.config import _read_toml, parse_hil_config
+from hfcosim.hil.config import parse_hil_config, read_toml_file
 from hfcosim.hil.runner import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 HIL_DIR = ROOT / "configs" / "hil"
-BASE = _read_toml(HIL_DIR / "impedance_wall.toml")
+BASE = read_toml_file(HIL_DIR / "impedance_wall.toml")
 
 
 def _check(mutate, key, *words, built=False):

@@ -7,7 +7,7 @@ import time
 import can
 import pytest
 
-from hfcosim.hil import LoopbackBus
+from hal.interfaces import LoopbackBus
 from hfcosim.hil.canlog import FastASCWriter
 
 

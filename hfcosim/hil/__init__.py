@@ -6,17 +6,22 @@
   the plant side and the controller side as two processes on socketcan or remote;
 * :func:`load_hil_config` -- HIL configs (``configs/hil/*.toml``): the direct scenario, the
   hal system table, which plant signals each device samples or drives, which controller
-  ports read device states or command devices, and optional fault injection;
-* :class:`LoopbackBus` -- the in-process bus of one-process runs.
+  ports read device states or command devices, and optional fault injection.
+
+Owns: :mod:`.config` (HIL configs), :mod:`.runner` (the pure rewiring and the runs),
+:mod:`.bridges` (the components where the master meets the bus), :mod:`.session` (the
+host and device sides at run time), :mod:`.canlog`, :mod:`.timing`, :mod:`.errors` (the
+one hal -> hfcosim error boundary) and :mod:`.cli` (the ``hil``, ``emulate`` and
+``control`` subcommands of ``hfcosim``).  May import hal and the hfcosim packages below it
+(config, cosim, experiments, progress); nothing imports it but the CLI and the component
+registry.  The in-process bus is hal's ``loopback`` interface (:mod:`hal.interfaces`).
 
 See docs/hil.md.
 """
 
-from .config import FT_QUANTITIES, MOTOR_QUANTITIES, HILConfig, check_against_system, load_hil_config
-from .errors import HILConfigError, HILError, HostStoppedError
-from .loopback import LoopbackBus
+from .config import HILConfig, check_against_system, load_hil_config
+from .errors import HILConfigError, HILError, HostStoppedError, hal_errors
 from .runner import run_control, run_emulate, run_hil
 
 __all__ = ["run_hil", "run_emulate", "run_control", "load_hil_config", "check_against_system", "HILConfig",
-           "HILError", "HILConfigError", "HostStoppedError", "LoopbackBus", "MOTOR_QUANTITIES",
-           "FT_QUANTITIES"]
+           "HILError", "HILConfigError", "HostStoppedError", "hal_errors"]

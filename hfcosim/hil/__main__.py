@@ -1,7 +1,7 @@
-"""``python -m hfcosim.hil hil|emulate|control CONFIG ...`` (the same as ``hfcosim hil`` etc.)."""
+"""``python -m hfcosim.hil hil|emulate|control CONFIG ...``: the ``hfcosim`` command itself."""
 
 import sys
 
-from .cli import main
+from ..cli import main
 
 sys.exit(main())

@@ -22,48 +22,50 @@ controller):
 All three are stateless for the master (``advance`` does nothing): the emulators advance
 inside ``hil_out`` / ``hil_plant``, so that the plant's zero-order hold over
 ``[t, t + h)`` is the effort the driver applies after taking the command of cycle ``t``.
-They are created by the runner only (the session is not part of any TOML file).
+They are created by the runner only: their config tables name the session
+(``session = "<name>"``, registered in :mod:`hfcosim.hil.session.registry` for the run)
+and their ports; the tables are plain data.  A device quantity is read with the getter its
+driver class declares (:meth:`hal.devices.Device.state_getter`).  Imports hal (registry)
+and hfcosim (cosim.component, config, hil.errors, hil.session.registry).
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from hal.registry import device_type
+
+from ..config import Field
 from ..cosim.component import Component
-from ..errors import ConfigError
-from .errors import HILError
+from .errors import hal_errors
+from .session.registry import lookup_session
 
-__all__ = ["HostReadBridge", "HostWriteBridge", "PlantBridge"]
+__all__ = ["HostReadBridge", "HostWriteBridge", "PlantBridge", "BRIDGE_SCHEMA"]
 
-#: Component types of the bridges (registered in hfcosim.cosim.registry at run time).
-def _hal_error():
-    from hal.errors import HalError
-    return HalError
+#: The config table of a bridge (written by the runner).
+BRIDGE_SCHEMA = {
+    "session": Field(str, doc="name of the registered HIL session of the run"),
+    "samples": Field("list", [], doc="[component, port] of the plant outputs the emulators sample"),
+    "reads": Field("list", [], doc="[device, quantity] offered as outputs <device>_<quantity>"),
+    "commands": Field("list", [], doc="commanded drivers, inputs <driver>_command"),
+    "efforts": Field("list", [], doc="drivers whose applied effort is an output <driver>_effort"),
+}
 
 
-def _quantity_getter(quantity):
-    if quantity in ("position", "velocity", "effort"):
-        return lambda s, q=quantity: getattr(s, q)
-    if quantity in ("valid", "fault"):
-        return lambda s, q=quantity: 1.0 if getattr(s, q) else 0.0
-    if quantity == "sample_cycle":
-        return lambda s: float(s.sample_cycle)
-    part, axis = quantity.split("_")
-    i = "xyz".index(axis)
-    if part == "force":
-        return lambda s: s.force[i]
-    return lambda s: s.moment[i]
+def _getters(reads: Sequence[tuple[str, str]], types: dict[str, str]) -> list[Callable[[Any], float]]:
+    return [device_type(types[d]).driver_class.state_getter(q) for d, q in reads]
 
 
 class _Bridge(Component):
-    config_schema = {}
+    config_schema = BRIDGE_SCHEMA
     stateful = False
+    _ports: tuple[str, ...] = ()
 
     @classmethod
-    def from_config(cls, name, cfg, context):
-        session = cfg.get("_session")
-        spec = cfg.get("_ports")
-        if session is None or spec is None:
-            raise ConfigError(f"component type {cfg.get('type')!r} is created by the HIL runner "
-                              f"(hfcosim hil / emulate / control), not by a scenario file",
-                              file=context.file, key=f"components.{name}.type")
-        return cls(name, session, **spec)
+    def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> "_Bridge":
+        session = lookup_session(cfg["session"])
+        return cls(name, session, **{k: cfg.get(k, []) for k in cls._ports})
 
 
 class HostReadBridge(_Bridge):
@@ -81,8 +83,10 @@ class HostReadBridge(_Bridge):
     #: The outputs are measurements that came over the bus (for scenario kinds that tell
     #: ideal from measured signal paths by the feeding component).
     hil_measured = True
+    _ports = ("samples", "reads")
 
-    def __init__(self, name, session, samples=(), reads=()):
+    def __init__(self, name: str, session: Any, samples: Sequence[Sequence[str]] = (),
+                 reads: Sequence[Sequence[str]] = ()) -> None:
         self.samples = [tuple(s) for s in samples]
         self.reads = [tuple(r) for r in reads]
         inputs = [f"{c}_{p}" for c, p in self.samples]
@@ -90,22 +94,21 @@ class HostReadBridge(_Bridge):
         super().__init__(name, inputs, outputs, feedthrough=bool(inputs))
         self.session = session
         self.sample_index = {s: i for i, s in enumerate(self.samples)}
-        self._plan = [(j + 1, d, _quantity_getter(q)) for j, (d, q) in enumerate(self.reads)]
+        types = {d.name: d.type for d in session.cfg.system.devices}
+        getters = _getters(self.reads, types)
+        self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(zip(self.reads, getters, strict=True))]
+        self._file = session.cfg.file
 
-    def setup(self, t0, h):
-        try:
+    def setup(self, t0: float, h: float) -> None:
+        with hal_errors(self._file):
             if self.session.role == "control":
                 self.session.start(t0, h)
             else:
                 self.session.start(t0, h, self.u, self.sample_index)
-        except _hal_error() as exc:
-            raise HILError(str(exc)) from exc
 
-    def output(self, t):
-        try:
+    def output(self, t: float) -> None:
+        with hal_errors(self._file):
             state = self.session.read_cycle(t)
-        except _hal_error() as exc:
-            raise HILError(str(exc)) from exc
         y = self.y
         y[0] = self.session.k
         if state is None:
@@ -114,10 +117,10 @@ class HostReadBridge(_Bridge):
         for j, name, get in self._plan:
             y[j] = get(devices[name])
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return self.session.metrics()
 
-    def close(self):
+    def close(self) -> None:
         self.session.close()
 
 
@@ -133,7 +136,9 @@ class HostWriteBridge(_Bridge):
         Drivers whose applied effort is an output ``<driver>_effort`` (one process only).
     """
 
-    def __init__(self, name, session, commands=(), efforts=()):
+    _ports = ("commands", "efforts")
+
+    def __init__(self, name: str, session: Any, commands: Sequence[str] = (), efforts: Sequence[str] = ()) -> None:
         self.commands = list(commands)
         self.efforts = list(efforts)
         # "done" (the cycle index after the commands went out) gives the bridge an output
@@ -143,20 +148,19 @@ class HostWriteBridge(_Bridge):
                          ["done"] + [f"{d}_effort" for d in self.efforts], feedthrough=True)
         self.session = session
         self._pairs = [(d, i + 1) for i, d in enumerate(self.commands)]
+        self._file = session.cfg.file
 
-    def output(self, t):
+    def output(self, t: float) -> None:
         u = self.u
         values = {d: float(u[i]) for d, i in self._pairs}
-        try:
+        with hal_errors(self._file):
             applied = self.session.write_cycle(t, values)
-        except _hal_error() as exc:
-            raise HILError(str(exc)) from exc
         y = self.y
         y[0] = self.session.k
         if self.efforts:
             y[1:] = applied
 
-    def close(self):
+    def close(self) -> None:
         self.session.close()
 
 
@@ -172,32 +176,32 @@ class PlantBridge(_Bridge):
         Drivers whose applied effort is an output ``<driver>_effort``.
     """
 
-    def __init__(self, name, session, samples=(), efforts=()):
+    _ports = ("samples", "efforts")
+
+    def __init__(self, name: str, session: Any, samples: Sequence[Sequence[str]] = (),
+                 efforts: Sequence[str] = ()) -> None:
         self.samples = [tuple(s) for s in samples]
         self.efforts = list(efforts)
         super().__init__(name, [f"{c}_{p}" for c, p in self.samples],
                          ["cycle"] + [f"{d}_effort" for d in self.efforts], feedthrough=True)
         self.session = session
         self.sample_index = {s: i for i, s in enumerate(self.samples)}
+        self._file = session.cfg.file
 
-    def setup(self, t0, h):
-        try:
+    def setup(self, t0: float, h: float) -> None:
+        with hal_errors(self._file):
             self.session.start(t0, h, self.u, self.sample_index)
-        except _hal_error() as exc:
-            raise HILError(str(exc)) from exc
 
-    def output(self, t):
-        try:
+    def output(self, t: float) -> None:
+        with hal_errors(self._file):
             applied = self.session.plant_cycle(t)
-        except _hal_error() as exc:
-            raise HILError(str(exc)) from exc
         y = self.y
         y[0] = self.session.k
         if self.efforts:
             y[1:] = applied
 
-    def metrics(self):
+    def metrics(self) -> dict[str, Any]:
         return self.session.metrics()
 
-    def close(self):
+    def close(self) -> None:
         self.session.close()

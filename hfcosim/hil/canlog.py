@@ -8,14 +8,28 @@ byte-identical to python-can's (``tests/test_hil_canlog.py`` compares them for c
 and CAN FD frames) and :class:`can.ASCReader` reads them back.  Error, remote and
 channel-tagged frames go through python-can's own code.  ASC is line oriented, so a run
 that is killed leaves a log that is readable up to its last flushed line.
+
+:func:`open_run_log` is the log of a run: the writer with a frame count by (length, FD,
+BRS, extended id) for the measured bus load.  :class:`LoggedBus` wraps a bus so that every
+frame sent and received passes to listeners (the emulate side of a two-process run).
+Imports python-can, hal and hfcosim.hil.errors only.
 """
 
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import can
 from can.util import len2dlc
+from hal.bus import open_log
+from hal.errors import HalError
 
-__all__ = ["FastASCWriter", "CycleLog", "open_can_log"]
+from .errors import HILError
+
+__all__ = ["FastASCWriter", "CycleLog", "CountedLog", "LoggedBus", "open_can_log", "open_run_log"]
 
 
 class FastASCWriter(can.ASCWriter):
@@ -115,10 +129,102 @@ class CycleLog(can.Listener):
         self.writer.stop()
 
 
-def open_can_log(path):
+def open_can_log(path: str | Path) -> can.Listener:
     """A python-can listener writing ``path`` (.asc: :class:`FastASCWriter`, .blf: BLFWriter)."""
     path = Path(path)
     if path.suffix.lower() == ".asc":
         return FastASCWriter(str(path))
-    from hal.bus import open_log
     return open_log(path)
+
+
+class CountedLog(can.Listener):
+    """A log writer that does not count its frames (.blf), with a count by (length, FD, BRS, ext).
+
+    :class:`FastASCWriter` counts the frames it writes itself.
+    """
+
+    def __init__(self, writer: can.Listener) -> None:
+        self.writer = writer
+        self.counts: dict[tuple[int, bool, bool, bool], int] = {}
+
+    @property
+    def frame_counts(self) -> dict[tuple[int, bool, bool, bool], int]:
+        return self.counts
+
+    def on_message_received(self, msg: can.Message) -> None:
+        key = (len(msg.data), bool(msg.is_fd), bool(msg.bitrate_switch), bool(msg.is_extended_id))
+        self.counts[key] = self.counts.get(key, 0) + 1
+        self.writer.on_message_received(msg)
+
+    def stop(self) -> None:
+        self.writer.stop()
+
+
+def open_run_log(path: str | Path) -> Any:
+    """The CAN log of a run: a listener with ``frame_counts`` and ``stop()``.
+
+    Raises
+    ------
+    HILError
+        The file cannot be written or its suffix is not a log format.
+    """
+    try:
+        log = open_can_log(path)
+    except (HalError, OSError, ValueError) as exc:
+        raise HILError(f"cannot open the CAN log {path}: {exc}") from exc
+    return log if hasattr(log, "frame_counts") else CountedLog(log)
+
+
+class LoggedBus(can.BusABC):
+    """A bus wrapper that passes every frame sent and received to listeners and counts them.
+
+    Receiving is python-can's template method: :meth:`_recv_internal` takes the next frame
+    of the wrapped bus, logs and counts it (the log records the bus as this endpoint sees
+    it), and the base class applies ``can_filters`` to what :meth:`recv` returns.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        The wrapped bus (shut down with this one).
+    listeners : iterable of can.Listener
+        Get every frame sent (``is_rx = False``) and received.
+    clock : callable, optional
+        ``() -> float`` timestamp of logged frames (simulation time); default: the wall clock
+        for sent frames and the bus timestamps for received ones.
+    """
+
+    def __init__(self, bus: can.BusABC, listeners: Iterable[can.Listener] = (),
+                 clock: Callable[[], float] | None = None, **kwargs: Any) -> None:
+        self.bus = bus
+        self.listeners = list(listeners)
+        self.clock = clock
+        self.sent = 0
+        self.received = 0
+        self.channel_info = f"logged {getattr(bus, 'channel_info', bus)}"
+        self._can_protocol = getattr(bus, "protocol", can.CanProtocol.CAN_20)
+        super().__init__(getattr(bus, "channel", None), **kwargs)
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self.bus.send(msg, timeout)
+        self.sent += 1
+        msg.is_rx = False
+        msg.timestamp = self.clock() if self.clock is not None else time.time()
+        for listener in self.listeners:
+            listener.on_message_received(msg)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        msg = self.bus.recv(timeout)
+        if msg is not None:
+            self.received += 1
+            if self.clock is not None:
+                msg.timestamp = self.clock()
+            for listener in self.listeners:
+                listener.on_message_received(msg)
+        return msg, self._filters is None
+
+    def shutdown(self) -> None:
+        """Shut the wrapped bus down too (idempotent)."""
+        if self._is_shutdown:
+            return
+        self.bus.shutdown()
+        super().shutdown()

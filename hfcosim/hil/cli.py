@@ -1,26 +1,26 @@
-"""Command-line parts of the HIL runner: ``hfcosim hil``, ``hfcosim emulate``, ``hfcosim control``.
+"""The HIL subcommands of ``hfcosim``: ``hfcosim hil``, ``hfcosim emulate``, ``hfcosim control``.
 
-The main CLI (:mod:`hfcosim.cli`) wires them in with::
-
-    from .hil.cli import add_parsers as add_hil_parsers
-    add_hil_parsers(sub)
-
-``python -m hfcosim.hil hil|emulate|control ...`` runs the same commands stand-alone.
+:func:`add_parsers` adds them to the one ``hfcosim`` parser (:func:`hfcosim.cli.main`
+calls it); ``python -m hfcosim.hil hil|emulate|control ...`` is the same ``main``.  This
+module imports nothing of :mod:`hfcosim.cli`.
 
 Exit status as for ``hfcosim run``: 0 complete; 1 the run failed; 2 bad input (one line
 on stderr); 130 interrupted (results so far are in the run folder, marked partial).
 """
 
+from __future__ import annotations
+
 import argparse
 import sys
+import warnings
+from typing import Any
 
 from ..progress import Progress
 
-__all__ = ["add_parsers", "main"]
+__all__ = ["add_parsers"]
 
 
-
-def _overrides(args):
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     bus = {}
     if getattr(args, "interface", None):
         bus["interface"] = args.interface
@@ -36,14 +36,14 @@ def _overrides(args):
     return out
 
 
-def _fmt(value, spec):
+def _fmt(value: Any, spec: str) -> str:
     try:
         return format(value, spec)
     except (TypeError, ValueError):
         return str(value)
 
 
-def _report(outcome, label):
+def _report(outcome: Any, label: str) -> int:
     m = outcome.metrics
     print(f"run folder: {outcome.outdir}")
     print(f"{label}: status {outcome.status}  cycles {m.get('hil_cycles')}  "
@@ -86,18 +86,18 @@ def _report(outcome, label):
     return 0
 
 
-def _warnings_as_lines():
+def _warnings_as_lines() -> None:
     """Show warnings (bus load above 70 %, ...) as one line on stderr."""
-    import warnings
-
     def show(message, category, filename, lineno, file=None, line=None):
         print(f"hfcosim: warning: {message}", file=sys.stderr)
     warnings.showwarning = show
 
 
-def _cmd_hil(args):
+def _cmd_hil(args: argparse.Namespace) -> int:
     _warnings_as_lines()
-    from .runner import run_hil
+    # the runner (fmpy, python-can, the experiments) loads when a command runs, as every
+    # command of hfcosim.cli does: `hfcosim --help` stays fast
+    from .runner import run_hil  # noqa: PLC0415
     progress = None if args.quiet else Progress("hil")
     outcome = run_hil(args.config, mode=args.mode, outdir=args.output, progress=progress,
                       plots=not args.no_plots, stop_time=args.stop_time, overrides=_overrides(args))
@@ -106,9 +106,11 @@ def _cmd_hil(args):
     return _report(outcome, f"hil ({outcome.metrics.get('hil_mode')})")
 
 
-def _cmd_emulate(args):
+def _cmd_emulate(args: argparse.Namespace) -> int:
     _warnings_as_lines()
-    from .runner import run_emulate
+    # the runner (fmpy, python-can, the experiments) loads when a command runs, as every
+    # command of hfcosim.cli does: `hfcosim --help` stays fast
+    from .runner import run_emulate  # noqa: PLC0415
     progress = None if args.quiet else Progress("emulate")
     outcome = run_emulate(args.config, outdir=args.output, progress=progress, plots=not args.no_plots,
                           stop_time=args.stop_time, overrides=_overrides(args))
@@ -117,9 +119,11 @@ def _cmd_emulate(args):
     return _report(outcome, "emulate")
 
 
-def _cmd_control(args):
+def _cmd_control(args: argparse.Namespace) -> int:
     _warnings_as_lines()
-    from .runner import run_control
+    # the runner (fmpy, python-can, the experiments) loads when a command runs, as every
+    # command of hfcosim.cli does: `hfcosim --help` stays fast
+    from .runner import run_control  # noqa: PLC0415
     progress = None if args.quiet else Progress("control")
     outcome = run_control(args.config, mode=args.mode, outdir=args.output, progress=progress,
                           plots=not args.no_plots, stop_time=args.stop_time, overrides=_overrides(args))
@@ -128,7 +132,7 @@ def _cmd_control(args):
     return _report(outcome, f"control ({outcome.metrics.get('hil_mode')})")
 
 
-def _common(p, bus=True):
+def _common(p: argparse.ArgumentParser, bus: bool = True) -> None:
     p.add_argument("config", help="HIL config, e.g. configs/hil/pric_case4.toml")
     p.add_argument("-o", "--output", metavar="OUTDIR", help="run folder (default: runs/<name>-<timestamp>/)")
     p.add_argument("--stop-time", type=float, metavar="S", help="replace the scenario's stop time (s)")
@@ -144,7 +148,7 @@ def _common(p, bus=True):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 
 
-def add_parsers(subparsers):
+def add_parsers(subparsers: Any) -> tuple[argparse.ArgumentParser, ...]:
     """Add the ``hil``, ``emulate`` and ``control`` commands to an argparse subparsers object."""
     hil = subparsers.add_parser(
         "hil", help="run a HIL config in one process (plant FMUs behind CAN device emulators)",
@@ -174,21 +178,3 @@ def add_parsers(subparsers):
     ctl.add_argument("--mode", choices=("lockstep", "realtime"), help="default: the config's [hil] mode")
     ctl.set_defaults(func=_cmd_control)
     return hil, emu, ctl
-
-
-def main(argv=None):
-    """Stand-alone entry point (``python -m hfcosim.hil``); same exit codes as ``hfcosim``."""
-    from ..errors import HfcosimError
-    parser = argparse.ArgumentParser(prog="python -m hfcosim.hil",
-                                     description="HIL runs of hfcosim (also: hfcosim hil / emulate / control).")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    add_parsers(sub)
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except HfcosimError as exc:
-        print(f"hfcosim: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("hfcosim: interrupted", file=sys.stderr)
-        return 130

@@ -1,8 +1,23 @@
-"""Errors of the HIL runner (all derive from :class:`hfcosim.errors.HfcosimError`)."""
+"""Errors of the HIL runner and the one boundary where hal's errors become hfcosim's.
+
+All derive from :class:`hfcosim.errors.HfcosimError`.  :func:`hal_errors` is the only
+place that translates a :class:`hal.errors.HalError`: configuration errors of hal (and a
+bus load that does not fit) become a :class:`HILConfigError` whose key is the hal key
+below the HIL table that holds it (``hal.devices.ft.node_id``), every other hal error a
+:class:`HILError`; the hal error is chained as the cause.  Imports hal's errors and
+hfcosim's only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from hal.errors import BusLoadError, HalConfigError, HalError
 
 from ..errors import ConfigError, HfcosimError
 
-__all__ = ["HILError", "HILConfigError", "HostStoppedError", "from_hal_error"]
+__all__ = ["HILError", "HILConfigError", "HostStoppedError", "hal_errors", "from_hal_error"]
 
 
 class HILError(HfcosimError):
@@ -17,16 +32,49 @@ class HostStoppedError(HILError):
     """The emulator side saw the host stop the devices before the end of the run."""
 
 
-def from_hal_error(exc, file=None, prefix="hal"):
-    """A :class:`HILConfigError` (hal configuration errors) or :class:`HILError` for a hal error.
+def from_hal_error(exc: HalError, file: str | None = None, where: str = "hal",
+                   key_map: Callable[[str], str] | None = None, doing: str | None = None) -> HfcosimError:
+    """The hfcosim error for ``exc`` (not raised, not chained: see :func:`hal_errors`).
 
-    ``prefix`` is the table of the HIL config that holds the hal system dict; the hal
-    key (``devices.ft.node_id``) is reported below it (``hal.devices.ft.node_id``).
+    Parameters
+    ----------
+    exc : HalError
+    file : str, optional
+        The HIL config file.
+    where : str
+        The table of the HIL config that holds what hal was given (``"hal"``,
+        ``"faults"``); a hal key ``devices.ft.node_id`` is reported as
+        ``hal.devices.ft.node_id``.
+    key_map : callable, optional
+        ``key_map(hal_key) -> key`` instead of ``where + "." + hal_key``.
+    doing : str, optional
+        What failed (``"cannot activate the hardware interface"``), put before the message.
     """
-    from hal.errors import BusLoadError, HalConfigError
-
+    prefix = f"{doing}: " if doing else ""
     if isinstance(exc, (HalConfigError, BusLoadError)):
-        key = getattr(exc, "key", None)
-        full = f"{prefix}.{key}" if key else prefix
-        return HILConfigError(str(exc), file=file, key=full)
-    return HILError(str(exc))
+        if exc.key:
+            key = key_map(exc.key) if key_map is not None else f"{where}.{exc.key}"
+        else:
+            key = where
+        return HILConfigError(prefix + exc.describe(with_key=False), file=file, key=key)
+    return HILError(prefix + exc.describe())
+
+
+@contextmanager
+def hal_errors(file: str | None = None, where: str = "hal", key_map: Callable[[str], str] | None = None,
+               doing: str | None = None) -> Iterator[None]:
+    """Raise the hfcosim error of any :class:`~hal.errors.HalError` raised inside, chained.
+
+    Examples
+    --------
+    >>> from hal.errors import HalConfigError
+    >>> with hal_errors("x.toml"):
+    ...     raise HalConfigError("7 is not allowed", key="devices.ft.node_id", device="ft")
+    Traceback (most recent call last):
+    ...
+    hfcosim.hil.errors.HILConfigError: x.toml: hal.devices.ft.node_id: 7 is not allowed (device 'ft')
+    """
+    try:
+        yield
+    except HalError as exc:
+        raise from_hal_error(exc, file, where, key_map, doing) from exc

@@ -1,4 +1,4 @@
-"""An in-process CAN bus for one-process HIL runs, lighter than python-can's ``virtual``.
+"""The ``loopback`` interface: an in-process CAN bus, lighter than python-can's ``virtual``.
 
 A :class:`LoopbackBus` is a python-can bus (:class:`can.BusABC`) with the delivery rules
 of a CAN bus and of python-can's ``virtual`` interface: every frame sent on a channel
@@ -14,6 +14,12 @@ devices of the benchmark system that halves the time of a lockstep cycle
 (``benchmarks/bench_hil.py`` measures both).  Blocking :meth:`recv` with a timeout works
 across threads (a condition variable is used only while a receiver waits).
 
+It is a python-can interface plugin: the bus implements ``_recv_internal`` and the base
+class applies ``can_filters``; the distribution declares it in the ``can.interface``
+entry-point group and :mod:`hal.interfaces` also adds it to python-can's ``BACKENDS`` on
+import, so ``can.Bus(interface="loopback", channel=...)`` and
+``hal.bus.open_bus({"interface": "loopback"})`` open it.
+
 Examples
 --------
 >>> import can
@@ -24,15 +30,18 @@ Examples
 ('0x181', b'\\x01', True, None)
 """
 
+from __future__ import annotations
+
 import collections
 import threading
 import time
+from typing import Any
 
 import can
 
 __all__ = ["LoopbackBus"]
 
-_CHANNELS = {}
+_CHANNELS: dict[str, list["LoopbackBus"]] = {}
 _REGISTRY_LOCK = threading.Lock()
 
 
@@ -55,14 +64,15 @@ class LoopbackBus(can.BusABC):
         ``is_rx`` and ``timestamp`` of its own frames for its log after sending).
     """
 
-    def __init__(self, channel="hil", fd=False, receive_own_messages=False, copy=True, **kwargs):
+    def __init__(self, channel: Any = "hal", fd: bool = False, receive_own_messages: bool = False,
+                 copy: bool = True, **kwargs: Any) -> None:
         self.channel = str(channel)
-        self.channel_info = f"hfcosim loopback bus, channel {self.channel!r}"
+        self.channel_info = f"hal loopback bus, channel {self.channel!r}"
         self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self._fd = bool(fd)
         self._own = bool(receive_own_messages)
         self._copy = bool(copy)
-        self._queue = collections.deque()
+        self._queue: collections.deque[can.Message] = collections.deque()
         self._cond = threading.Condition()
         self._waiting = False
         with _REGISTRY_LOCK:
@@ -70,7 +80,7 @@ class LoopbackBus(can.BusABC):
             self._peers.append(self)
         super().__init__(self.channel, **kwargs)
 
-    def send(self, msg, timeout=None):
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
         """Put ``msg`` on the bus: every other endpoint of the channel receives a copy."""
         if self._is_shutdown:
             raise can.CanOperationError(f"{self.channel_info} is shut down")
@@ -100,13 +110,17 @@ class LoopbackBus(can.BusABC):
                 with peer._cond:
                     peer._cond.notify()
 
-    def recv(self, timeout=None):
-        """The next received frame, or None after ``timeout`` seconds (None: wait forever)."""
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        """The next frame, or None after ``timeout`` s (None: wait forever); the base class filters."""
+        unfiltered = self._filters is None
         try:
-            return self._queue.popleft()
+            return self._queue.popleft(), unfiltered
         except IndexError:
             if timeout is not None and timeout <= 0:
-                return None
+                return None, unfiltered
+        return self._wait(timeout), unfiltered
+
+    def _wait(self, timeout: float | None) -> can.Message | None:
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._cond:
             self._waiting = True
@@ -120,15 +134,12 @@ class LoopbackBus(can.BusABC):
             finally:
                 self._waiting = False
 
-    def _recv_internal(self, timeout):
-        return self.recv(timeout), True
-
     @property
-    def pending(self):
+    def pending(self) -> int:
         """Frames received and not read yet."""
         return len(self._queue)
 
-    def shutdown(self):
+    def shutdown(self) -> None:
         """Leave the channel (idempotent)."""
         if self._is_shutdown:
             return
