@@ -25,7 +25,8 @@ from typing import Any, Callable, Mapping
 from .errors import HalConfigError
 from .schema import Field
 
-__all__ = ["DeviceType", "DEVICE_TYPES", "register_device_type", "device_type", "device_type_names"]
+__all__ = ["DeviceType", "DEVICE_TYPES", "register_device_type", "unregister_device_type", "device_type",
+           "device_type_names"]
 
 
 def _resolve(ref: Any) -> Any:
@@ -123,6 +124,11 @@ def register_device_type(entry: DeviceType | None = None, /, *, replace: bool = 
                              allowed="a new name, or replace=True")
     DEVICE_TYPES[entry.name] = entry
     return entry
+
+
+def unregister_device_type(name: str) -> None:
+    """Remove device type ``name`` (idempotent; for plug-ins and tests)."""
+    DEVICE_TYPES.pop(name, None)
 
 
 def device_type_names() -> tuple[str, ...]:

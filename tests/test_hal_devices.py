@@ -362,24 +362,50 @@ def test_emulator_classes_accept_plain_tables():
     bus.shutdown()
 
 
-def test_read_with_timeout_returns_when_the_cycle_is_complete_and_waits_otherwise():
-    import time
+class _ClockedBus(can.BusABC):
+    """A test double: recv(timeout) with nothing received advances a fake clock by the timeout."""
 
+    def __init__(self, bus, clock):
+        self.bus, self.clock = bus, clock
+        super().__init__(bus.channel_info)
+
+    def send(self, msg, timeout=None):
+        self.bus.send(msg)
+
+    def recv(self, timeout=None):
+        msg = self.bus.recv(0)
+        if msg is None and timeout:
+            self.clock[0] += timeout
+        return msg
+
+    def shutdown(self):
+        self.bus.shutdown()
+        super().shutdown()
+
+
+def test_read_with_timeout_returns_when_the_cycle_is_complete_and_waits_otherwise(monkeypatch):
+    import hal.devices.hardware_interface as hwi
+    from hal.bus import open_bus
+
+    clock = [50.0]
+    monkeypatch.setattr(hwi.time, "monotonic", lambda: clock[0])
     cfg = _config()
     emus = build_emulators(cfg)
-    with HardwareInterface(cfg) as hw:
+    bus = _ClockedBus(open_bus(cfg["bus"]), clock)
+    with HardwareInterface(cfg, bus=bus) as hw:
         hw.configure().activate()
         hw.sync()
         emus.poll()
-        start = time.perf_counter()
+        start = clock[0]
         state = hw.read(timeout=0.5)  # every frame of the cycle is there: no waiting
-        assert time.perf_counter() - start < 0.2 and state["ft"].sample_cycle == 0
+        assert clock[0] - start == 0.0 and state["ft"].sample_cycle == 0
         emus["winch"].stop()
         hw.sync()
         emus.poll()
-        start = time.perf_counter()
+        start = clock[0]
         state = hw.read(timeout=0.05)  # the winch stays silent: waits the full timeout
-        waited = time.perf_counter() - start
-        assert 0.045 <= waited < 0.5
+        waited = clock[0] - start
+        assert waited == pytest.approx(0.05)
         assert state["joint"].sample_cycle == 1 and state["winch"].sample_cycle == 0
+    bus.shutdown()
     emus.shutdown()

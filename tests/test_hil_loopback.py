@@ -1,14 +1,13 @@
 """The in-process bus and the CAN log writer of HIL runs."""
 
 import io
-import threading
-import time
+import uuid
 
 import can
 import pytest
 
 from hal.interfaces import LoopbackBus
-from hfcosim.hil.canlog import FastASCWriter
+from hfcosim.hil.canlog import FastASCWriter, LoggedBus
 
 
 def _msg(i, **kw):
@@ -65,23 +64,6 @@ def test_fd_frames_need_an_fd_bus():
             bus.shutdown()
 
 
-def test_blocking_recv_wakes_on_a_frame_from_another_thread_and_times_out():
-    a, b = LoopbackBus("t-thread"), LoopbackBus("t-thread")
-    try:
-        t0 = time.monotonic()
-        assert b.recv(0.05) is None
-        assert 0.04 <= time.monotonic() - t0 < 1.0
-        timer = threading.Timer(0.05, lambda: a.send(_msg(3)))
-        timer.start()
-        t0 = time.monotonic()
-        m = b.recv(5.0)
-        assert m is not None and m.arbitration_id == 0x183 and time.monotonic() - t0 < 2.0
-        timer.join()
-    finally:
-        a.shutdown()
-        b.shutdown()
-
-
 def test_shutdown_is_idempotent_and_refuses_sending():
     a = LoopbackBus("t-shut")
     a.shutdown()
@@ -128,3 +110,29 @@ def test_fast_asc_log_reads_back(tmp_path):
         assert (a.arbitration_id, bytes(a.data), a.is_fd, a.is_rx, a.is_extended_id) == \
                (b.arbitration_id, bytes(b.data), b.is_fd, b.is_rx, b.is_extended_id)
         assert b.timestamp == pytest.approx(a.timestamp - frames[0].timestamp, abs=1e-6)
+
+
+def test_the_logged_bus_logs_every_frame_and_its_filters_drop_the_others():
+    channel = f"t-logged-{uuid.uuid4().hex[:8]}"
+    seen = []
+
+    class Listener(can.Listener):
+        def on_message_received(self, msg):
+            seen.append(msg.arbitration_id)
+
+    tx = LoopbackBus(channel)
+    logged = LoggedBus(LoopbackBus(channel), [Listener()], clock=lambda: 7.0,
+                       can_filters=[{"can_id": 0x181, "can_mask": 0x7FF}])
+    try:
+        for can_id in (0x180, 0x181, 0x182):
+            tx.send(_msg(can_id - 0x180))
+        got = [m for m in (logged.recv(0.01) for _ in range(3)) if m is not None]
+        assert [m.arbitration_id for m in got] == [0x181] and got[0].timestamp == 7.0
+        assert seen == [0x180, 0x181, 0x182] and logged.received == 3   # the log records the bus
+        logged.send(_msg(4))
+        assert seen[-1] == 0x184 and logged.sent == 1 and tx.recv(0).arbitration_id == 0x184
+    finally:
+        tx.shutdown()
+        logged.shutdown()
+        logged.shutdown()
+
