@@ -154,3 +154,27 @@ def test_host_and_emulator_of_the_toy_device_talk_over_the_loopback_bus(temp_typ
         assert not hw.safe_state
     emus.shutdown()
     assert "temp_sensor" in DEVICE_TYPES
+
+
+@pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
+def test_the_toy_device_samples_the_plant_in_a_lockstep_hil_run(temp_type, tmp_path):
+    import csv
+    from pathlib import Path
+
+    import can
+
+    from hfcosim.hil import run_hil
+
+    hil = Path(__file__).resolve().parents[1] / "configs" / "hil" / "impedance_wall.toml"
+    overrides = {"hal": {"devices": {"temp": {"type": "temp_sensor", "node_id": 5}}},
+                 "devices": {"temp": {"temperature": "arm.x"}}}
+    outcome = run_hil(hil, outdir=tmp_path, plots=False, stop_time=0.05, overrides=overrides)
+    assert outcome.status == "complete"
+    frames = [m for m in can.ASCReader(str(tmp_path / "can.asc")) if m.arbitration_id == 0x385]
+    sampled = [_CODEC.decode(bytes(m.data))[0] for m in frames]
+    with open(tmp_path / "results.csv", newline="") as fh:
+        x = [float(row["arm.x"]) for row in csv.DictReader(fh)]
+    assert len(sampled) == outcome.metrics["hil_cycles"] == len(x)
+    # each sample is the plant output of its cycle, quantised to 0.01
+    assert sampled == pytest.approx(x, abs=0.0051)
+    assert min(abs(v) for v in x) > 0.1
