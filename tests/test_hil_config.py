@@ -176,3 +176,15 @@ def test_bus_load_above_70_percent_warns(tmp_path):
     with pytest.warns(BusLoadWarning, match="86.6 %"):
         session = InProcessSession(cfg, "lockstep", tmp_path)
     session.close()
+
+
+def test_a_hal_error_names_its_key_once_and_is_chained():
+    from hal.errors import HalConfigError
+    raw = copy.deepcopy(BASE)
+    raw["hal"]["devices"]["ft"]["node_id"] = 200
+    with pytest.raises(HILConfigError) as info:
+        parse_hil_config(raw, file="x.toml", base_dir=HIL_DIR)
+    text = str(info.value)
+    assert info.value.key == "hal.devices.ft.node_id" and text.count("node_id") == 1
+    assert text.startswith("x.toml: hal.devices.ft.node_id: 200 ") and "1..127" in text and "device 'ft'" in text
+    assert isinstance(info.value.__cause__, HalConfigError) and info.value.__cause__.key == "devices.ft.node_id"

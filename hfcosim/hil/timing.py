@@ -138,7 +138,6 @@ class RealtimeScheduling:
         self._saved = None
 
     def apply(self):
-        import os
         saved = {}
         notes = []
         if self.cpus:
@@ -160,7 +159,6 @@ class RealtimeScheduling:
         return self
 
     def restore(self):
-        import os
         saved, self._saved = self._saved, None
         if not saved:
             return
