@@ -2,7 +2,8 @@
 
 Depends on python-can, cantools and numpy only (never on hfcosim).
 
-* :mod:`hal.bus` -- :func:`open_bus` from a config table (virtual, socketcan, remote, any python-can interface);
+* :mod:`hal.bus` -- :func:`open_bus` from a config table (virtual, loopback, socketcan, remote, any
+  python-can interface);
 * :mod:`hal.codecs` -- DBC loading and precompiled ``struct`` codecs, byte-identical to cantools;
 * :mod:`hal.protocol` -- CANopen-like ids (function code + node id) and device frame layouts;
 * :mod:`hal.busload` -- worst-case bus load of a configuration (classic CAN and CAN FD);

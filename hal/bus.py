@@ -80,8 +80,10 @@ def bus_options(config: Mapping[str, Any] | None = None, **overrides: Any) -> di
         raise HalConfigError(f"fd {fd!r} is not a boolean", key="bus.fd", allowed="true, false")
     for key in ("bitrate", "data_bitrate"):
         value = options.get(key)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0):
-            raise HalConfigError(f"{key} {value!r} is not a positive number", key=f"bus.{key}", allowed="> 0 bit/s")
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or value <= 0):
+            raise HalConfigError(f"{key} {value!r} is not a positive number", key=f"bus.{key}",
+                                 allowed="> 0 bit/s")
     own = options.get("receive_own_messages", False)
     if not isinstance(own, bool):
         raise HalConfigError(f"receive_own_messages {own!r} is not a boolean", key="bus.receive_own_messages",
@@ -194,4 +196,5 @@ def open_log(path: str | os.PathLike[str], **kwargs: Any) -> can.Listener:
     try:
         return can.Logger(os.fspath(path), **kwargs)
     except ValueError as exc:
-        raise HalConfigError(f"cannot log to {path}: {exc}", allowed=".asc, .blf, .log, .csv, .db, .txt") from exc
+        raise HalConfigError(f"cannot log to {path}: {exc}",
+                             allowed=".asc, .blf, .log, .csv, .db, .txt") from exc

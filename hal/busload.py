@@ -46,7 +46,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 from .canfd import FD_LENGTHS, fd_length
 from .errors import BusLoadError, BusLoadWarning, HalConfigError
@@ -98,7 +98,8 @@ def fd_frame_bits(length: int, extended: bool = False) -> tuple[int, int]:
     ((34, 113), (34, 193), (34, 358))
     """
     if length not in FD_LENGTHS:
-        raise HalConfigError(f"CAN FD frame with {length} data bytes", allowed=", ".join(map(str, FD_LENGTHS)))
+        raise HalConfigError(f"CAN FD frame with {length} data bytes",
+                             allowed=", ".join(map(str, FD_LENGTHS)))
     arbitration = 36 if extended else 17
     stuff_arbitration = (arbitration - 1) // 4
     n8 = 8 * length
@@ -219,7 +220,8 @@ class BusLoadReport:
             )
         if self.warning:
             warnings.warn(
-                f"worst-case bus load {self.total_percent:.1f} % is above {self.warn_percent:.0f} % ({self._rates()})",
+                f"worst-case bus load {self.total_percent:.1f} % is above {self.warn_percent:.0f} % "
+                f"({self._rates()})",
                 BusLoadWarning, stacklevel=stacklevel,
             )
         return self
@@ -232,7 +234,8 @@ class BusLoadReport:
 
     def table(self) -> str:
         """Plain-text table of the rows and the total."""
-        head = f"{'frame':<28} {'id':>5} {'bytes':>5} {'type':>8} {'rate/Hz':>8} {'bits n+d':>10} {'t/us':>8} {'load/%':>8}"
+        head = (f"{'frame':<28} {'id':>5} {'bytes':>5} {'type':>8} {'rate/Hz':>8} {'bits n+d':>10} "
+                f"{'t/us':>8} {'load/%':>8}")
         lines = [f"bus load, {self._rates()}", head, "-" * len(head)]
         for r in self.rows:
             f = r.frame
@@ -242,8 +245,10 @@ class BusLoadReport:
                 f"{f'{r.nominal_bits}+{r.data_bits}':>10} {r.time_us:>8.2f} {r.percent:>8.3f}"
             )
         lines.append("-" * len(head))
-        verdict = "DOES NOT FIT" if not self.fits else ("fits, above warning threshold" if self.warning else "fits")
-        lines.append(f"{'total':<28} {'':>5} {'':>5} {'':>8} {'':>8} {'':>10} {'':>8} {self.total_percent:>8.3f}  {verdict}")
+        verdict = ("DOES NOT FIT" if not self.fits else
+                   ("fits, above warning threshold" if self.warning else "fits"))
+        lines.append(f"{'total':<28} {'':>5} {'':>5} {'':>8} {'':>8} {'':>10} {'':>8} "
+                     f"{self.total_percent:>8.3f}  {verdict}")
         lines += self.notes
         return "\n".join(lines)
 

@@ -199,7 +199,8 @@ def _signal_spec(message: Any, signal: Any) -> SignalSpec:
     raw_max = (1 << (length - 1)) - 1 if signal.is_signed else (1 << length) - 1
     conv = signal.conversion
     conv_name = type(getattr(conv, "_conversion", conv)).__name__
-    kind = {"IdentityConversion": "identity", "LinearIntegerConversion": "linear_int"}.get(conv_name, "linear")
+    kind = {"IdentityConversion": "identity",
+            "LinearIntegerConversion": "linear_int"}.get(conv_name, "linear")
     scale, offset = conv.scale, conv.offset
     minimum = signal.minimum if signal.minimum is not None else raw_min * scale + offset
     maximum = signal.maximum if signal.maximum is not None else raw_max * scale + offset
@@ -322,7 +323,8 @@ class MessageCodec:
                 by_byte.setdefault(first, []).append((i, spec))
             else:
                 raise HalConfigError(
-                    f"message {self.name}: signal is neither byte aligned (8/16/32/64 bits) nor inside one byte",
+                    f"message {self.name}: signal is neither byte aligned (8/16/32/64 bits) "
+                    f"nor inside one byte",
                     signal=spec.name, can_id=self.base_id,
                     allowed="byte-aligned 8/16/32/64-bit signals or bit fields within one byte",
                 )
@@ -357,7 +359,7 @@ class MessageCodec:
         field_vars = [f"f{k}" for k, (code, _) in enumerate(fields) if code != "x"]
         exprs: list[str] = [""] * n
         real_fields = [(code, sigs) for code, sigs in fields if code != "x"]
-        for var, (code, sigs) in zip(field_vars, real_fields):
+        for var, (code, sigs) in zip(field_vars, real_fields, strict=False):
             if code != "B" or (len(sigs) == 1 and sigs[0][1].length == 8):
                 i, spec = sigs[0]
                 exprs[i] = _decode_expr(var, spec)
@@ -380,7 +382,7 @@ class MessageCodec:
 
         # ---- unpack_raw(data) -> tuple of raw integers
         raw_exprs = [""] * n
-        for var, (code, sigs) in zip(field_vars, real_fields):
+        for var, (code, sigs) in zip(field_vars, real_fields, strict=False):
             for i, spec in sigs:
                 if code != "B" or spec.length == 8:
                     raw_exprs[i] = var
@@ -546,7 +548,7 @@ class MessageCodec:
 
     def decode_dict(self, data: bytes | bytearray, can_id: int | None = None) -> dict[str, Any]:
         """Like :meth:`decode`, returning a dict signal name -> value."""
-        return dict(zip(self.value_names, self.decode(data, can_id)))
+        return dict(zip(self.value_names, self.decode(data, can_id), strict=False))
 
     def measurement_span(self, names: Sequence[str]) -> tuple[int, int]:
         """Byte range ``[first, stop)`` covered by the signals ``names``."""

@@ -7,7 +7,8 @@ Configuration (a dict, e.g. a TOML table)::
         {"kind": "delay",     "device": "joint1", "cycles": 3, "rate": 1.0, "start_cycle": 50},
         {"kind": "corrupt",   "device": "ft",     "rate": 0.05, "mode": "bitflip", "n_bits": 1},
         {"kind": "stuck",     "device": "ft",     "start_cycle": 300},
-        {"kind": "fault_bit", "device": "joint2", "bits": ["OverCurrent"], "start_cycle": 400, "end_cycle": 410},
+        {"kind": "fault_bit", "device": "joint2", "bits": ["OverCurrent"], "start_cycle": 400,
+         "end_cycle": 410},
         {"kind": "silent",    "device": "joint2", "start_cycle": 500, "end_cycle": 520},
     ]}
 
@@ -122,13 +123,15 @@ class FaultSpec:
         """Validate one fault table (``index`` is used in error messages)."""
         key = f"faults[{index}]"
         if not isinstance(table, Mapping):
-            raise HalConfigError(f"fault entry {table!r} is not a table", key=key, allowed="a table with kind, device")
+            raise HalConfigError(f"fault entry {table!r} is not a table", key=key,
+                                 allowed="a table with kind, device")
         unknown = sorted(set(table) - _KEYS)
         if unknown:
             raise HalConfigError(f"unknown keys {unknown}", key=key, allowed=", ".join(sorted(_KEYS)))
         kind = table.get("kind")
         if kind not in FAULT_KINDS:
-            raise HalConfigError(f"unknown fault kind {kind!r}", key=f"{key}.kind", allowed=", ".join(FAULT_KINDS))
+            raise HalConfigError(f"unknown fault kind {kind!r}", key=f"{key}.kind",
+                                 allowed=", ".join(FAULT_KINDS))
         device = table.get("device")
         if not isinstance(device, str) or not device:
             raise HalConfigError(f"fault device {device!r}", key=f"{key}.device", allowed="a device name")
@@ -191,7 +194,8 @@ class DeviceFaults:
         Injected faults by kind.
     """
 
-    def __init__(self, device: str, specs: Iterable[FaultSpec] = (), rng: np.random.Generator | None = None) -> None:
+    def __init__(self, device: str, specs: Iterable[FaultSpec] = (),
+                 rng: np.random.Generator | None = None) -> None:
         self.device = device
         self.specs = tuple(specs)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -290,8 +294,9 @@ class DeviceFaults:
         else:
             data = data[:-1]
         self.counts["corrupt"] += 1
-        out = can.Message(arbitration_id=msg.arbitration_id, data=bytes(data), is_extended_id=msg.is_extended_id,
-                          is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch, check=False)
+        out = can.Message(arbitration_id=msg.arbitration_id, data=bytes(data),
+                          is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
+                          bitrate_switch=msg.bitrate_switch, check=False)
         return out
 
 
@@ -338,7 +343,8 @@ class FaultInjector:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise HalConfigError(f"seed {seed!r}", key="faults.seed", allowed="an integer >= 0")
         if isinstance(tables, (str, bytes)) or not isinstance(tables, Sequence):
-            raise HalConfigError(f"faults {tables!r} is not a list", key="faults", allowed="a list of fault tables")
+            raise HalConfigError(f"faults {tables!r} is not a list", key="faults",
+                                 allowed="a list of fault tables")
         self.seed = seed
         self.specs = tuple(FaultSpec.from_dict(t, i) for i, t in enumerate(tables))
         self._devices: dict[str, DeviceFaults] = {}

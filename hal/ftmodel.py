@@ -118,7 +118,8 @@ class FTSensorModel:
     """
 
     def __init__(self, sigma_force: float = 0.05, sigma_moment: float = 0.0025,
-                 bias_force: Sequence[float] = (0.0, 0.0, 0.0), bias_moment: Sequence[float] = (0.0, 0.0, 0.0),
+                 bias_force: Sequence[float] = (0.0, 0.0, 0.0),
+                 bias_moment: Sequence[float] = (0.0, 0.0, 0.0),
                  counts_per_force: float = 50.0, counts_per_moment: float = 1000.0, quantise: bool = True,
                  count_limits: tuple[int, int] | None = INT16_LIMITS, force_range: float | None = None,
                  moment_range: float | None = None, sample_rate: float = 1000.0,

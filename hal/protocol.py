@@ -105,7 +105,8 @@ class FaultBits(enum.IntFlag):
             try:
                 return cls[key]
             except KeyError:
-                raise HalConfigError(f"unknown fault bit '{value}'", allowed=", ".join(_FAULT_NAMES)) from None
+                raise HalConfigError(f"unknown fault bit '{value}'",
+                                     allowed=", ".join(_FAULT_NAMES)) from None
         if isinstance(value, (list, tuple)) and value:
             bits = cls(0)
             for item in value:
@@ -205,7 +206,8 @@ def ft_sensor_layout(fd: bool = False) -> DeviceLayout:
     """Frames of the 6-axis F/T sensor: classic two frames (force, moment) or one FD frame (wrench)."""
     if fd:
         db = "ft_sensor_fd"
-        frames = {"wrench": FrameDef("wrench", get_codec(db, "FT_WrenchFD"), ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"))}
+        axes = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+        frames = {"wrench": FrameDef("wrench", get_codec(db, "FT_WrenchFD"), axes)}
     else:
         db = "ft_sensor"
         frames = {
@@ -221,7 +223,8 @@ def motor_driver_layout(fd: bool = False) -> DeviceLayout:
     suffix = "FD" if fd else ""
     frames = {
         "command": FrameDef("command", get_codec(db, f"MD_Command{suffix}")),
-        "feedback": FrameDef("feedback", get_codec(db, f"MD_Feedback{suffix}"), ("Position", "Velocity", "Effort")),
+        "feedback": FrameDef("feedback", get_codec(db, f"MD_Feedback{suffix}"),
+                             ("Position", "Velocity", "Effort")),
         "emergency": FrameDef("emergency", get_codec(db, "MD_Emergency"), cyclic=False),
         "heartbeat": FrameDef("heartbeat", get_codec(db, "MD_Heartbeat"), cyclic=False),
     }

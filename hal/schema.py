@@ -15,7 +15,7 @@ Examples
 >>> validate_table({"rate_hz": -1}, schema, "system")
 Traceback (most recent call last):
 ...
-hal.errors.HalConfigError: -1 is out of range (config key 'system.rate_hz'); allowed: a number > 0.0 (SYNC rate, Hz)
+hal.errors.HalConfigError: -1 is out of range (config key 'system.rate_hz'); allowed: a number > 0.0 (...)
 """
 
 from __future__ import annotations
@@ -144,7 +144,8 @@ class Field:
                 fail(f"has {len(value)} elements")
         elif kind == "pair":
             value = self._pair(value, fail)
-        elif kind == "strings" and (not isinstance(value, list) or not all(isinstance(v, str) for v in value)):
+        elif kind == "strings" and (not isinstance(value, list)
+                                    or not all(isinstance(v, str) for v in value)):
             fail(f"{value!r} is not an array of strings")
         elif kind == "table" and not isinstance(value, dict):
             fail(f"{value!r} is not a table")

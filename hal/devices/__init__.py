@@ -35,7 +35,8 @@ register_device_type(DeviceType(
     layout=ft_sensor_layout, driver=FTSensor, emulator="hal.emulators.ft_sensor:FTSensorEmulator",
     stuck_cycles=20, doc="6-axis force/torque sensor"), replace=True)
 register_device_type(DeviceType(
-    name="motor_driver", config_class=MotorDriverConfig, schema=MOTOR_DRIVER_SCHEMA, finish=finish_motor_driver,
+    name="motor_driver", config_class=MotorDriverConfig, schema=MOTOR_DRIVER_SCHEMA,
+    finish=finish_motor_driver,
     layout=motor_driver_layout, driver=MotorDriver, emulator="hal.emulators.motor_driver:MotorDriverEmulator",
     doc="joint torque or cable winch driver"), replace=True)
 

@@ -128,7 +128,8 @@ class Device:
         if not isinstance(config, DeviceConfig):
             config = parse_device_config(config, fd=fd)
         if cls.device_type is not None and config.type != cls.device_type:
-            raise HalConfigError(f"{cls.__name__} needs a device of type {cls.device_type}", device=config.name)
+            raise HalConfigError(f"{cls.__name__} needs a device of type {cls.device_type}",
+                                 device=config.name)
         return config
 
     @classmethod
@@ -205,7 +206,8 @@ class Device:
         try:
             self._on_frame(fdef.role, values, cycle, msg.arbitration_id)
         except Exception as exc:  # a driver bug must not stop the cycle  # pragma: no cover
-            self._event(cycle, "decode_error", f"cannot interpret {fdef.codec.name}: {exc!r}", msg.arbitration_id)
+            self._event(cycle, "decode_error", f"cannot interpret {fdef.codec.name}: {exc!r}",
+                        msg.arbitration_id)
 
     def end_cycle(self, cycle: int) -> list[HalEvent]:
         """Close cycle ``cycle``: timeouts and device checks; return the events of this cycle."""
@@ -217,7 +219,8 @@ class Device:
             if since >= timeout:
                 track.timed_out = True
                 self._event(cycle, "timeout",
-                            f"no {track.fdef.codec.name} frame for {since} cycles (limit {timeout})", track.can_id)
+                            f"no {track.fdef.codec.name} frame for {since} cycles (limit {timeout})",
+                            track.can_id)
         self._check_cycle(cycle)
         events, self._pending = self._pending, []
         return events
@@ -251,7 +254,8 @@ class Device:
     def _event(self, cycle: int, kind: str, detail: str, can_id: int | None = None) -> None:
         self._pending.append(HalEvent(cycle, self.name, can_id, kind, detail))
 
-    def _condition(self, cycle: int, key: str, active: bool, kind: str, detail: str, can_id: int | None) -> None:
+    def _condition(self, cycle: int, key: str, active: bool, kind: str, detail: str,
+                   can_id: int | None) -> None:
         """Report ``kind`` when condition ``key`` becomes active (edge triggered)."""
         if active:
             if key not in self._active_conditions:
@@ -294,7 +298,8 @@ class Device:
                     track.stuck = True
                     self._event(cycle, "stuck",
                                 f"{name} measurement identical for {track.repeats + 1} samples "
-                                f"(limit {self.config.stuck_cycles}) although noise is expected", track.can_id)
+                                f"(limit {self.config.stuck_cycles}) although noise is expected",
+                                track.can_id)
             else:
                 track.repeats = 0
                 track.stuck = False

@@ -277,8 +277,9 @@ def _bus_table(config: Mapping[str, Any], values: dict[str, Any]) -> tuple[dict[
 def _bit_rates(values: dict[str, Any], bus: Mapping[str, Any]) -> tuple[float, float]:
     bitrate = Field(float, gt=0.0, doc="nominal bit rate, bit/s").check(
         values.get("bitrate", bus.get("bitrate", 1_000_000)), "bus.bitrate")
-    data_bitrate = Field(float, ge=bitrate, doc="data phase bit rate, bit/s, at least the nominal bit rate").check(
-        values.get("data_bitrate", bus.get("data_bitrate", 5_000_000)), "bus.data_bitrate")
+    data_field = Field(float, ge=bitrate, doc="data phase bit rate, bit/s, at least the nominal bit rate")
+    data_bitrate = data_field.check(values.get("data_bitrate", bus.get("data_bitrate", 5_000_000)),
+                                    "bus.data_bitrate")
     return bitrate, data_bitrate
 
 
@@ -286,8 +287,8 @@ def _safe_state_on(values: dict[str, Any]) -> frozenset[str]:
     safe = values.get("safe_state_on", FAULT_EVENT_KINDS)
     bad = [k for k in safe if k not in EVENT_KINDS]
     if bad:
-        raise HalConfigError(f"safe_state_on {list(safe)!r} is not a list of event kinds", key="safe_state_on",
-                             allowed=", ".join(EVENT_KINDS))
+        raise HalConfigError(f"safe_state_on {list(safe)!r} is not a list of event kinds",
+                             key="safe_state_on", allowed=", ".join(EVENT_KINDS))
     return frozenset(safe)
 
 
@@ -326,7 +327,8 @@ def _parse_devices(devices: Any, fd: bool, rate: float) -> tuple[DeviceConfig, .
     nodes: dict[int, str] = {}
     ids: dict[int, str] = {}
     for index, (name, entry) in enumerate(_device_entries(devices)):
-        dev = parse_device_config(entry, fd=fd, name=name, key_prefix="devices" if name else f"devices[{index}]")
+        prefix = "devices" if name else f"devices[{index}]"
+        dev = parse_device_config(entry, fd=fd, name=name, key_prefix=prefix)
         _check_unique(dev, names, nodes, ids)
         _check_period(dev, rate)
         out.append(dev)
@@ -372,8 +374,8 @@ def system_frames(config: Mapping[str, Any] | SystemConfig) -> list[FrameSpec]:
                 rate = system.rate_hz
             else:
                 rate = dev.frame_rate_hz(system.rate_hz)
-            frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id), fdef.codec.length,
-                                    rate, fd=fdef.codec.is_fd))
+            frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id),
+                                    fdef.codec.length, rate, fd=fdef.codec.is_fd))
     return frames
 
 

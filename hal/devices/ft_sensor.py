@@ -105,7 +105,7 @@ class FTState:
 
     def as_dict(self, prefix: str = "") -> dict[str, float]:
         names = ("force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z")
-        out = {f"{prefix}{n}": float(v) for n, v in zip(names, self.wrench)}
+        out = {f"{prefix}{n}": float(v) for n, v in zip(names, self.wrench, strict=False)}
         out[f"{prefix}valid"] = float(self.valid)
         return out
 
@@ -179,7 +179,7 @@ class FTSensor(Device):
         self._flags[role] = (sat, warn, err)
         self._counter = values[i_cnt]
         self._sample_cycle = cycle
-        over = [f"{sym}{ax} = {v:g}" for sym, limit, vec, axn in axes for ax, v in zip(axn, vec)
+        over = [f"{sym}{ax} = {v:g}" for sym, limit, vec, axn in axes for ax, v in zip(axn, vec, strict=False)
                 if not (math.isfinite(v) and abs(v) <= limit)]
         if over or sat or err or self._active_conditions:  # (skip the string work in the common case)
             units = {"F": f"{self.config.force_range:g} N", "T": f"{self.config.moment_range:g} N m"}

@@ -111,7 +111,7 @@ class HardwareInterface:
     ...     hw.write({"j1": 10.0})
     Traceback (most recent call last):
     ...
-    hal.errors.HalRangeError: torque command 10 N m out of range (device 'j1', CAN id 0x201, signal 'Setpoint'); allowed: [-5, 5] N m
+    hal.errors.HalRangeError: torque command 10 N m out of range (device 'j1', ...); allowed: [-5, 5] N m
     """
 
     def __init__(self, config: Mapping[str, Any] | SystemConfig, bus: can.BusABC | None = None, *,
@@ -146,10 +146,12 @@ class HardwareInterface:
     def _require(self, operation: str, *allowed: str) -> None:
         if self._state not in allowed:
             hint = {LifecycleState.UNCONFIGURED: " (call configure() first)",
-                    LifecycleState.INACTIVE: " (call activate() first)" if LifecycleState.ACTIVE in allowed else "",
+                    LifecycleState.INACTIVE: (" (call activate() first)" if LifecycleState.ACTIVE in allowed
+                                              else ""),
                     LifecycleState.ERROR: " (the bus failed: call cleanup(), then configure())",
                     LifecycleState.FINALIZED: " (the interface was shut down)"}.get(self._state, "")
-            raise HalStateError(f"HardwareInterface: cannot {operation}() in lifecycle state '{self._state}'{hint}",
+            raise HalStateError(f"HardwareInterface: cannot {operation}() in lifecycle state "
+                                f"'{self._state}'{hint}",
                                 allowed=f"from {', '.join(allowed)}")
 
     def configure(self) -> "HardwareInterface":
@@ -340,7 +342,8 @@ class HardwareInterface:
         """
         bad = [name for name, dev in self.devices.items() if not dev.state.valid]
         if bad:
-            raise HalStateError(f"cannot leave the safe state: {', '.join(bad)} not valid (timeout, fault or no data)",
+            raise HalStateError(f"cannot leave the safe state: {', '.join(bad)} not valid "
+                                f"(timeout, fault or no data)",
                                 device=bad[0], allowed="every device reporting valid data")
         self._safe = False
         self._safe_reason = None
@@ -415,7 +418,8 @@ class HardwareInterface:
         dispatch = self._dispatch
         waiting = timeout > 0 and not discard
         deadline = time.monotonic() + timeout if waiting else 0.0
-        sync_devices = [d for d in self.devices.values() if d.config.transmission == "sync"] if waiting else []
+        sync_devices = ([d for d in self.devices.values() if d.config.transmission == "sync"]
+                        if waiting else [])
         while True:
             wait = 0.0
             if waiting:
@@ -500,5 +504,6 @@ class HardwareInterface:
             self._state = LifecycleState.ERROR
 
     def __repr__(self) -> str:
-        return (f"HardwareInterface(state={self._state!r}, devices={list(self.devices)}, cycle={self._cycle}, "
+        return (f"HardwareInterface(state={self._state!r}, devices={list(self.devices)}, "
+                f"cycle={self._cycle}, "
                 f"safe_state={self._safe})")

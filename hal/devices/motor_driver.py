@@ -71,7 +71,8 @@ MOTOR_DRIVER_SCHEMA = {
     "effort_margin": Field(float, None, ge=0.0, doc="tolerance on the measured effort beyond effort_limits"),
     "heartbeat_hz": Field(float, 10.0, ge=0.0, doc="heartbeat rate, Hz; 0: none"),
     "time_constant": Field(float, 0.001, ge=0.0, doc="emulator torque/tension loop time constant, s"),
-    "command_timeout_cycles": Field(int, None, ge=1, doc="emulator CommandTimeout fault after this many SYNCs"),
+    "command_timeout_cycles": Field(int, None, ge=1,
+                                    doc="emulator CommandTimeout fault after this many SYNCs"),
     "sigma_effort": Field(float, 0.0, ge=0.0, doc="emulator noise of the measured effort"),
 }
 
@@ -287,10 +288,12 @@ class MotorDriver(Device):
                 self._fault_bits = FaultBits(values[self._fb_fault_bits])
             if fault or "fault" in self._active_conditions:
                 names = ", ".join(self._fault_bits.names()) or "see EMCY"
-                self._condition(cycle, "fault", fault, "fault_bits", f"driver reports Fault ({names})", can_id)
+                self._condition(cycle, "fault", fault, "fault_bits", f"driver reports Fault ({names})",
+                                can_id)
             cfg = self.config
             problems = []
-            if cfg.position_limits is not None and not cfg.position_limits[0] <= pos <= cfg.position_limits[1]:
+            limits = cfg.position_limits
+            if limits is not None and not limits[0] <= pos <= limits[1]:
                 problems.append(f"position {pos:g} rad outside [{cfg.position_limits[0]:g}, "
                                 f"{cfg.position_limits[1]:g}]")
             if cfg.velocity_limit is not None and abs(vel) > cfg.velocity_limit:
@@ -306,15 +309,16 @@ class MotorDriver(Device):
             self._error_code = code
             self._fault_bits = FaultBits(bits)
             if code:
+                names = ", ".join(FaultBits(bits).names()) or "none"
                 self._event(cycle, "fault_bits", f"EMCY error code 0x{code:04X}, register 0x{register:02X}, "
-                                                 f"faults {', '.join(FaultBits(bits).names()) or 'none'}", can_id)
+                                                 f"faults {names}", can_id)
         elif role == "heartbeat":
             state = values[0]
             self._nmt = state
             bad = state != NMTState.OPERATIONAL and cycle >= self._grace_until
             label = NMTState(state).name if state in NMTState._value2member_map_ else str(state)
-            self._condition(cycle, "nmt", bad, "nmt_state", f"heartbeat reports NMT state {label} while active",
-                            can_id)
+            self._condition(cycle, "nmt", bad, "nmt_state",
+                            f"heartbeat reports NMT state {label} while active", can_id)
 
     def _check_cycle(self, cycle: int) -> None:
         self._cycle = cycle

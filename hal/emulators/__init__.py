@@ -56,9 +56,11 @@ class EmulatorGroup:
         self.emulators: dict[str, Emulator] = {}
         for emu in emulators:
             if emu.name in self.emulators:
-                raise HalConfigError(f"two emulators named '{emu.name}'", device=emu.name, allowed="unique names")
+                raise HalConfigError(f"two emulators named '{emu.name}'", device=emu.name,
+                                     allowed="unique names")
             if bus is not None and emu.bus is not bus:
-                raise HalConfigError("an emulator of a shared-bus group sends on another bus", device=emu.name)
+                raise HalConfigError("an emulator of a shared-bus group sends on another bus",
+                                     device=emu.name)
             self.emulators[emu.name] = emu
         self.bus = bus
         self._owns_bus = owns_bus

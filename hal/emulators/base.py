@@ -251,8 +251,8 @@ class Emulator:
     def _emit(self, fdef: FrameDef, values: Iterable[Any], cycle: int) -> None:
         can_id = fdef.can_id(self.node_id)
         codec = fdef.codec
-        msg = can.Message(arbitration_id=can_id, data=codec.encode(tuple(values), can_id), is_extended_id=False,
-                          is_fd=codec.is_fd, bitrate_switch=codec.is_fd, check=False)
+        msg = can.Message(arbitration_id=can_id, data=codec.encode(tuple(values), can_id),
+                          is_extended_id=False, is_fd=codec.is_fd, bitrate_switch=codec.is_fd, check=False)
         out = self.faults.filter(cycle, fdef.role, msg, codec.name)
         if out is not None:
             self._send(out)

@@ -57,7 +57,8 @@ class FTSensorEmulator(Emulator):
 
     def __init__(self, bus: can.BusABC | Mapping[str, Any], config: FTSensorConfig | Mapping[str, Any],
                  wrench_source: WrenchSource | None = None, *, fd: bool | None = None,
-                 faults: DeviceFaults | FaultInjector | None = None, rng: np.random.Generator | int | None = None,
+                 faults: DeviceFaults | FaultInjector | None = None,
+                 rng: np.random.Generator | int | None = None,
                  autostart: bool = False) -> None:
         super().__init__(bus, config, fd=fd, faults=faults, rng=rng, autostart=autostart)
         self.wrench_source: WrenchSource = wrench_source or _zero_wrench

@@ -68,7 +68,8 @@ class MotorDriverEmulator(Emulator):
 
     def __init__(self, bus: can.BusABC | Mapping[str, Any], config: MotorDriverConfig | Mapping[str, Any],
                  plant_state: PlantState | None = None, *, fd: bool | None = None,
-                 faults: DeviceFaults | FaultInjector | None = None, rng: np.random.Generator | int | None = None,
+                 faults: DeviceFaults | FaultInjector | None = None,
+                 rng: np.random.Generator | int | None = None,
                  autostart: bool = False) -> None:
         super().__init__(bus, config, fd=fd, faults=faults, rng=rng, autostart=autostart)
         self.plant_state: PlantState = plant_state or _at_rest
@@ -179,14 +180,15 @@ class MotorDriverEmulator(Emulator):
             self._last_feedback = (pos, vel, eff)
         warning = self.warning
         clipped = []
-        for value, spec in zip((pos, vel, eff), self._ranges):
+        for value, spec in zip((pos, vel, eff), self._ranges, strict=False):
             if not math.isfinite(value):
                 value, warning = 0.0, True
             elif value < spec.minimum or value > spec.maximum:
                 value, warning = min(max(value, spec.minimum), spec.maximum), True
             clipped.append(value)
         fault = 1 if self.latched_faults else 0
-        values = [*clipped, cycle % self._fb_modulus, int(self.output_on), int(self.limited), int(warning), fault]
+        values = [*clipped, cycle % self._fb_modulus, int(self.output_on), int(self.limited), int(warning),
+                  fault]
         if self._fb_has_bits:
             values.append(int(self.latched_faults))
         out.append((self._feedback, tuple(values)))

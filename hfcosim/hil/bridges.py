@@ -96,7 +96,8 @@ class HostReadBridge(_Bridge):
         self.sample_index = {s: i for i, s in enumerate(self.samples)}
         types = {d.name: d.type for d in session.cfg.system.devices}
         getters = _getters(self.reads, types)
-        self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(zip(self.reads, getters, strict=True))]
+        pairs = zip(self.reads, getters, strict=True)
+        self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(pairs)]
         self._file = session.cfg.file
 
     def setup(self, t0: float, h: float) -> None:
@@ -138,7 +139,8 @@ class HostWriteBridge(_Bridge):
 
     _ports = ("commands", "efforts")
 
-    def __init__(self, name: str, session: Any, commands: Sequence[str] = (), efforts: Sequence[str] = ()) -> None:
+    def __init__(self, name: str, session: Any, commands: Sequence[str] = (),
+                 efforts: Sequence[str] = ()) -> None:
         self.commands = list(commands)
         self.efforts = list(efforts)
         # "done" (the cycle index after the commands went out) gives the bridge an output

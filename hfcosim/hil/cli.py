@@ -69,7 +69,8 @@ def _report(outcome: Any, label: str) -> int:
         for row in m.get("faults", []):
             if "detected_cycle" in row:
                 state = "safe" if row.get("safe_state_at_detection") else "not safe"
-                print(f"    {row['kind']:<9} {row['device']:<8} injected cycle {row.get('first_injection_cycle')}"
+                print(f"    {row['kind']:<9} {row['device']:<8} injected cycle "
+                      f"{row.get('first_injection_cycle')}"
                       f"  detected cycle {row['detected_cycle']} as {row['detected_as']} "
                       f"(+{row['detection_latency_cycles']}, bound {row['detection_bound_cycles']})  {state}")
             elif row.get("injected"):
@@ -143,7 +144,8 @@ def _common(p: argparse.ArgumentParser, bus: bool = True) -> None:
     if bus:
         p.add_argument("--interface", metavar="NAME",
                        help="CAN interface instead of the config's (socketcan, remote, virtual, ...)")
-        p.add_argument("--channel", metavar="CH", help="CAN channel (vcan0, can0, ws://localhost:54701/, ...)")
+        p.add_argument("--channel", metavar="CH",
+                       help="CAN channel (vcan0, can0, ws://localhost:54701/, ...)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress output")
 

@@ -102,7 +102,8 @@ def _spread_sides(side: dict[str, str], sources: dict[str, set[str]], targets: d
                 changed = True
 
 
-def _drop_orphans(cfg: HILConfig, side: dict[str, str], sources: dict[str, set[str]], order: list[str]) -> None:
+def _drop_orphans(cfg: HILConfig, side: dict[str, str], sources: dict[str, set[str]],
+                  order: list[str]) -> None:
     # a component fed by one that is left out is left out too
     mapped = set(cfg.controller_components()) | set(cfg.plant_components())
     changed = True
@@ -209,10 +210,12 @@ def _bridge_tables(cfg: HILConfig, role: str, session: str,
     efforts = [d.name for d in cfg.driven]
     sampled = [list(s) for s in samples]
     if role == "plant":
-        return {"hil_plant": {"type": "hil_plant", "session": session, "samples": sampled, "efforts": efforts}}
+        return {"hil_plant": {"type": "hil_plant", "session": session, "samples": sampled,
+                              "efforts": efforts}}
     return {"hil_in": {"type": "hil_host_read", "session": session,
                        "samples": sampled if role == "hil" else [], "reads": reads},
-            "hil_out": {"type": "hil_host_write", "session": session, "commands": [w.device for w in cfg.writes],
+            "hil_out": {"type": "hil_host_write", "session": session,
+                        "commands": [w.device for w in cfg.writes],
                         "efforts": efforts if role == "hil" else []}}
 
 
@@ -229,7 +232,8 @@ def _bridge_connections(cfg: HILConfig, role: str, samples: list[tuple[str, str]
         bridge_in, bridge_out = ("hil_in", "hil_out") if role == "hil" else ("hil_plant", "hil_plant")
         items += [f"{comp}.{port} -> {bridge_in}.{comp}_{port}" for comp, port in samples]
         for d in cfg.driven:
-            items.append(_conn_item(f"{bridge_out}.{d.name}_effort", ".".join(d.effort), replaced.get(d.effort)))
+            items.append(_conn_item(f"{bridge_out}.{d.name}_effort", ".".join(d.effort),
+                                    replaced.get(d.effort)))
     return items
 
 
@@ -265,7 +269,8 @@ def hil_system_config(cfg: HILConfig, plan: HILPlan, role: str,
              for c in kept if c.source[0] in keep_set and c.target[0] in keep_set]
     items += _bridge_connections(cfg, role, samples, replaced)
     out = {"scenario": _scenario_table(cfg, plan, role, keep_set), "components": components,
-           "wiring": {"connections": items}, "_file": cfg.scenario.get("_file"), "_dir": cfg.scenario.get("_dir")}
+           "wiring": {"connections": items}, "_file": cfg.scenario.get("_file"),
+           "_dir": cfg.scenario.get("_dir")}
     return out, left_out
 
 
@@ -364,8 +369,8 @@ def _check_two_process_bus(cfg: HILConfig) -> None:
                              "e.g. with --interface remote", file=cfg.file, key="hal.bus.interface")
 
 
-def run_emulate(config: str | Path | HILConfig, outdir: str | Path | None = None, progress: Progress | None = None,
-                plots: bool = True, stop_time: float | None = None,
+def run_emulate(config: str | Path | HILConfig, outdir: str | Path | None = None,
+                progress: Progress | None = None, plots: bool = True, stop_time: float | None = None,
                 overrides: dict[str, Any] | None = None) -> RunOutcome:
     """The plant process of a two-process run (``hfcosim emulate``): plant FMUs behind emulators.
 

@@ -8,6 +8,7 @@ scheduled release, not from the actual start, counts a late start against the cy
 """
 
 import gc
+import os
 import math
 import time
 

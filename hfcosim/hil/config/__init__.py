@@ -70,6 +70,6 @@ from .model import BRIDGE_NAMES, DeviceMap, HILConfig, Read, Sample, Write
 from .parse import parse_hil_config, parse_sample, parse_signal
 from .schema import FAULTS_SCHEMA, HIL_SCHEMA, TOP_KEYS
 
-__all__ = ["HIL_SCHEMA", "FAULTS_SCHEMA", "TOP_KEYS", "BRIDGE_NAMES", "HILConfig", "DeviceMap", "Sample", "Read",
-           "Write", "load_hil_config", "read_toml_file", "merge_tables", "resolve_extends", "parse_hil_config",
-           "parse_signal", "parse_sample", "check_against_system"]
+__all__ = ["HIL_SCHEMA", "FAULTS_SCHEMA", "TOP_KEYS", "BRIDGE_NAMES", "HILConfig", "DeviceMap", "Sample",
+           "Read", "Write", "load_hil_config", "read_toml_file", "merge_tables", "resolve_extends",
+           "parse_hil_config", "parse_signal", "parse_sample", "check_against_system"]

@@ -41,7 +41,8 @@ def check_against_system(cfg: HILConfig, system: System) -> None:
         comp, port = text.split(".")
         if port not in comps[comp].outputs:
             raise HILConfigError(f"component {comp!r} has no output {port!r}; outputs: "
-                                 f"{', '.join(comps[comp].outputs)}", file=file, key=f"hil.direct_signals[{i}]")
+                                 f"{', '.join(comps[comp].outputs)}", file=file,
+                                 key=f"hil.direct_signals[{i}]")
 
     def need(comp, port, kind, key):
         c = comps.get(comp)
@@ -60,7 +61,7 @@ def check_against_system(cfg: HILConfig, system: System) -> None:
         if d.effort:
             need(*d.effort, "input", f"devices.{d.name}.effort")
     by_read = {}
-    for i, r in enumerate(cfg.reads):
+    for r in cfg.reads:
         key = f"controller.connections ({r})"
         need(*r.target, "input", key)
         by_read[r.target] = r

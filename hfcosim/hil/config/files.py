@@ -15,7 +15,8 @@ from .parse import parse_hil_config
 __all__ = ["read_toml_file", "merge_tables", "resolve_extends", "load_hil_config"]
 
 
-def read_toml_file(path: str | Path, key: str | None = None, referrer: str | Path | None = None) -> dict[str, Any]:
+def read_toml_file(path: str | Path, key: str | None = None,
+                   referrer: str | Path | None = None) -> dict[str, Any]:
     """The TOML document of ``path``; a missing file is reported for ``key`` of ``referrer``."""
     if referrer is not None and not Path(path).is_file():
         raise HILConfigError(f"file {path} not found", file=referrer, key=key)

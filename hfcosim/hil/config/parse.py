@@ -231,8 +231,9 @@ def _read(src: tuple[str, str], dst: tuple[str, str], dev_type: str, scenario: d
 
 
 def _commands_text() -> str:
-    parts = [f"{name.replace('_', ' ')}s take " + ", ".join(f"'<device>.{c}'" for c in entry.command_interfaces)
-             for name, entry in ((n, device_type(n)) for n in device_type_names()) if entry.is_actuator]
+    entries = [device_type(n) for n in device_type_names()]
+    parts = [f"{e.name.replace('_', ' ')}s take " + ", ".join(f"'<device>.{c}'" for c in e.command_interfaces)
+             for e in entries if e.is_actuator]
     return "; ".join(parts) or "no registered device type takes commands"
 
 

@@ -20,7 +20,8 @@ from ..timing import CycleTimer, RealtimeScheduling
 __all__ = ["Session", "open_session_bus", "make_timer"]
 
 
-def open_session_bus(cfg: Any, in_process_peer: bool = False, channel_suffix: str | None = None) -> can.BusABC:
+def open_session_bus(cfg: Any, in_process_peer: bool = False,
+                     channel_suffix: str | None = None) -> can.BusABC:
     """A bus endpoint for the system of ``cfg`` (loopback / python-can virtual / any interface).
 
     In one process (``in_process_peer``) interface ``virtual`` opens hal's ``loopback``
@@ -44,7 +45,8 @@ def make_timer(cfg: Any, h: float, n: int, mode: str) -> CycleTimer:
     spin = cfg.run.get("spin_us")
     if spin is None and mode == "realtime" and cfg.run["realtime_priority"] > 0:
         spin = 0.5 * h * 1e6   # SCHED_FIFO must sleep: a FIFO loop that never does is RT-throttled
-    return CycleTimer(h, n, realtime=(mode == "realtime"), deadline=None if deadline is None else deadline * 1e-6,
+    return CycleTimer(h, n, realtime=(mode == "realtime"),
+                      deadline=None if deadline is None else deadline * 1e-6,
                       spin=None if spin is None else spin * 1e-6, freeze_gc=cfg.run["freeze_gc"])
 
 

@@ -39,7 +39,8 @@ def _vector(readers: Sequence[Reader]) -> Callable[[], tuple[float, ...]]:
     return lambda: tuple(r() for r in readers)
 
 
-def device_source(device_map: Any, u: np.ndarray, index: Mapping[tuple[str, str], int]) -> Callable[[], tuple]:
+def device_source(device_map: Any, u: np.ndarray,
+                  index: Mapping[tuple[str, str], int]) -> Callable[[], tuple]:
     """The emulator source of one device: ``() -> (signal, ...)`` read from the sampled plant outputs.
 
     One entry per source signal of the device's emulator, a number for a one-axis signal

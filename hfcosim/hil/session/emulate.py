@@ -179,7 +179,8 @@ class EmulateSession(Session):
             out["fault_injections_total"] = tracker.total()
             out["faults_injected"] = sum(1 for f in tracker.first if f is not None)
             out["faults"] = [{"kind": s.kind, "device": s.device, "injected": tracker.first[i] is not None,
-                              "first_injection_cycle": tracker.first[i], "last_injection_cycle": tracker.last[i]}
+                              "first_injection_cycle": tracker.first[i],
+                              "last_injection_cycle": tracker.last[i]}
                              for i, s in enumerate(tracker.specs)]
         self._metrics = out
         return out

@@ -215,8 +215,8 @@ class HostSide:
         counts = {}
         for ev in self.events[self.run_event_start:]:
             counts[ev.kind] = counts.get(ev.kind, 0) + 1
-        measured = (100.0 * frames_bus_time(self.frames.frame_counts, system.bitrate, system.data_bitrate) / duration_s
-                    if duration_s > 0 else math.nan)
+        bus_s = frames_bus_time(self.frames.frame_counts, system.bitrate, system.data_bitrate)
+        measured = 100.0 * bus_s / duration_s if duration_s > 0 else math.nan
         out = {
             "frames_sent": int(hw.frames_sent),
             "frames_received": int(hw.frames_received + self.drained),

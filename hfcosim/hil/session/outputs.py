@@ -126,7 +126,8 @@ def write_events(path: Path, events: Sequence[HalEvent]) -> Path:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["cycle", "device", "can_id", "kind", "detail"])
     for ev in events:
-        w.writerow([ev.cycle, ev.device, "" if ev.can_id is None else f"0x{ev.can_id:03X}", ev.kind, ev.detail])
+        can_id = "" if ev.can_id is None else f"0x{ev.can_id:03X}"
+        w.writerow([ev.cycle, ev.device, can_id, ev.kind, ev.detail])
     write_text_atomic(path, buf.getvalue())
     return path
 
