@@ -1,7 +1,15 @@
 """hal: hardware abstraction over CAN for hfcosim.
 
-Depends on python-can, cantools and numpy only (never on hfcosim).
+Owns everything that speaks CAN: the frame specification (DBC files and codecs), buses
+and hal's python-can interfaces, the bus-load budget, the config schema, the open registry
+of device types, the host drivers with the ros2_control-style HardwareInterface, the
+device emulators and fault injection.  May import python-can, cantools and numpy only;
+never hfcosim (hfcosim imports hal).
 
+* :mod:`hal.schema` -- :class:`~hal.schema.Field` and ``validate_table``, the key specs of every config table;
+* :mod:`hal.registry` -- the device types (config, schema, layout, driver, emulator), one entry each;
+* :mod:`hal.canfd` -- the CAN FD length table;
+* :mod:`hal.interfaces` -- python-can interfaces shipped by hal (``loopback``);
 * :mod:`hal.bus` -- :func:`open_bus` from a config table (virtual, loopback, socketcan, remote, any
   python-can interface);
 * :mod:`hal.codecs` -- DBC loading and precompiled ``struct`` codecs, byte-identical to cantools;

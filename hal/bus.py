@@ -41,8 +41,9 @@ import can
 
 from . import interfaces
 from .errors import HalBusError, HalConfigError
+from .schema import Field
 
-__all__ = ["DEFAULT_CHANNELS", "bus_options", "open_bus", "vcan_available", "open_log"]
+__all__ = ["DEFAULT_CHANNELS", "BUS_SCHEMA", "bus_options", "open_bus", "vcan_available", "open_log"]
 
 #: Channel used when the configuration gives none.
 DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
@@ -50,6 +51,14 @@ DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "
 interfaces.register()
 
 _HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages"}
+
+#: Bus keys hal checks (``interface`` and ``channel`` by name; other keys go to the interface).
+BUS_SCHEMA = {
+    "fd": Field(bool, False, doc="CAN FD"),
+    "bitrate": Field(float, None, gt=0.0, doc="nominal bit rate, bit/s"),
+    "data_bitrate": Field(float, None, gt=0.0, doc="data phase bit rate, bit/s"),
+    "receive_own_messages": Field(bool, False, doc="deliver the bus's own frames to itself"),
+}
 
 
 def _known_interfaces() -> list[str]:
@@ -75,19 +84,10 @@ def bus_options(config: Mapping[str, Any] | None = None, **overrides: Any) -> di
         raise HalConfigError(f"unknown CAN interface {interface!r}", key="bus.interface",
                              allowed=", ".join(_known_interfaces()))
     channel = options.get("channel", DEFAULT_CHANNELS.get(interface))
-    fd = options.get("fd", False)
-    if not isinstance(fd, bool):
-        raise HalConfigError(f"fd {fd!r} is not a boolean", key="bus.fd", allowed="true, false")
-    for key in ("bitrate", "data_bitrate"):
-        value = options.get(key)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                  or value <= 0):
-            raise HalConfigError(f"{key} {value!r} is not a positive number", key=f"bus.{key}",
-                                 allowed="> 0 bit/s")
-    own = options.get("receive_own_messages", False)
-    if not isinstance(own, bool):
-        raise HalConfigError(f"receive_own_messages {own!r} is not a boolean", key="bus.receive_own_messages",
-                             allowed="true, false")
+    checked = {k: BUS_SCHEMA[k].check(options[k], f"bus.{k}") for k in BUS_SCHEMA
+               if options.get(k) is not None}
+    fd = checked.get("fd", False)
+    own = checked.get("receive_own_messages", False)
     extras = {k: v for k, v in options.items() if k not in _HAL_KEYS}
     return {"interface": interface, "channel": channel, "fd": fd, "bitrate": options.get("bitrate"),
             "data_bitrate": options.get("data_bitrate"), "receive_own_messages": own, "extras": extras}

@@ -56,17 +56,32 @@ import can
 import numpy as np
 
 from .errors import HalConfigError
+from .schema import Field, hal_error_factory, validate_table
 from .protocol import FaultBits
 
-__all__ = ["FAULT_KINDS", "FaultSpec", "DeviceFaults", "FaultInjector", "NO_FAULTS"]
+__all__ = ["FAULT_KINDS", "FAULT_SCHEMA", "FaultSpec", "DeviceFaults", "FaultInjector", "NO_FAULTS"]
 
 #: Kinds of injectable faults.
 FAULT_KINDS = ("drop", "delay", "corrupt", "stuck", "fault_bit", "silent")
 
-_KEYS = {"kind", "device", "start_cycle", "end_cycle", "duration", "rate", "cycles", "frames", "bits", "mode",
-         "n_bits"}
 _CORRUPT_MODES = ("bitflip", "random", "truncate")
 _CYCLIC_ROLES = ("force", "moment", "wrench", "feedback")
+
+
+#: Keys of one ``[[faults]]`` table (``kind`` and ``device`` are checked first, by name).
+FAULT_SCHEMA = {
+    "kind": Field(str, choices=FAULT_KINDS, doc="fault kind"),
+    "device": Field(str, doc="device name"),
+    "start_cycle": Field(int, 0, ge=0, doc="first host cycle of the fault"),
+    "end_cycle": Field(int, None, ge=0, doc="first cycle without the fault"),
+    "duration": Field(int, None, ge=1, doc="cycles, instead of end_cycle"),
+    "rate": Field(float, 1.0, gt=0.0, le=1.0, doc="probability per frame"),
+    "cycles": Field(int, 1, ge=1, doc="delay: cycles a frame is held back"),
+    "frames": Field("any", None, doc="frame roles or DBC message names the fault applies to"),
+    "bits": Field("any", None, doc="fault_bit: FaultBits names or a number"),
+    "mode": Field(str, "bitflip", choices=_CORRUPT_MODES, doc="corrupt: how"),
+    "n_bits": Field(int, 1, ge=1, doc="corrupt bitflip: bits flipped per frame"),
+}
 
 
 @dataclass(frozen=True)
@@ -125,9 +140,6 @@ class FaultSpec:
         if not isinstance(table, Mapping):
             raise HalConfigError(f"fault entry {table!r} is not a table", key=key,
                                  allowed="a table with kind, device")
-        unknown = sorted(set(table) - _KEYS)
-        if unknown:
-            raise HalConfigError(f"unknown keys {unknown}", key=key, allowed=", ".join(sorted(_KEYS)))
         kind = table.get("kind")
         if kind not in FAULT_KINDS:
             raise HalConfigError(f"unknown fault kind {kind!r}", key=f"{key}.kind",
@@ -135,45 +147,30 @@ class FaultSpec:
         device = table.get("device")
         if not isinstance(device, str) or not device:
             raise HalConfigError(f"fault device {device!r}", key=f"{key}.device", allowed="a device name")
-
-        def integer(name: str, default: int | None, minimum: int) -> int | None:
-            value = table.get(name, default)
-            if value is None:
-                return None
-            if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-                raise HalConfigError(f"{name} {value!r}", key=f"{key}.{name}", device=device,
-                                     allowed=f"an integer >= {minimum}")
-            return value
-
-        start = integer("start_cycle", 0, 0)
-        end = integer("end_cycle", None, 0)
-        duration = integer("duration", None, 1)
+        v = validate_table(table, FAULT_SCHEMA, key, hal_error_factory(device))
+        start, end, duration = v["start_cycle"], v.get("end_cycle"), v.get("duration")
         if duration is not None:
             if end is not None:
                 raise HalConfigError("give end_cycle or duration, not both", key=key, device=device)
-            end = start + duration  # type: ignore[operator]
-        if end is not None and end <= start:  # type: ignore[operator]
+            end = start + duration
+        if end is not None and end <= start:
             raise HalConfigError(f"end_cycle {end} is not after start_cycle {start}", key=f"{key}.end_cycle",
                                  device=device, allowed=f"> {start}")
-        rate = table.get("rate", 1.0)
-        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (0.0 < rate <= 1.0):
-            raise HalConfigError(f"rate {rate!r}", key=f"{key}.rate", device=device, allowed="0 < rate <= 1")
-        frames = table.get("frames")
-        if frames is not None:
-            if isinstance(frames, str):
-                frames = [frames]
-            if not isinstance(frames, Sequence) or not frames or not all(isinstance(f, str) for f in frames):
-                raise HalConfigError(f"frames {frames!r}", key=f"{key}.frames", device=device,
-                                     allowed="a list of frame roles or DBC message names")
-            frames = tuple(frames)
-        mode = table.get("mode", "bitflip")
-        if mode not in _CORRUPT_MODES:
-            raise HalConfigError(f"corruption mode {mode!r}", key=f"{key}.mode", device=device,
-                                 allowed=", ".join(_CORRUPT_MODES))
-        bits = int(FaultBits.parse(table["bits"])) if "bits" in table else int(FaultBits.INTERNAL)
-        return cls(kind=kind, device=device, start_cycle=start, end_cycle=end,  # type: ignore[arg-type]
-                   rate=float(rate), cycles=integer("cycles", 1, 1), frames=frames,  # type: ignore[arg-type]
-                   bits=bits, mode=mode, n_bits=integer("n_bits", 1, 1))  # type: ignore[arg-type]
+        return cls(kind=kind, device=device, start_cycle=start, end_cycle=end, rate=v["rate"],
+                   cycles=v["cycles"], frames=_frames(v.get("frames"), f"{key}.frames", device),
+                   bits=int(FaultBits.parse(v["bits"])) if "bits" in v else int(FaultBits.INTERNAL),
+                   mode=v["mode"], n_bits=v["n_bits"])
+
+
+def _frames(frames: Any, key: str, device: str) -> tuple[str, ...] | None:
+    if frames is None:
+        return None
+    if isinstance(frames, str):
+        frames = [frames]
+    if not isinstance(frames, Sequence) or not frames or not all(isinstance(f, str) for f in frames):
+        raise HalConfigError(f"frames {frames!r}", key=key, device=device,
+                             allowed="a list of frame roles or DBC message names")
+    return tuple(frames)
 
 
 class DeviceFaults:

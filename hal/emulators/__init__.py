@@ -4,7 +4,11 @@
 deterministically (``poll()``, ``on_sync()``, ``advance(t)``); an
 :class:`EmulatorGroup` drives several emulators that share one bus and
 dispatches the received frames to them.  :func:`build_emulators` creates the
-emulators of a whole system configuration.
+emulators of a whole system configuration, each of the class its device type names in
+:mod:`hal.registry`.
+
+Owns the device side of the bus; imports hal.devices (configs), hal.bus, hal.faults,
+hal.ftmodel and the bottom layer of hal, never hfcosim.
 """
 
 from __future__ import annotations

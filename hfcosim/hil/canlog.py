@@ -35,12 +35,12 @@ __all__ = ["FastASCWriter", "CycleLog", "CountedLog", "LoggedBus", "open_can_log
 class FastASCWriter(can.ASCWriter):
     """:class:`can.ASCWriter` with a fast path for data frames (same output)."""
 
-    def __init__(self, file, channel=1, **kwargs):
+    def __init__(self, file: Any, channel: int = 1, **kwargs: Any) -> None:
         super().__init__(file, channel=channel, **kwargs)
         self._prefix = {}
         self._other = {}
 
-    def on_message_received(self, msg):
+    def on_message_received(self, msg: can.Message) -> None:
         if (not self.header_written or msg.is_error_frame or msg.is_remote_frame
                 or msg.channel is not None):
             key = (len(msg.data), bool(msg.is_fd), bool(msg.bitrate_switch), bool(msg.is_extended_id))
@@ -74,14 +74,14 @@ class FastASCWriter(can.ASCWriter):
         self.file.write(f"{ts: 9.6f} {entry[0]}{data.hex(' ').upper()}\n")
 
     @property
-    def frame_counts(self):
+    def frame_counts(self) -> dict[tuple[int, bool, bool, bool], int]:
         """Frames written, by (data length, FD, bit-rate switch, extended id)."""
         out = dict(self._other)
         for _, _, n, key in self._prefix.values():
             out[key] = out.get(key, 0) + n
         return out
 
-    def _fd_parts(self, msg):
+    def _fd_parts(self, msg: can.Message) -> tuple[str, str]:
         arb = f"{msg.arbitration_id:X}" + ("x" if msg.is_extended_id else "")
         flags = 1 << 12
         if msg.bitrate_switch:
@@ -106,25 +106,25 @@ class CycleLog(can.Listener):
     were when the frame was seen.
     """
 
-    def __init__(self, writer):
+    def __init__(self, writer: Any) -> None:
         self.writer = writer
-        self.pending = []
+        self.pending: list[tuple[float, bool, can.Message]] = []
 
     @property
-    def frame_counts(self):
+    def frame_counts(self) -> dict[tuple[int, bool, bool, bool], int]:
         return self.writer.frame_counts
 
-    def on_message_received(self, msg):
+    def on_message_received(self, msg: can.Message) -> None:
         self.pending.append((msg.timestamp, msg.is_rx, msg))
 
-    def flush(self):
+    def flush(self) -> None:
         write = self.writer.on_message_received
         for ts, rx, msg in self.pending:
             msg.timestamp, msg.is_rx = ts, rx
             write(msg)
         self.pending.clear()
 
-    def stop(self):
+    def stop(self) -> None:
         self.flush()
         self.writer.stop()
 

@@ -7,6 +7,8 @@ deadline when the latency exceeds ``deadline`` (default: the period).  Measuring
 scheduled release, not from the actual start, counts a late start against the cycle.
 """
 
+from __future__ import annotations
+
 import gc
 import os
 import math
@@ -17,7 +19,7 @@ import numpy as np
 __all__ = ["CycleTimer", "latency_stats", "RealtimeScheduling"]
 
 
-def latency_stats(latency_s, deadline_s):
+def latency_stats(latency_s: np.ndarray, deadline_s: float) -> dict[str, float]:
     """p50 / p99 / max (us) and deadline misses of the finite entries of ``latency_s``."""
     lat = np.asarray(latency_s, dtype=float)
     lat = lat[np.isfinite(lat)]
@@ -55,7 +57,8 @@ class CycleTimer:
         acyclic; a gen-2 collection would otherwise stall a cycle by milliseconds).
     """
 
-    def __init__(self, period, cycles, realtime=False, deadline=None, spin=None, freeze_gc=True):
+    def __init__(self, period: float, cycles: int, realtime: bool = False, deadline: float | None = None,
+                 spin: float | None = None, freeze_gc: bool = True) -> None:
         self.period = float(period)
         self.realtime = bool(realtime)
         self.deadline = float(deadline) if deadline is not None else self.period
@@ -67,7 +70,7 @@ class CycleTimer:
         self._wall0 = None
         self._gc_was_enabled = None
 
-    def start(self, delay=None):
+    def start(self, delay: float | None = None) -> None:
         """Fix the time origin: cycle 0 is released ``delay`` seconds from now (default one period)."""
         if self.freeze_gc and self._gc_was_enabled is None:
             self._gc_was_enabled = gc.isenabled()
@@ -76,7 +79,7 @@ class CycleTimer:
             gc.disable()
         self._wall0 = time.perf_counter() + (self.period if delay is None else delay)
 
-    def release(self, k):
+    def release(self, k: int) -> None:
         """Wait for the release of cycle ``k`` (real time) and mark it."""
         if not self.realtime:
             self._release = time.perf_counter()
@@ -94,12 +97,12 @@ class CycleTimer:
             pass
         self._release = target
 
-    def commands_sent(self, k):
+    def commands_sent(self, k: int) -> None:
         """Mark cycle ``k``'s command frames as sent (records its latency)."""
         if 0 <= k < len(self.latency):
             self.latency[k] = time.perf_counter() - self._release
 
-    def stop(self):
+    def stop(self) -> None:
         """Restore the garbage collector (idempotent)."""
         if self._gc_was_enabled is not None:
             gc.unfreeze()
@@ -107,7 +110,7 @@ class CycleTimer:
                 gc.enable()
             self._gc_was_enabled = None
 
-    def stats(self):
+    def stats(self) -> dict[str, float]:
         """Latency figures (see :func:`latency_stats`) plus the deadline in us."""
         out = latency_stats(self.latency, self.deadline)
         out["deadline_us"] = self.deadline * 1e6
@@ -131,14 +134,14 @@ class RealtimeScheduling:
     tasks some time; the cycle sleeps between releases, so it stays far below that.
     """
 
-    def __init__(self, priority=0, cpus=None):
+    def __init__(self, priority: int = 0, cpus: list[int] | None = None) -> None:
         self.priority = int(priority)
         self.cpus = list(cpus) if cpus else None
         self.applied = {}
         self.note = ""
         self._saved = None
 
-    def apply(self):
+    def apply(self) -> "RealtimeScheduling":
         saved = {}
         notes = []
         if self.cpus:
@@ -159,7 +162,7 @@ class RealtimeScheduling:
         self.note = "; ".join(notes)
         return self
 
-    def restore(self):
+    def restore(self) -> None:
         saved, self._saved = self._saved, None
         if not saved:
             return
