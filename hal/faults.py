@@ -336,9 +336,8 @@ class FaultInjector:
         else:
             raise HalConfigError(f"fault configuration {config!r}", key="faults",
                                  allowed="a table {seed, faults} or a list of fault tables")
-        seed = cfg_seed if seed is None else seed
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise HalConfigError(f"seed {seed!r}", key="faults.seed", allowed="an integer >= 0")
+        seed = Field(int, ge=0, doc="seed of the fault injector").check(
+            cfg_seed if seed is None else seed, "faults.seed")
         if isinstance(tables, (str, bytes)) or not isinstance(tables, Sequence):
             raise HalConfigError(f"faults {tables!r} is not a list", key="faults",
                                  allowed="a list of fault tables")

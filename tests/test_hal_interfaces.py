@@ -29,7 +29,8 @@ def _msg(can_id):
 
 
 def test_the_entry_point_is_declared_and_points_at_the_class():
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]["can.interface"]
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project["entry-points"]["can.interface"]
     assert declared == {name: f"{module}:{cls}" for name, (module, cls) in INTERFACES.items()}
     module, _, cls = declared["loopback"].partition(":")
     assert getattr(importlib.import_module(module), cls) is LoopbackBus

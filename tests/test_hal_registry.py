@@ -60,7 +60,8 @@ class TempSensor(Device):
 
     @property
     def state(self):
-        return TempState(self._temperature, self._sample_cycle, self._sample_cycle >= 0 and not self.timed_out)
+        valid = self._sample_cycle >= 0 and not self.timed_out
+        return TempState(self._temperature, self._sample_cycle, valid)
 
 
 class TempSensorEmulator(Emulator):

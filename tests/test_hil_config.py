@@ -186,5 +186,7 @@ def test_a_hal_error_names_its_key_once_and_is_chained():
         parse_hil_config(raw, file="x.toml", base_dir=HIL_DIR)
     text = str(info.value)
     assert info.value.key == "hal.devices.ft.node_id" and text.count("node_id") == 1
-    assert text.startswith("x.toml: hal.devices.ft.node_id: 200 ") and "1..127" in text and "device 'ft'" in text
-    assert isinstance(info.value.__cause__, HalConfigError) and info.value.__cause__.key == "devices.ft.node_id"
+    assert text.startswith("x.toml: hal.devices.ft.node_id: 200 ")
+    assert "1..127" in text and "device 'ft'" in text
+    cause = info.value.__cause__
+    assert isinstance(cause, HalConfigError) and cause.key == "devices.ft.node_id"

@@ -265,9 +265,7 @@ def _device_entries(devices: Any) -> list[tuple[str | None, Any]]:
 
 def _bus_table(config: Mapping[str, Any], values: dict[str, Any]) -> tuple[dict[str, Any], bool]:
     bus = dict(values.get("bus") or {})
-    fd = values.get("fd", bus.get("fd", False))
-    if not isinstance(fd, bool):
-        raise HalConfigError(f"fd {fd!r} is not a boolean", key="bus.fd", allowed="true, false")
+    fd = Field(bool, doc="CAN FD bus and layouts").check(values.get("fd", bus.get("fd", False)), "bus.fd")
     if "fd" in config and "fd" in bus and bus["fd"] != fd:
         raise HalConfigError("fd differs between the system table and its bus table", key="bus.fd")
     bus["fd"] = fd

@@ -89,7 +89,8 @@ def _report(outcome: Any, label: str) -> int:
 
 def _warnings_as_lines() -> None:
     """Show warnings (bus load above 70 %, ...) as one line on stderr."""
-    def show(message, category, filename, lineno, file=None, line=None):
+    def show(message: Warning | str, category: type, filename: str, lineno: int, file: Any = None,
+             line: str | None = None) -> None:
         print(f"hfcosim: warning: {message}", file=sys.stderr)
     warnings.showwarning = show
 

@@ -275,7 +275,7 @@ def hil_system_config(cfg: HILConfig, plan: HILPlan, role: str,
 
 
 def _resolved_document(cfg: HILConfig, mode: str) -> dict[str, Any]:
-    def clean(v):
+    def clean(v: Any) -> Any:
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items() if x is not None}
         if isinstance(v, (list, tuple)):
