@@ -98,17 +98,17 @@ class HostReadBridge(_Bridge):
         getters = _getters(self.reads, types)
         pairs = zip(self.reads, getters, strict=True)
         self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(pairs)]
-        self._file = session.cfg.file
+        self._errors = hal_errors(session.cfg.file)
 
     def setup(self, t0: float, h: float) -> None:
-        with hal_errors(self._file):
+        with self._errors:
             if self.session.role == "control":
                 self.session.start(t0, h)
             else:
                 self.session.start(t0, h, self.u, self.sample_index)
 
     def output(self, t: float) -> None:
-        with hal_errors(self._file):
+        with self._errors:
             state = self.session.read_cycle(t)
         y = self.y
         y[0] = self.session.k
@@ -150,12 +150,12 @@ class HostWriteBridge(_Bridge):
                          ["done"] + [f"{d}_effort" for d in self.efforts], feedthrough=True)
         self.session = session
         self._pairs = [(d, i + 1) for i, d in enumerate(self.commands)]
-        self._file = session.cfg.file
+        self._errors = hal_errors(session.cfg.file)
 
     def output(self, t: float) -> None:
         u = self.u
         values = {d: float(u[i]) for d, i in self._pairs}
-        with hal_errors(self._file):
+        with self._errors:
             applied = self.session.write_cycle(t, values)
         y = self.y
         y[0] = self.session.k
@@ -188,14 +188,14 @@ class PlantBridge(_Bridge):
                          ["cycle"] + [f"{d}_effort" for d in self.efforts], feedthrough=True)
         self.session = session
         self.sample_index = {s: i for i, s in enumerate(self.samples)}
-        self._file = session.cfg.file
+        self._errors = hal_errors(session.cfg.file)
 
     def setup(self, t0: float, h: float) -> None:
-        with hal_errors(self._file):
+        with self._errors:
             self.session.start(t0, h, self.u, self.sample_index)
 
     def output(self, t: float) -> None:
-        with hal_errors(self._file):
+        with self._errors:
             applied = self.session.plant_cycle(t)
         y = self.y
         y[0] = self.session.k

@@ -10,8 +10,8 @@ hfcosim's only.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
+from typing import Any
 
 from hal.errors import BusLoadError, HalConfigError, HalError
 
@@ -60,10 +60,11 @@ def from_hal_error(exc: HalError, file: str | None = None, where: str = "hal",
     return HILError(prefix + exc.describe())
 
 
-@contextmanager
-def hal_errors(file: str | None = None, where: str = "hal", key_map: Callable[[str], str] | None = None,
-               doing: str | None = None) -> Iterator[None]:
-    """Raise the hfcosim error of any :class:`~hal.errors.HalError` raised inside, chained.
+class hal_errors:  # noqa: N801 - used as a context manager, named like one
+    """``with hal_errors(file, where):`` raises the hfcosim error of any hal error raised inside, chained.
+
+    A class rather than a generator so that entering it costs next to nothing: the bridge
+    components enter one once per cycle.  Parameters as for :func:`from_hal_error`.
 
     Examples
     --------
@@ -74,7 +75,17 @@ def hal_errors(file: str | None = None, where: str = "hal", key_map: Callable[[s
     ...
     hfcosim.hil.errors.HILConfigError: x.toml: hal.devices.ft.node_id: 7 is not allowed (device 'ft')
     """
-    try:
-        yield
-    except HalError as exc:
-        raise from_hal_error(exc, file, where, key_map, doing) from exc
+
+    __slots__ = ("file", "where", "key_map", "doing")
+
+    def __init__(self, file: str | None = None, where: str = "hal",
+                 key_map: Callable[[str], str] | None = None, doing: str | None = None) -> None:
+        self.file, self.where, self.key_map, self.doing = file, where, key_map, doing
+
+    def __enter__(self) -> "hal_errors":
+        return self
+
+    def __exit__(self, kind: type | None, exc: BaseException | None, tb: Any) -> bool:
+        if isinstance(exc, HalError):
+            raise from_hal_error(exc, self.file, self.where, self.key_map, self.doing) from exc
+        return False
