@@ -53,8 +53,8 @@ __all__ = [
 #: Folder holding the DBC files shipped with hal.
 DBC_DIR = Path(__file__).resolve().parent / "dbc"
 
-#: Database names (file stems) shipped with hal.
-DBC_FILES = ("canopen", "ft_sensor", "ft_sensor_fd", "motor_driver", "motor_driver_fd")
+#: Database names (file stems) shipped with hal: every ``.dbc`` file of :data:`DBC_DIR`.
+DBC_FILES = tuple(sorted(p.stem for p in DBC_DIR.glob("*.dbc")))
 
 _CRC_POLY = 0x1D
 

@@ -10,7 +10,8 @@ import pytest
 from hfcosim.config import dump_toml
 from hfcosim.cosim.builder import build_system
 from hfcosim.hil import HILError, load_hil_config
-from hfcosim.hil.runner import cycle_order, hil_system_config, prepare
+from hfcosim.hil.rewire import cycle_order, hil_system_config
+from hfcosim.hil.runner import prepare
 from hfcosim.hil.session import lookup_session, registered
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@
   hal system table, which plant signals each device samples or drives, which controller
   ports read device states or command devices, and optional fault injection.
 
-Owns: :mod:`.config` (HIL configs), :mod:`.runner` (the pure rewiring and the runs),
+Owns: :mod:`.config` (HIL configs), :mod:`.rewire` (the pure rewiring), :mod:`.runner` (the runs),
 :mod:`.bridges` (the components where the master meets the bus), :mod:`.session` (the
 host and device sides at run time), :mod:`.canlog`, :mod:`.timing`, :mod:`.errors` (the
 one hal -> hfcosim error boundary) and :mod:`.cli` (the ``hil``, ``emulate`` and

@@ -1,7 +1,7 @@
 """Host and emulators in one process (``hfcosim hil``): :class:`InProcessSession`, lockstep or real time.
 
 The cycle of an in-process run, ``k`` with ``t = t0 + k h``, in this order (the runner
-declares it: :func:`hfcosim.hil.runner.cycle_order`)::
+declares it: :func:`hfcosim.hil.rewire.cycle_order`)::
 
     hil_in.output(t):  release k; SYNC; emulators answer (sampling the plant at t); read
     ctrl.output(t):    the controller, from the device states only
