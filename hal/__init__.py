@@ -20,11 +20,11 @@ never hfcosim (hfcosim imports hal).
 * :mod:`hal.faults` -- seeded fault injection at the emulator side.
 """
 
-from .bus import open_bus, open_log, vcan_available
-from .busload import BusLoadReport, FrameSpec, compute_bus_load
-from .codecs import MessageCodec, get_codec, load_database
-from .devices import FTSensor, HalEvent, HardwareInterface, HardwareState, MotorDriver, system_bus_load
-from .emulators import EmulatorGroup, FTSensorEmulator, MotorDriverEmulator, build_emulators
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 from .errors import (
     BusLoadError,
     BusLoadWarning,
@@ -36,7 +36,33 @@ from .errors import (
     HalStateError,
     HalTimeoutError,
 )
-from .faults import FaultInjector
+
+#: The public names below the errors, by defining module.  They are imported on first
+#: use (PEP 562), so that ``import hal.schema`` (as hfcosim's config layer does) loads
+#: neither python-can nor cantools.
+_LAZY = {
+    "open_bus": "bus", "open_log": "bus", "vcan_available": "bus",
+    "BusLoadReport": "busload", "FrameSpec": "busload", "compute_bus_load": "busload",
+    "MessageCodec": "codecs", "get_codec": "codecs", "load_database": "codecs",
+    "FTSensor": "devices", "MotorDriver": "devices", "HardwareInterface": "devices",
+    "HardwareState": "devices", "HalEvent": "devices", "system_bus_load": "devices",
+    "FTSensorEmulator": "emulators", "MotorDriverEmulator": "emulators", "EmulatorGroup": "emulators",
+    "build_emulators": "emulators", "FaultInjector": "faults",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hal' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 
