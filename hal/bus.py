@@ -5,6 +5,10 @@ Supported interfaces
 ``virtual`` (default)
     python-can's in-process virtual bus; ``channel`` names the bus (all buses
     opened with the same channel in one process see each other's frames).
+``loopback``
+    hal's in-process bus (:class:`hal.interfaces.LoopbackBus`), the same delivery
+    rules as ``virtual`` at about half the cost per frame; ``copy = false`` hands
+    the sender's message object to the receivers.
 ``socketcan``
     Linux SocketCAN (``vcan0`` for a virtual kernel bus, ``can0`` for real
     hardware); ``fd = true`` opens a CAN FD socket (the interface needs MTU 72).
@@ -35,18 +39,30 @@ from typing import Any, Mapping
 
 import can
 
+from . import interfaces
 from .errors import HalBusError, HalConfigError
+from .schema import Field
 
-__all__ = ["DEFAULT_CHANNELS", "bus_options", "open_bus", "vcan_available", "open_log"]
+__all__ = ["DEFAULT_CHANNELS", "BUS_SCHEMA", "bus_options", "open_bus", "vcan_available", "open_log"]
 
 #: Channel used when the configuration gives none.
-DEFAULT_CHANNELS = {"virtual": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+
+interfaces.register()
 
 _HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages"}
 
+#: Bus keys hal checks (``interface`` and ``channel`` by name; other keys go to the interface).
+BUS_SCHEMA = {
+    "fd": Field(bool, False, doc="CAN FD"),
+    "bitrate": Field(float, None, gt=0.0, doc="nominal bit rate, bit/s"),
+    "data_bitrate": Field(float, None, gt=0.0, doc="data phase bit rate, bit/s"),
+    "receive_own_messages": Field(bool, False, doc="deliver the bus's own frames to itself"),
+}
+
 
 def _known_interfaces() -> list[str]:
-    return sorted(set(can.interfaces.VALID_INTERFACES) | {"remote"})
+    return sorted(set(can.interfaces.BACKENDS) | {"remote"})
 
 
 def bus_options(config: Mapping[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
@@ -68,17 +84,10 @@ def bus_options(config: Mapping[str, Any] | None = None, **overrides: Any) -> di
         raise HalConfigError(f"unknown CAN interface {interface!r}", key="bus.interface",
                              allowed=", ".join(_known_interfaces()))
     channel = options.get("channel", DEFAULT_CHANNELS.get(interface))
-    fd = options.get("fd", False)
-    if not isinstance(fd, bool):
-        raise HalConfigError(f"fd {fd!r} is not a boolean", key="bus.fd", allowed="true, false")
-    for key in ("bitrate", "data_bitrate"):
-        value = options.get(key)
-        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float)) or value <= 0):
-            raise HalConfigError(f"{key} {value!r} is not a positive number", key=f"bus.{key}", allowed="> 0 bit/s")
-    own = options.get("receive_own_messages", False)
-    if not isinstance(own, bool):
-        raise HalConfigError(f"receive_own_messages {own!r} is not a boolean", key="bus.receive_own_messages",
-                             allowed="true, false")
+    checked = {k: BUS_SCHEMA[k].check(options[k], f"bus.{k}") for k in BUS_SCHEMA
+               if options.get(k) is not None}
+    fd = checked.get("fd", False)
+    own = checked.get("receive_own_messages", False)
     extras = {k: v for k, v in options.items() if k not in _HAL_KEYS}
     return {"interface": interface, "channel": channel, "fd": fd, "bitrate": options.get("bitrate"),
             "data_bitrate": options.get("data_bitrate"), "receive_own_messages": own, "extras": extras}
@@ -187,4 +196,5 @@ def open_log(path: str | os.PathLike[str], **kwargs: Any) -> can.Listener:
     try:
         return can.Logger(os.fspath(path), **kwargs)
     except ValueError as exc:
-        raise HalConfigError(f"cannot log to {path}: {exc}", allowed=".asc, .blf, .log, .csv, .db, .txt") from exc
+        raise HalConfigError(f"cannot log to {path}: {exc}",
+                             allowed=".asc, .blf, .log, .csv, .db, .txt") from exc

@@ -48,6 +48,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
+from .canfd import FD_LENGTHS, fd_length
 from .errors import BusLoadError, BusLoadWarning, HalConfigError
 
 __all__ = [
@@ -59,14 +60,11 @@ __all__ = [
     "fd_frame_bits",
     "frame_time",
     "compute_bus_load",
-    "system_frames",
-    "system_bus_load",
+    "frames_bus_time",
 ]
 
 #: Load (percent) above which :meth:`BusLoadReport.check` warns.
 WARN_PERCENT = 70.0
-
-_FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
 def classic_frame_bits(length: int, extended: bool = False) -> int:
@@ -99,8 +97,9 @@ def fd_frame_bits(length: int, extended: bool = False) -> tuple[int, int]:
     >>> fd_frame_bits(8), fd_frame_bits(16), fd_frame_bits(32)
     ((34, 113), (34, 193), (34, 358))
     """
-    if length not in _FD_LENGTHS:
-        raise HalConfigError(f"CAN FD frame with {length} data bytes", allowed=", ".join(map(str, _FD_LENGTHS)))
+    if length not in FD_LENGTHS:
+        raise HalConfigError(f"CAN FD frame with {length} data bytes",
+                             allowed=", ".join(map(str, FD_LENGTHS)))
     arbitration = 36 if extended else 17
     stuff_arbitration = (arbitration - 1) // 4
     n8 = 8 * length
@@ -221,7 +220,8 @@ class BusLoadReport:
             )
         if self.warning:
             warnings.warn(
-                f"worst-case bus load {self.total_percent:.1f} % is above {self.warn_percent:.0f} % ({self._rates()})",
+                f"worst-case bus load {self.total_percent:.1f} % is above {self.warn_percent:.0f} % "
+                f"({self._rates()})",
                 BusLoadWarning, stacklevel=stacklevel,
             )
         return self
@@ -234,7 +234,8 @@ class BusLoadReport:
 
     def table(self) -> str:
         """Plain-text table of the rows and the total."""
-        head = f"{'frame':<28} {'id':>5} {'bytes':>5} {'type':>8} {'rate/Hz':>8} {'bits n+d':>10} {'t/us':>8} {'load/%':>8}"
+        head = (f"{'frame':<28} {'id':>5} {'bytes':>5} {'type':>8} {'rate/Hz':>8} {'bits n+d':>10} "
+                f"{'t/us':>8} {'load/%':>8}")
         lines = [f"bus load, {self._rates()}", head, "-" * len(head)]
         for r in self.rows:
             f = r.frame
@@ -244,8 +245,10 @@ class BusLoadReport:
                 f"{f'{r.nominal_bits}+{r.data_bits}':>10} {r.time_us:>8.2f} {r.percent:>8.3f}"
             )
         lines.append("-" * len(head))
-        verdict = "DOES NOT FIT" if not self.fits else ("fits, above warning threshold" if self.warning else "fits")
-        lines.append(f"{'total':<28} {'':>5} {'':>5} {'':>8} {'':>8} {'':>10} {'':>8} {self.total_percent:>8.3f}  {verdict}")
+        verdict = ("DOES NOT FIT" if not self.fits else
+                   ("fits, above warning threshold" if self.warning else "fits"))
+        lines.append(f"{'total':<28} {'':>5} {'':>5} {'':>8} {'':>8} {'':>10} {'':>8} "
+                     f"{self.total_percent:>8.3f}  {verdict}")
         lines += self.notes
         return "\n".join(lines)
 
@@ -317,40 +320,24 @@ def compute_bus_load(
                          warn_percent)
 
 
-def system_frames(config: Mapping[str, Any]) -> list[FrameSpec]:
-    """Periodic frames of a hal system configuration (as taken by :class:`hal.devices.HardwareInterface`).
+def frames_bus_time(counts: Mapping[tuple[int, bool, bool, bool], int], bitrate: float,
+                    data_bitrate: float) -> float:
+    """Worst-case bus time (s) of frames counted by ``(length, FD, BRS, extended id)``.
 
-    SYNC at ``rate_hz`` (if the host produces it), per F/T sensor its cyclic
-    frames, per motor driver command and feedback and (if ``heartbeat_hz`` > 0)
-    the heartbeat.  Event-driven frames (EMCY, NMT) are not periodic and are left out.
+    For the load a CAN log measured: an FD frame's payload is rounded up to the next
+    CAN FD length, a classical frame's capped at 8 bytes; the data phase runs at
+    ``data_bitrate`` when the bit rate switches (bit/s).
+
+    Examples
+    --------
+    >>> frames_bus_time({(8, False, False, False): 1000}, 1e6, 5e6)   # 1000 x 135 bit at 1 Mbit/s
+    0.135
     """
-    from .devices.config import parse_system_config  # local import: devices imports this module
-
-    system = parse_system_config(config)
-    frames: list[FrameSpec] = []
-    if system.sync_producer:
-        frames.append(FrameSpec("SYNC", 0x080, 0, system.rate_hz))
-    for dev in system.devices:
-        for fdef in dev.layout.frames.values():
-            if fdef.role == "emergency":
-                continue
-            if fdef.role == "heartbeat":
-                if dev.heartbeat_hz <= 0:
-                    continue
-                rate = dev.heartbeat_hz
-            elif fdef.role == "command":
-                rate = system.rate_hz
-            else:
-                rate = dev.frame_rate_hz(system.rate_hz)
-            frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id), fdef.codec.length,
-                                    rate, fd=fdef.codec.is_fd))
-    return frames
-
-
-def system_bus_load(config: Mapping[str, Any]) -> BusLoadReport:
-    """Worst-case load of a hal system configuration (see :func:`system_frames`)."""
-    from .devices.config import parse_system_config
-
-    system = parse_system_config(config)
-    return compute_bus_load(system_frames(config), bitrate=system.bitrate,
-                            data_bitrate=system.data_bitrate if system.fd else None)
+    total = 0.0
+    for (length, fd, brs, ext), n in counts.items():
+        if fd:
+            nominal, data = fd_frame_bits(fd_length(length), ext)
+            total += n * (nominal / bitrate + data / (data_bitrate if brs else bitrate))
+        else:
+            total += n * classic_frame_bits(min(length, 8), ext) / bitrate
+    return total

@@ -22,6 +22,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+from .canfd import FD_LENGTHS
 from .codecs import MessageCodec, get_codec
 from .errors import HalConfigError
 
@@ -49,8 +50,6 @@ SYNC_ID = 0x080
 MIN_NODE_ID = 1
 MAX_NODE_ID = 127
 
-#: Payload lengths a CAN FD frame can have.
-FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
 class NMTCommand(enum.IntEnum):
@@ -106,7 +105,8 @@ class FaultBits(enum.IntFlag):
             try:
                 return cls[key]
             except KeyError:
-                raise HalConfigError(f"unknown fault bit '{value}'", allowed=", ".join(_FAULT_NAMES)) from None
+                raise HalConfigError(f"unknown fault bit '{value}'",
+                                     allowed=", ".join(_FAULT_NAMES)) from None
         if isinstance(value, (list, tuple)) and value:
             bits = cls(0)
             for item in value:
@@ -206,7 +206,8 @@ def ft_sensor_layout(fd: bool = False) -> DeviceLayout:
     """Frames of the 6-axis F/T sensor: classic two frames (force, moment) or one FD frame (wrench)."""
     if fd:
         db = "ft_sensor_fd"
-        frames = {"wrench": FrameDef("wrench", get_codec(db, "FT_WrenchFD"), ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz"))}
+        axes = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+        frames = {"wrench": FrameDef("wrench", get_codec(db, "FT_WrenchFD"), axes)}
     else:
         db = "ft_sensor"
         frames = {
@@ -222,7 +223,8 @@ def motor_driver_layout(fd: bool = False) -> DeviceLayout:
     suffix = "FD" if fd else ""
     frames = {
         "command": FrameDef("command", get_codec(db, f"MD_Command{suffix}")),
-        "feedback": FrameDef("feedback", get_codec(db, f"MD_Feedback{suffix}"), ("Position", "Velocity", "Effort")),
+        "feedback": FrameDef("feedback", get_codec(db, f"MD_Feedback{suffix}"),
+                             ("Position", "Velocity", "Effort")),
         "emergency": FrameDef("emergency", get_codec(db, "MD_Emergency"), cyclic=False),
         "heartbeat": FrameDef("heartbeat", get_codec(db, "MD_Heartbeat"), cyclic=False),
     }

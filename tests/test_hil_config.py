@@ -8,12 +8,12 @@ import pytest
 
 from hfcosim.errors import ConfigError, HfcosimError
 from hfcosim.hil import HILConfigError, load_hil_config, run_hil
-from hfcosim.hil.config import _read_toml, parse_hil_config
+from hfcosim.hil.config import parse_hil_config, read_toml_file
 from hfcosim.hil.runner import prepare
 
 ROOT = Path(__file__).resolve().parents[1]
 HIL_DIR = ROOT / "configs" / "hil"
-BASE = _read_toml(HIL_DIR / "impedance_wall.toml")
+BASE = read_toml_file(HIL_DIR / "impedance_wall.toml")
 
 
 def _check(mutate, key, *words, built=False):
@@ -176,3 +176,17 @@ def test_bus_load_above_70_percent_warns(tmp_path):
     with pytest.warns(BusLoadWarning, match="86.6 %"):
         session = InProcessSession(cfg, "lockstep", tmp_path)
     session.close()
+
+
+def test_a_hal_error_names_its_key_once_and_is_chained():
+    from hal.errors import HalConfigError
+    raw = copy.deepcopy(BASE)
+    raw["hal"]["devices"]["ft"]["node_id"] = 200
+    with pytest.raises(HILConfigError) as info:
+        parse_hil_config(raw, file="x.toml", base_dir=HIL_DIR)
+    text = str(info.value)
+    assert info.value.key == "hal.devices.ft.node_id" and text.count("node_id") == 1
+    assert text.startswith("x.toml: hal.devices.ft.node_id: 200 ")
+    assert "1..127" in text and "device 'ft'" in text
+    cause = info.value.__cause__
+    assert isinstance(cause, HalConfigError) and cause.key == "devices.ft.node_id"

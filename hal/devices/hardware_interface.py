@@ -32,14 +32,13 @@ from typing import Any, Callable, Iterable, Mapping
 
 import can
 
-from ..busload import BusLoadReport, system_bus_load
 from ..bus import open_bus
+from ..busload import BusLoadReport
 from ..errors import HalConfigError, HalStateError, HalTimeoutError
 from ..protocol import NMT_ID, SYNC_ID, NMTCommand, nmt_codec
+from ..registry import device_type
 from .base import Device, HalEvent
-from .config import FTSensorConfig, SystemConfig, parse_system_config
-from .ft_sensor import FTSensor, FTState
-from .motor_driver import MotorDriver, MotorState
+from .config import SystemConfig, parse_system_config, system_bus_load
 
 __all__ = ["LifecycleState", "HardwareState", "HardwareInterface"]
 
@@ -62,8 +61,9 @@ class HardwareState:
     ----------
     cycle : int
         Host cycle index (0 for the first read after activation).
-    devices : dict of str to FTState or MotorState
-        State of every device by name.
+    devices : dict of str to state
+        State of every device by name (:class:`FTState`, :class:`MotorState`, or the
+        state of a registered device type).
     events : tuple of HalEvent
         Events detected in this cycle.
     safe_state : bool
@@ -71,11 +71,11 @@ class HardwareState:
     """
 
     cycle: int
-    devices: dict[str, FTState | MotorState]
+    devices: dict[str, Any]
     events: tuple[HalEvent, ...]
     safe_state: bool
 
-    def __getitem__(self, name: str) -> FTState | MotorState:
+    def __getitem__(self, name: str) -> Any:
         return self.devices[name]
 
     def as_dict(self) -> dict[str, float]:
@@ -111,7 +111,7 @@ class HardwareInterface:
     ...     hw.write({"j1": 10.0})
     Traceback (most recent call last):
     ...
-    hal.errors.HalRangeError: torque command 10 N m out of range (device 'j1', CAN id 0x201, signal 'Setpoint'); allowed: [-5, 5] N m
+    hal.errors.HalRangeError: torque command 10 N m out of range (device 'j1', ...); allowed: [-5, 5] N m
     """
 
     def __init__(self, config: Mapping[str, Any] | SystemConfig, bus: can.BusABC | None = None, *,
@@ -127,8 +127,8 @@ class HardwareInterface:
         self.system: SystemConfig | None = None
         self.bus_load: BusLoadReport | None = None
         self.devices: dict[str, Device] = {}
-        self.sensors: dict[str, FTSensor] = {}
-        self.actuators: dict[str, MotorDriver] = {}
+        self.sensors: dict[str, Device] = {}
+        self.actuators: dict[str, Any] = {}
         self._dispatch: dict[int, Device] = {}
         self._cycle = 0
         self._safe = False
@@ -146,10 +146,12 @@ class HardwareInterface:
     def _require(self, operation: str, *allowed: str) -> None:
         if self._state not in allowed:
             hint = {LifecycleState.UNCONFIGURED: " (call configure() first)",
-                    LifecycleState.INACTIVE: " (call activate() first)" if LifecycleState.ACTIVE in allowed else "",
+                    LifecycleState.INACTIVE: (" (call activate() first)" if LifecycleState.ACTIVE in allowed
+                                              else ""),
                     LifecycleState.ERROR: " (the bus failed: call cleanup(), then configure())",
                     LifecycleState.FINALIZED: " (the interface was shut down)"}.get(self._state, "")
-            raise HalStateError(f"HardwareInterface: cannot {operation}() in lifecycle state '{self._state}'{hint}",
+            raise HalStateError(f"HardwareInterface: cannot {operation}() in lifecycle state "
+                                f"'{self._state}'{hint}",
                                 allowed=f"from {', '.join(allowed)}")
 
     def configure(self) -> "HardwareInterface":
@@ -167,16 +169,13 @@ class HardwareInterface:
         report = system_bus_load(system) if system.devices else None
         if system.check_bus_load and report is not None:
             report.check(stacklevel=3)
-        devices: dict[str, Device] = {}
-        for dev_cfg in system.devices:
-            drv: Device = FTSensor(dev_cfg) if isinstance(dev_cfg, FTSensorConfig) else MotorDriver(dev_cfg)
-            devices[dev_cfg.name] = drv
+        devices: dict[str, Device] = {d.name: device_type(d.type).driver_class(d) for d in system.devices}
         if self._bus is None:
             self._bus = open_bus(system.bus)
             self._owns_bus = True
         self.system, self.bus_load, self.devices = system, report, devices
-        self.sensors = {n: d for n, d in devices.items() if isinstance(d, FTSensor)}
-        self.actuators = {n: d for n, d in devices.items() if isinstance(d, MotorDriver)}
+        self.sensors = {n: d for n, d in devices.items() if not d.command_interfaces}
+        self.actuators = {n: d for n, d in devices.items() if d.command_interfaces}
         self._dispatch = {cid: d for d in devices.values() for cid in d.rx_ids}
         self._state = LifecycleState.INACTIVE
         return self
@@ -295,7 +294,7 @@ class HardwareInterface:
             An unknown actuator name (nothing is sent).
         """
         self._require("write", LifecycleState.ACTIVE)
-        checked: list[tuple[MotorDriver, float]] = []
+        checked: list[tuple[Any, float]] = []
         if commands:
             for name, value in commands.items():
                 drv = self.actuators.get(name)
@@ -343,7 +342,8 @@ class HardwareInterface:
         """
         bad = [name for name, dev in self.devices.items() if not dev.state.valid]
         if bad:
-            raise HalStateError(f"cannot leave the safe state: {', '.join(bad)} not valid (timeout, fault or no data)",
+            raise HalStateError(f"cannot leave the safe state: {', '.join(bad)} not valid "
+                                f"(timeout, fault or no data)",
                                 device=bad[0], allowed="every device reporting valid data")
         self._safe = False
         self._safe_reason = None
@@ -418,7 +418,8 @@ class HardwareInterface:
         dispatch = self._dispatch
         waiting = timeout > 0 and not discard
         deadline = time.monotonic() + timeout if waiting else 0.0
-        sync_devices = [d for d in self.devices.values() if d.config.transmission == "sync"] if waiting else []
+        sync_devices = ([d for d in self.devices.values() if d.config.transmission == "sync"]
+                        if waiting else [])
         while True:
             wait = 0.0
             if waiting:
@@ -503,5 +504,6 @@ class HardwareInterface:
             self._state = LifecycleState.ERROR
 
     def __repr__(self) -> str:
-        return (f"HardwareInterface(state={self._state!r}, devices={list(self.devices)}, cycle={self._cycle}, "
+        return (f"HardwareInterface(state={self._state!r}, devices={list(self.devices)}, "
+                f"cycle={self._cycle}, "
                 f"safe_state={self._safe})")

@@ -4,7 +4,11 @@
 deterministically (``poll()``, ``on_sync()``, ``advance(t)``); an
 :class:`EmulatorGroup` drives several emulators that share one bus and
 dispatches the received frames to them.  :func:`build_emulators` creates the
-emulators of a whole system configuration.
+emulators of a whole system configuration, each of the class its device type names in
+:mod:`hal.registry`.
+
+Owns the device side of the bus; imports hal.devices (configs), hal.bus, hal.faults,
+hal.ftmodel and the bottom layer of hal, never hfcosim.
 """
 
 from __future__ import annotations
@@ -14,10 +18,11 @@ from typing import Any, Callable, Iterator, Mapping
 import can
 
 from ..bus import open_bus
-from ..devices.config import FTSensorConfig, SystemConfig, parse_system_config
+from ..devices.config import SystemConfig, parse_system_config
 from ..errors import HalConfigError
 from ..faults import FaultInjector
 from ..protocol import NMT_ID, SYNC_ID
+from ..registry import device_type
 from .base import Emulator, make_rng
 from .ft_sensor import FTSensorEmulator, WrenchSource
 from .motor_driver import MotorDriverEmulator, PlantState
@@ -55,9 +60,11 @@ class EmulatorGroup:
         self.emulators: dict[str, Emulator] = {}
         for emu in emulators:
             if emu.name in self.emulators:
-                raise HalConfigError(f"two emulators named '{emu.name}'", device=emu.name, allowed="unique names")
+                raise HalConfigError(f"two emulators named '{emu.name}'", device=emu.name,
+                                     allowed="unique names")
             if bus is not None and emu.bus is not bus:
-                raise HalConfigError("an emulator of a shared-bus group sends on another bus", device=emu.name)
+                raise HalConfigError("an emulator of a shared-bus group sends on another bus",
+                                     device=emu.name)
             self.emulators[emu.name] = emu
         self.bus = bus
         self._owns_bus = owns_bus
@@ -180,12 +187,8 @@ def build_emulators(
         for dev in system.devices:
             df = injector.for_device(dev.name) if injector is not None else None
             rng = None if dev.seed is not None else (seed if seed is not None else 0)
-            if isinstance(dev, FTSensorConfig):
-                emulators.append(FTSensorEmulator(shared, dev, sources.get(dev.name), faults=df, rng=rng,
-                                                  autostart=autostart))
-            else:
-                emulators.append(MotorDriverEmulator(shared, dev, sources.get(dev.name), faults=df, rng=rng,
-                                                     autostart=autostart))
+            cls = device_type(dev.type).emulator_class
+            emulators.append(cls(shared, dev, sources.get(dev.name), faults=df, rng=rng, autostart=autostart))
     except Exception:
         if owns:
             shared.shutdown()

@@ -1,7 +1,9 @@
-"""``python -m hfcosim.hil hil|emulate|control CONFIG ...`` (the same as ``hfcosim hil`` etc.)."""
+"""``python -m hfcosim.hil hil|emulate|control CONFIG ...``: the ``hfcosim`` command itself."""
 
 import sys
 
-from .cli import main
+__all__: list[str] = []
+
+from ..cli import main
 
 sys.exit(main())
