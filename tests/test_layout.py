@@ -22,7 +22,7 @@ LAYERS = {
     "hfcosim.experiments": 6,
     "hfcosim.hil": 7,
     "hfcosim.experiments.reproduce": 8, "hfcosim.experiments.sweep": 8,
-    "hfcosim.cli": 9, "hfcosim.__main__": 9, "hfcosim.api": 9,
+    "hfcosim.cli": 9, "hfcosim.__main__": 9, "hfcosim.hil.__main__": 9, "hfcosim.api": 9,
 }
 
 

@@ -3,7 +3,7 @@
 :func:`run_hil` (``hfcosim hil``) keeps every component and recorded column of the direct
 scenario, replaces its plant -> controller and controller -> plant connections by the
 bridges ``hil_in`` / ``hil_out`` (:mod:`hfcosim.hil.bridges`), and hands the rewired
-config to :func:`hfcosim.scenarios.run_scenario`: the master loop, recording, results.csv,
+config to :func:`hfcosim.experiments.run.run_scenario`: the master loop, recording, results.csv,
 metrics.json and the plots of the scenario kind are the direct run's own.  The session's
 figures reach metrics.json as the metrics of ``hil_in``; the CAN log, events.csv,
 hil_cycles.csv, hil_latency.png and scenario.toml are added to the run folder, and
@@ -122,7 +122,7 @@ def run_hil(config: str | Path | HILConfig, mode: str | None = None, outdir: str
     outdir : str or Path, optional
         Run folder (default ``runs/<name>-<timestamp>``).
     progress : callable, optional
-        ``progress(fraction, t)``, as for :func:`hfcosim.scenarios.run_scenario`.
+        ``progress(fraction, t)``, as for :func:`hfcosim.experiments.run.run_scenario`.
     plots : bool
     stop_time : float, optional
         Replaces the stop time, s.
@@ -131,7 +131,7 @@ def run_hil(config: str | Path | HILConfig, mode: str | None = None, outdir: str
 
     Returns
     -------
-    hfcosim.scenarios.RunOutcome
+    hfcosim.experiments.run.RunOutcome
         With ``files``: the CAN log and the other HIL files.
     """
     cfg = _load(config, stop_time, overrides)
