@@ -16,14 +16,15 @@ def readme_commands():
     return setup
 
 
-def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
+def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one_and_the_linter():
     commands = readme_commands()
     assert len(commands) == 2, commands
     main, tests = commands
     assert "hfcosim reproduce" in main and "pytest" in tests
     ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines()
           if line.strip() and not line.startswith("#") and not line.startswith(("set ", "cd "))]
-    assert ci == [tests]
+    assert ci[0] == tests, "CI runs the README's test command first"
+    assert ci[1:] == [".venv/bin/ruff check ."], "and then only the linter"
 
 
 @pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
