@@ -26,6 +26,9 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         bus["interface"] = args.interface
     if getattr(args, "channel", None):
         bus["channel"] = args.channel
+    elif bus.get("interface") == "socketcan":
+        # the config's channel names a virtual or remote bus; SocketCAN's is a network device
+        bus["channel"] = "vcan0"
     out = {"hal": {"bus": bus}} if bus else {}
     if getattr(args, "no_faults", False):
         out["faults"] = {"enabled": False}
@@ -46,16 +49,26 @@ def _fmt(value: Any, spec: str) -> str:
 def _report(outcome: Any, label: str) -> int:
     m = outcome.metrics
     print(f"run folder: {outcome.outdir}")
-    print(f"{label}: status {outcome.status}  cycles {m.get('hil_cycles')}  "
-          f"({_fmt(m.get('hil_cycles_per_s'), '.0f')} cycles/s)")
+    rate = m.get("hil_cycles_per_s")
+    if rate is None and m.get("wall_time_s") and m.get("steps") is not None:
+        rate = (m["steps"] + 1) / m["wall_time_s"]
+    rate_text = f"  ({rate:.0f} cycles/s)" if isinstance(rate, (int, float)) else ""
+    print(f"{label}: status {outcome.status}  cycles {m.get('hil_cycles', m.get('steps'))}{rate_text}")
     if "frames_sent" in m:
         print(f"  frames sent {m.get('frames_sent')}  received {m.get('frames_received')}  bus load "
               f"{_fmt(m.get('bus_load_percent'), '.1f')} % worst case, "
               f"{_fmt(m.get('bus_load_measured_percent'), '.1f')} % measured  log {m.get('can_log')}")
     if "latency_p50_us" in m:
+        misses = (f"  deadline misses {m.get('deadline_misses')} (deadline {_fmt(m.get('deadline_us'), '.0f')} us)"
+                  if m.get("deadline_misses") is not None else "")
         print(f"  cycle latency p50 {_fmt(m.get('latency_p50_us'), '.0f')} us  p99 "
-              f"{_fmt(m.get('latency_p99_us'), '.0f')} us  max {_fmt(m.get('latency_max_us'), '.0f')} us  "
-              f"deadline misses {m.get('deadline_misses')} (deadline {_fmt(m.get('deadline_us'), '.0f')} us)")
+              f"{_fmt(m.get('latency_p99_us'), '.0f')} us  max {_fmt(m.get('latency_max_us'), '.0f')} us{misses}")
+    from .effort import summary_lines  # noqa: PLC0415
+    effort = summary_lines(m)
+    if effort:
+        print("  actuator effort (command before clamping) and HIL claims against the direct run:")
+        for line in effort:
+            print(line)
     if m.get("hil_role") == "emulate" and m.get("faults"):
         print(f"  faults injected {m.get('faults_injected')} of {len(m['faults'])} "
               f"(detection is reported by the control process)")
@@ -87,6 +100,16 @@ def _report(outcome: Any, label: str) -> int:
     return 0
 
 
+def _done(progress: Progress | None, outcome: Any) -> None:
+    """End the progress line: at 100 % when the run completed (the master reports at intervals)."""
+    if progress is None:
+        return
+    t_end = outcome.metrics.get("simulated_time_s")
+    if outcome.status == "complete" and isinstance(t_end, (int, float)):
+        progress(1.0, float(t_end))
+    progress.done()
+
+
 def _warnings_as_lines() -> None:
     """Show warnings (bus load above 70 %, ...) as one line on stderr."""
     def show(message: Warning | str, category: type, filename: str, lineno: int, file: Any = None,
@@ -103,8 +126,7 @@ def _cmd_hil(args: argparse.Namespace) -> int:
     progress = None if args.quiet else Progress("hil")
     outcome = run_hil(args.config, mode=args.mode, outdir=args.output, progress=progress,
                       plots=not args.no_plots, stop_time=args.stop_time, overrides=_overrides(args))
-    if progress:
-        progress.done()
+    _done(progress, outcome)
     return _report(outcome, f"hil ({outcome.metrics.get('hil_mode')})")
 
 
@@ -116,8 +138,7 @@ def _cmd_emulate(args: argparse.Namespace) -> int:
     progress = None if args.quiet else Progress("emulate")
     outcome = run_emulate(args.config, outdir=args.output, progress=progress, plots=not args.no_plots,
                           stop_time=args.stop_time, overrides=_overrides(args))
-    if progress:
-        progress.done()
+    _done(progress, outcome)
     return _report(outcome, "emulate")
 
 
@@ -129,8 +150,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
     progress = None if args.quiet else Progress("control")
     outcome = run_control(args.config, mode=args.mode, outdir=args.output, progress=progress,
                           plots=not args.no_plots, stop_time=args.stop_time, overrides=_overrides(args))
-    if progress:
-        progress.done()
+    _done(progress, outcome)
     return _report(outcome, f"control ({outcome.metrics.get('hil_mode')})")
 
 

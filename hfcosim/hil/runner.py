@@ -31,6 +31,7 @@ from ..cosim.builder import build_system
 from ..cosim.recorder import write_metrics, write_text_atomic
 from ..experiments.run import RunOutcome, default_run_dir, run_scenario
 from .config import HILConfig, check_against_system, load_hil_config
+from .effort import compare_with_direct, read_columns
 from .errors import HILConfigError
 from .rewire import BRIDGES, HILPlan, cycle_order, hil_system_config
 from .session import ControlSession, EmulateSession, InProcessSession, registered
@@ -142,7 +143,29 @@ def run_hil(config: str | Path | HILConfig, mode: str | None = None, outdir: str
     outdir = _outdir(cfg, outdir)
     session = InProcessSession(cfg, mode, outdir)
     outcome, _ = _run(session, cfg, plan, "hil", outdir, progress, plots)
-    return _finish_folder(cfg, mode, session, outcome, plots)
+    outcome = _finish_folder(cfg, mode, session, outcome, plots)
+    if cfg.run.get("compare_direct", True) and outcome.status == "complete":
+        _compare_direct(cfg, outcome)
+    return outcome
+
+
+def _compare_direct(cfg: HILConfig, outcome: RunOutcome) -> None:
+    """Run the direct scenario into ``direct/``; add the effort figures and the HIL claims."""
+    outdir = outcome.outdir
+    direct = run_scenario(cfg.scenario, outdir / "direct", plots=False)
+    if direct.status != "complete":
+        outcome.metrics["hil_direct_status"] = direct.status
+        write_metrics(outdir / "metrics.json", outcome.metrics)
+        return
+    h = float(cfg.scenario["scenario"]["step"])
+    hil_cols = read_columns(outdir / "results.csv")
+    cycles = read_columns(outdir / "hil_cycles.csv")
+    applied = {w.device: cycles[f"{w.device}_applied"] for w in cfg.writes if f"{w.device}_applied" in cycles}
+    passive = outcome.metrics.get("passive")
+    outcome.metrics.update(compare_with_direct(cfg, hil_cols, read_columns(direct.outdir / "results.csv"), h,
+                                               applied, None if passive is None else bool(passive)))
+    outcome.metrics["hil_direct_run"] = "direct"
+    write_metrics(outdir / "metrics.json", outcome.metrics)
 
 
 def _check_two_process_bus(cfg: HILConfig) -> None:

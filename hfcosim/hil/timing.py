@@ -14,9 +14,25 @@ import os
 import math
 import time
 
+from typing import Any
+
 import numpy as np
 
-__all__ = ["CycleTimer", "latency_stats", "RealtimeScheduling"]
+__all__ = ["CycleTimer", "latency_stats", "lockstep_free", "RealtimeScheduling"]
+
+#: Figures that only mean something against a wall clock (left out of lockstep metrics).
+WALL_CLOCK_ONLY = ("deadline_misses", "deadline_us", "late_releases")
+
+
+def lockstep_free(stats: dict[str, Any], mode: str) -> dict[str, Any]:
+    """``stats`` without the deadline figures when ``mode`` is ``"lockstep"``.
+
+    A lockstep cycle has no release time: its latency is processing time, and a deadline
+    miss would say nothing about the run.
+    """
+    if mode == "lockstep":
+        return {k: v for k, v in stats.items() if k not in WALL_CLOCK_ONLY}
+    return stats
 
 
 def latency_stats(latency_s: np.ndarray, deadline_s: float) -> dict[str, float]:

@@ -39,6 +39,9 @@ HIL_SCHEMA = {
     "command_timeout_s": Field(float, 0.5, gt=0.0, doc="emulate: how long the plant waits for "
                                "a cycle's command frames before stepping with the held ones, s"),
     "seed": Field(int, None, ge=0, doc="noise seed of emulated devices without their own seed"),
+    "compare_direct": Field(bool, True, doc="hfcosim hil: also run the direct co-simulation of the "
+                            "scenario (run folder direct/) and report the effort ratios HIL/direct "
+                            "and the HIL claims"),
     "replace": Field("strings", [], doc="components of the direct scenario that model a device (a "
                      "simulated sensor); they are left out and their consumers read the device"),
     "direct_signals": Field("strings", [], doc="plant outputs 'component.port' the controller side "

@@ -16,6 +16,7 @@ from hal.devices import HardwareState
 from hal.errors import HalTimeoutError
 
 from ..errors import HILError
+from ..timing import lockstep_free
 from .base import Session, make_timer, open_session_bus
 from .host import HostSide
 from .outputs import fault_report, fault_summary, plot_latency, rows_array, write_cycles, write_events
@@ -121,7 +122,7 @@ class ControlSession(Session):
         out = {"hil_mode": self.mode, "hil_role": "control", "hil_cycles": cycles,
                "startup_s": self.startup_s}
         out.update(self.host.metrics(cycles * self.h))
-        out.update(self.timer.stats())
+        out.update(lockstep_free(self.timer.stats(), self.mode))
         out.update(self._scheduling_metrics())
         if self.wall_start is not None and cycles:
             out["hil_cycles_per_s"] = cycles / max(self.wall_end - self.wall_start, 1e-12)

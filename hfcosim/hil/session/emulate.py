@@ -171,6 +171,8 @@ class EmulateSession(Session):
                                              / duration) if duration > 0 else math.nan,
                "can_log": self.cfg.run["log"], "missing_command_cycles": self.missing_commands,
                "probe_cycles": self.probe_cycles}
+        if self.wall_start is not None and self.wall_end is not None and self.k:
+            out["hil_cycles_per_s"] = self.k / max(self.wall_end - self.wall_start, 1e-12)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             out["bus_load_percent"] = float(system_bus_load(sysc).total_percent)

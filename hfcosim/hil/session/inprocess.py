@@ -26,6 +26,7 @@ from hal.devices import HardwareInterface, HardwareState
 from hal.errors import HalError
 
 from ..errors import HILError
+from ..timing import lockstep_free
 from .base import Session, make_timer, open_session_bus
 from .device import DeviceSide
 from .host import HostSide
@@ -192,7 +193,7 @@ class InProcessSession(Session):
         duration = cycles * self.h
         out = {"hil_mode": self.mode, "hil_cycles": cycles}
         out.update(self.host.metrics(duration))
-        out.update(self.timer.stats())
+        out.update(lockstep_free(self.timer.stats(), self.mode))
         out.update(self._scheduling_metrics())
         if self.wall_start is not None and self.wall_end is not None and cycles:
             out["hil_cycles_per_s"] = cycles / max(self.wall_end - self.wall_start, 1e-12)
