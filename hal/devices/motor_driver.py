@@ -40,6 +40,10 @@ class MotorDriverConfig(DeviceConfig):
         Emulator raises the CommandTimeout fault after this many SYNCs without a command.
     sigma_effort : float
         Emulator noise of the measured effort.
+    encoder_counts_per_rev : int or None
+        Emulator encoder resolution: the position is a whole number of counts
+        (``2 pi / counts`` rad each, e.g. 2**17 or 2**20) before the frame's own
+        resolution applies (None: the frame's resolution only).
     """
 
     role: str = "joint"
@@ -50,6 +54,7 @@ class MotorDriverConfig(DeviceConfig):
     time_constant: float = 0.001
     command_timeout_cycles: int | None = None
     sigma_effort: float = 0.0
+    encoder_counts_per_rev: int | None = None
 
     @property
     def safe_effort(self) -> float:
@@ -74,6 +79,8 @@ MOTOR_DRIVER_SCHEMA = {
     "command_timeout_cycles": Field(int, None, ge=1,
                                     doc="emulator CommandTimeout fault after this many SYNCs"),
     "sigma_effort": Field(float, 0.0, ge=0.0, doc="emulator noise of the measured effort"),
+    "encoder_counts_per_rev": Field(int, None, ge=1, doc="emulator encoder counts per revolution "
+                                    "(e.g. 131072 = 2**17); the position is a whole number of counts"),
 }
 
 

@@ -94,6 +94,8 @@ class MotorDriverEmulator(Emulator):
         self._ranges = [fb.codec.signals[fb.codec.index(n)] for n in ("Position", "Velocity", "Effort")]
         self._last_feedback: tuple[float, float, float] | None = None
         self._alpha_cache: tuple[float, float] = (-1.0, 0.0)
+        cpr = self.config.encoder_counts_per_rev
+        self._count = None if cpr is None else 2.0 * math.pi / cpr
 
     # ----------------------------------------------------------------- public
     @property
@@ -171,6 +173,8 @@ class MotorDriverEmulator(Emulator):
             try:
                 pos, vel = self.plant_state()
                 pos, vel = float(pos), float(vel)
+                if self._count is not None and math.isfinite(pos):
+                    pos = round(pos / self._count) * self._count
             except Exception:  # noqa: BLE001 - a broken plant callback is an encoder fault
                 pos, vel = 0.0, 0.0
                 self.latched_faults |= FaultBits.ENCODER_ERROR

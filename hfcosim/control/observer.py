@@ -25,7 +25,7 @@ from .common import diagonal_gain
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["ReferenceImpedance", "AxisObserver", "ImpedanceReference"]
+__all__ = ["ReferenceImpedance", "AxisObserver", "MeasurementFilter", "ImpedanceReference"]
 
 
 class ReferenceImpedance:
@@ -120,6 +120,37 @@ class AxisObserver:
         if not self._frozen:
             self.s1 = self.a1 * self.s1 + self.b1 * xe
         self.s2 = self.a2 * self.s2 + self.b2 * xe
+
+
+class MeasurementFilter:
+    """A discrete single-input filter ``y = C s + D u``, ``s <- A s + B u`` (one axis).
+
+    The measurement filter of PRIC (:func:`hfcosim.design.observer.measurement_filter`):
+    :meth:`output` gives the filtered value of this step, :meth:`advance` moves the
+    state with the input of the last :meth:`output`.
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float) -> None:
+        self.A = np.asarray(A, float)
+        self.B = np.asarray(B, float).reshape(-1)
+        self.C = np.asarray(C, float).reshape(-1)
+        self.D = float(D)
+        self._gain = 1.0 / float(self.C @ np.linalg.solve(np.eye(len(self.B)) - self.A, self.B) + self.D)
+        self.reset()
+
+    def reset(self, value: float = 0.0) -> None:
+        """Start at rest at ``value`` (the steady state for a constant input ``value``)."""
+        self.s = np.linalg.solve(np.eye(len(self.B)) - self.A, self.B) * value * self._gain
+        self._u = value
+
+    def output(self, u: float) -> float:
+        """The filtered value of this step for the input ``u``."""
+        self._u = u
+        return float(self.C @ self.s) + self.D * u
+
+    def advance(self) -> None:
+        """Move the state one step with the input of the last :meth:`output`."""
+        self.s = self.A @ self.s + self.B * self._u
 
 
 class ImpedanceReference(Component):

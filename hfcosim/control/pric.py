@@ -29,8 +29,8 @@ import math
 
 from ..config import Field
 from ..errors import ConfigError
-from ..design.observer import METHODS, observer_filter
-from .observer import AxisObserver, ReferenceImpedance
+from ..design.observer import METHODS, measurement_filter, observer_filter
+from .observer import AxisObserver, MeasurementFilter, ReferenceImpedance
 from .pic import PIC_FIELDS, PassiveImpedanceController
 from pathlib import Path
 from typing import Any
@@ -64,6 +64,9 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                                "Q at s = 0 moves to -eps, rad/s"),
         "observer_start": Field(float, None, ge=0.0, doc="time at which the observer is "
                                 "activated (state reset), s; default: the start time"),
+        "measurement_filter_hz": Field(float, None, gt=0.0, doc="cutoff of the second-order "
+                                       "Butterworth low-pass on x_e before the observer "
+                                       "(f_c = -Q F x_e), Hz; default: none (the thesis' Q)"),
         "fc_max": Field(float, None, gt=0.0, doc="bound on |f_c| per axis, N (integrator "
                         "frozen while clipped); default: none"),
     }
@@ -71,13 +74,15 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
 
     def __init__(self, *args: Any, T: float, b: float, observer_method: str = "tustin",
                  observer_leak: float = 0.0,
-                 observer_start: float | None = None, fc_max: float | None = None, **kwargs: Any) -> None:
+                 observer_start: float | None = None, fc_max: float | None = None,
+                 measurement_filter_hz: float | None = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.T, self.b = float(T), float(b)
         self.observer_method = observer_method
         self.observer_leak = float(observer_leak)
         self.observer_start = observer_start
         self.fc_max = math.inf if fc_max is None else float(fc_max)
+        self.measurement_filter_hz = None if measurement_filter_hz is None else float(measurement_filter_hz)
 
     @classmethod
     def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
@@ -91,7 +96,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
     @classmethod
     def _extra_from_config(cls, name, cfg, context):
         return {k: cfg.get(k) for k in ("T", "b", "observer_method", "observer_leak",
-                                        "observer_start", "fc_max")}
+                                        "observer_start", "fc_max", "measurement_filter_hz")}
 
     def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
@@ -107,6 +112,14 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
             except ValueError as exc:
                 raise self._config_error(f"cannot build the observer: {exc}", "T") from None
             self.observers.append(AxisObserver(A, B, C, D, self.fc_max))
+        self.filters = []
+        if self.measurement_filter_hz is not None:
+            try:
+                realisation = measurement_filter(self.measurement_filter_hz, h, self.observer_method)
+            except ValueError as exc:
+                raise self._config_error(f"cannot build the measurement filter: {exc}",
+                                         "measurement_filter_hz") from None
+            self.filters = [MeasurementFilter(*realisation) for _ in self.Md]
         self.ref = ReferenceImpedance(self.Md, self.Dd, self.Kd, h)
         self._t_on = t0 if self.observer_start is None else float(self.observer_start)
         self._active = False
@@ -130,6 +143,8 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
             ref.reset(x, y, vx, vy)          # x_e = 0 at activation: no bump
             for obs in self.observers:
                 obs.reset()
+            for filt in self.filters:
+                filt.reset()
         ex, ey = x - ref.x, y - ref.y
         e2 = ex * ex + ey * ey
         self._sum_sq += e2
@@ -138,7 +153,11 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
             self._max_e2 = e2
         if self._active:
             ox, oy = self.observers
-            fcx, fcy = ox.output(ex), oy.output(ey)
+            if self.filters:
+                fx_, fy_ = self.filters
+                fcx, fcy = ox.output(fx_.output(ex)), oy.output(fy_.output(ey))
+            else:
+                fcx, fcy = ox.output(ex), oy.output(ey)
             if ox._frozen or oy._frozen:
                 self.saturated_steps += 1
             fc = max(abs(fcx), abs(fcy))
@@ -160,6 +179,8 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         if self._active:
             for obs in self.observers:
                 obs.advance()
+            for filt in self.filters:
+                filt.advance()
         _, _, _, _, fx, fy = self.u.tolist()
         self.ref.step(xc, yc, fx, fy)
 
@@ -172,5 +193,6 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                 "max_observer_force_N": self.max_fc,
                 "observer_saturated_steps": self.saturated_steps,
                 "observer_method": self.observer_method,
+                "measurement_filter_hz": self.measurement_filter_hz,
             })
         return out

@@ -37,9 +37,10 @@ class ObserverDesign:
     """The observer of one PRIC axis: parameters, systems, margins and bandwidths."""
 
     def __init__(self, label: str, Md: float, Dd: float, Kd: float, T: float, b: float, h: float,
-                 method: str = "tustin", leak: float = 0.0) -> None:
+                 method: str = "tustin", leak: float = 0.0, cutoff_hz: float | None = None) -> None:
         import control as ct
         self.label = label
+        self.cutoff_hz = cutoff_hz
         self.Md, self.Dd, self.Kd, self.T, self.b = Md, Dd, Kd, T, b
         self.h, self.method, self.leak = h, method, leak
         self.Q = obs.observer_tf(Md, Dd, Kd, T, b, leak)
@@ -50,6 +51,12 @@ class ObserverDesign:
         self.Y_d = ct.sample_system(self.Y, h, method="zoh")
         self.L = obs.loop_tf(T, b, leak)
         self.L_d = self.Q_d * self.Y_d
+        # measurement error (quantisation, noise) of x_e -> f_c, without and with the filter
+        self.N_d = obs.noise_to_force_tf(Md, Dd, Kd, T, b, h, None, method, leak)
+        if cutoff_hz is not None:
+            self.F = obs.measurement_filter_tf(cutoff_hz)
+            self.NF_d = obs.noise_to_force_tf(Md, Dd, Kd, T, b, h, cutoff_hz, method, leak)
+            self.LF_d = self.NF_d * self.Y_d
 
     def systems(self) -> dict[str, tuple[Any, Any, str]]:
         """``{name: (continuous, discrete, title)}``."""
@@ -57,6 +64,11 @@ class ObserverDesign:
             "Q": (self.Q, self.Q_d, f"observer Q(s), discrete: {self.method}"),
             "disturbance_path": (self.H, self.H_d, "closed disturbance path -f_c/f_m"),
             "admittance": (self.Y, self.Y_d, "desired admittance 1/(Md s^2 + Dd s + Kd), discrete: zoh"),
+            "noise_to_force": (self.Q, self.N_d, "measurement error of x_e (m) -> f_c (N), no filter"),
+            **({"noise_to_force_filtered": (self.Q * self.F, self.NF_d,
+                                            f"measurement error of x_e (m) -> f_c (N), "
+                                            f"filter {self.cutoff_hz:g} Hz")}
+               if self.cutoff_hz is not None else {}),
         }
 
     def frequencies(self, n: int = 500) -> np.ndarray:
@@ -83,6 +95,18 @@ class ObserverDesign:
                                  ("admittance", self.Y, self.Y_d)):
             out[f"bandwidth_rad_s_{name}_continuous"] = float(ct.bandwidth(cont))
             out[f"bandwidth_rad_s_{name}_discrete"] = _bandwidth_from_response(disc, w)
+        nyq = [0.999 * math.pi / self.h]
+        out["noise_gain_nyquist_N_per_m"] = float(abs(ct.frequency_response(self.N_d, nyq).complex[0]))
+        out["measurement_filter_hz"] = self.cutoff_hz
+        if self.cutoff_hz is not None:
+            out["noise_gain_nyquist_N_per_m_filtered"] = float(abs(ct.frequency_response(self.NF_d,
+                                                                                         nyq).complex[0]))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                gm, pm, _, _, wcp, _ = ct.stability_margins(self.LF_d)
+            out["phase_margin_deg_discrete_filtered"] = float(pm)
+            out["gain_margin_dB_discrete_filtered"] = (20 * math.log10(gm) if np.isfinite(gm) and gm > 0
+                                                       else math.inf)
         dev = obs.compare_methods(self.Md, self.Dd, self.Kd, self.T, self.b, self.h, self.leak)
         for method, value in dev.items():
             out[f"max_deviation_disturbance_path_{method}"] = value
@@ -120,7 +144,8 @@ def designs_from_config(config: dict[str, Any]) -> list[ObserverDesign]:
         for axis, Md, Dd, Kd in axes:
             try:
                 designs.append(ObserverDesign(f"{name}.{axis}", Md, Dd, Kd, cfg["T"], cfg["b"], h,
-                                              cfg["observer_method"], cfg["observer_leak"]))
+                                              cfg["observer_method"], cfg["observer_leak"],
+                                              cfg.get("measurement_filter_hz")))
             except ValueError as exc:
                 raise ConfigError(str(exc), file=file, key=f"components.{name}") from None
     if not designs:

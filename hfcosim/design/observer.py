@@ -31,7 +31,8 @@ import math
 import numpy as np
 from typing import Any
 
-__all__ = ["METHODS", "observer_tf", "loop_tf", "disturbance_path_tf", "admittance_tf",
+__all__ = ["METHODS", "measurement_filter_tf", "measurement_filter", "noise_to_force_tf",
+           "observer_tf", "loop_tf", "disturbance_path_tf", "admittance_tf",
            "observer_filter", "discrete_disturbance_path", "compare_methods",
            "check_observer_parameters"]
 
@@ -147,3 +148,54 @@ def compare_methods(Md: float, Dd: float, Kd: float, T: float, b: float, h: floa
                                    w).complex
         out[method] = float(np.abs(hd - hc).max())
     return out
+
+
+def measurement_filter_tf(cutoff_hz: float) -> Any:
+    """Second-order Butterworth low-pass ``F(s) = wc^2 / (s^2 + sqrt(2) wc s + wc^2)``.
+
+    The measurement filter of PRIC: it runs on the position deviation ``x_e`` before the
+    observer, so that ``f_c = -Q(s) F(s) x_e``.  ``Q`` alone has the high-frequency gain
+    ``Md / T`` (1e4 N/m for the thesis' ``T = 1e-4 s^2``): one encoder count, about 1 mm
+    at the end effector for a 1e-3 rad step, becomes 10 N of ``f_c`` in one period; ``F``
+    makes ``Q F`` roll off as ``s^-2`` above ``wc``.
+    """
+    if not cutoff_hz > 0:
+        raise ValueError(f"the filter cutoff must be > 0 Hz, got {cutoff_hz!r}")
+    wc = 2.0 * math.pi * float(cutoff_hz)
+    return _ct().tf([wc * wc], [1.0, math.sqrt(2.0) * wc, wc * wc])
+
+
+def measurement_filter(cutoff_hz: float, h: float, method: str = "tustin") -> tuple[np.ndarray, np.ndarray,
+                                                                                      np.ndarray, float]:
+    """Discrete state-space ``(A, B, C, D)`` of :func:`measurement_filter_tf` at the period ``h``.
+
+    Raises
+    ------
+    ValueError
+        The cutoff is not below the Nyquist frequency ``1 / (2 h)``.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if not 0 < cutoff_hz < 0.5 / h:
+        raise ValueError(f"the filter cutoff {cutoff_hz!r} Hz must be between 0 and the Nyquist "
+                         f"frequency {0.5 / h:g} Hz")
+    ct = _ct()
+    d = ct.sample_system(ct.tf2ss(measurement_filter_tf(cutoff_hz)), h, method=method)
+    return (np.asarray(d.A, float), np.asarray(d.B, float).reshape(-1), np.asarray(d.C, float).reshape(-1),
+            float(np.asarray(d.D).reshape(-1)[0]))
+
+
+def noise_to_force_tf(Md: float, Dd: float, Kd: float, T: float, b: float, h: float, cutoff_hz: float | None = None,
+                      method: str = "tustin", leak: float = 0.0) -> Any:
+    """Discrete transfer from a position measurement error (m) to the observer force ``f_c`` (N).
+
+    ``Q_d F_d`` sampled at ``h`` (``F_d`` = 1 without a filter): the open path a
+    measurement error (quantisation, noise) takes into the command, before the loop
+    through the plant, which cannot follow at the high frequencies where the
+    quantisation lives.  Its gain at the Nyquist frequency is what one count turns into.
+    """
+    ct = _ct()
+    Qd = ct.sample_system(observer_tf(Md, Dd, Kd, T, b, leak), h, method=method)
+    if cutoff_hz is None:
+        return Qd
+    return Qd * ct.sample_system(measurement_filter_tf(cutoff_hz), h, method=method)

@@ -29,7 +29,8 @@ from hal.errors import HalError
 
 from .errors import HILError
 
-__all__ = ["FastASCWriter", "CycleLog", "CountedLog", "LoggedBus", "open_can_log", "open_run_log"]
+__all__ = ["FastASCWriter", "CycleLog", "CountedLog", "LoggedBus", "open_can_log", "open_run_log", "run_database",
+           "write_run_database"]
 
 
 class FastASCWriter(can.ASCWriter):
@@ -228,3 +229,34 @@ class LoggedBus(can.BusABC):
             return
         self.bus.shutdown()
         super().shutdown()
+
+
+def run_database(system: Any) -> Any:
+    """A cantools database of every frame of ``system`` with the devices' actual CAN ids.
+
+    hal's DBC files define each device frame for node id 0; a logged frame of node ``n``
+    has id ``base + n``.  Here each device frame is copied with its actual id and the
+    device name in front of the message name (``joint1_MD_Feedback``), plus NMT and SYNC,
+    so that cantools (and any DBC-reading tool) decodes every frame of the run's log.
+    """
+    import copy  # noqa: PLC0415
+
+    import cantools  # noqa: PLC0415
+    from hal.codecs import load_database  # noqa: PLC0415
+
+    messages = list(copy.deepcopy(load_database("canopen").messages))
+    for dev in system.devices:
+        db = load_database(dev.layout.database)
+        for fdef in dev.layout.frames.values():
+            msg = copy.deepcopy(db.get_message_by_name(fdef.codec.name))
+            msg.frame_id = fdef.can_id(dev.node_id)
+            msg.name = f"{dev.name}_{msg.name}"
+            messages.append(msg)
+    return cantools.database.can.Database(messages=messages, strict=True)
+
+
+def write_run_database(system: Any, path: str | Path) -> Path:
+    """Write :func:`run_database` of ``system`` as a DBC file at ``path``."""
+    path = Path(path)
+    path.write_text(run_database(system).as_dbc_string())
+    return path

@@ -124,7 +124,9 @@ def quantisation_bounds(cfg: Any) -> dict[str, float]:
 
     The emulators round a sample to the nearest step of its frame signal, so a sample is
     within half a step of the true value: ``bound = resolution / 2`` (of the layout the
-    config selects, classical or FD).  Keys ``"<device>.<quantity>"``.
+    config selects, classical or FD); a driver with ``encoder_counts_per_rev`` first
+    rounds the position to a count, which adds half a count ``pi / counts``.  Keys
+    ``"<device>.<quantity>"``.
     """
     devs = {d.name: d for d in cfg.system.devices}
     out: dict[str, float] = {}
@@ -135,7 +137,11 @@ def quantisation_bounds(cfg: Any) -> dict[str, float]:
         for fdef in dev.layout.frames.values():
             codec = fdef.codec
             if name in codec.signal_names:
-                out[f"{r.device}.{r.quantity}"] = 0.5 * codec.signals[codec.index(name)].resolution
+                bound = 0.5 * codec.signals[codec.index(name)].resolution
+                counts = getattr(dev, "encoder_counts_per_rev", None)
+                if r.quantity == "position" and counts:
+                    bound += math.pi / counts
+                out[f"{r.device}.{r.quantity}"] = bound
                 break
     return out
 

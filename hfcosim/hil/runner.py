@@ -31,6 +31,7 @@ from ..cosim.builder import build_system
 from ..cosim.recorder import write_metrics, write_text_atomic
 from ..experiments.run import RunOutcome, default_run_dir, run_scenario
 from .config import HILConfig, check_against_system, load_hil_config
+from .canlog import write_run_database
 from .effort import compare_with_direct, read_columns
 from .errors import HILConfigError
 from .rewire import BRIDGES, HILPlan, cycle_order, hil_system_config
@@ -81,6 +82,7 @@ def _finish_folder(cfg: HILConfig, mode: str, session: Any, outcome: RunOutcome,
     direct = {k: v for k, v in cfg.scenario.items() if not k.startswith("_")}
     write_text_atomic(outdir / "scenario.toml", dump_toml(direct))
     extra = session.extra_files(outdir, plots=plots)
+    extra = [*extra, write_run_database(cfg.system, outdir / "can.dbc")]
     outcome.plots = list(outcome.plots) + [p for p in extra if str(p).endswith(".png")]
     outcome.files = [outdir / cfg.run["log"], outdir / "config.toml", outdir / "scenario.toml"] + list(extra)
     if left_out:

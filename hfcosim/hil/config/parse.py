@@ -325,6 +325,33 @@ def _check_sides(cfg: HILConfig) -> None:
         _need_component(comp, scenario, "devices", file)
 
 
+def _apply_scenario_parameters(raw: dict[str, Any], file: str | None, scenario: dict[str, Any]) -> None:
+    """``[scenario_parameters.<component>]``: keys merged over the scenario's component tables.
+
+    The rehearsal of a design change (a measurement filter) without a copy of the direct
+    scenario; both the HIL run and its direct comparison use the merged scenario.  Each
+    key is recorded in the scenario's ``chosen`` list (a value the thesis does not give).
+    """
+    table = raw.get("scenario_parameters")
+    if table is None:
+        return
+    if not isinstance(table, dict):
+        raise HILConfigError("scenario_parameters must be a table of component tables", file=file,
+                             key="scenario_parameters")
+    chosen = scenario["scenario"].setdefault("chosen", [])
+    for comp, values in table.items():
+        if comp not in scenario["components"]:
+            raise HILConfigError(f"no component {comp!r} in the scenario; components: "
+                                 f"{_components_text(scenario)}", file=file, key=f"scenario_parameters.{comp}")
+        if not isinstance(values, dict):
+            raise HILConfigError("must be a table of the component's keys", file=file,
+                                 key=f"scenario_parameters.{comp}")
+        scenario["components"][comp].update(values)
+        for key in values:
+            if f"components.{comp}.{key}" not in chosen:
+                chosen.append(f"components.{comp}.{key}")
+
+
 def parse_hil_config(raw: dict[str, Any], file: str | None = None, base_dir: str | Path = ".",
                      stop_time: float | None = None) -> HILConfig:
     """Validate a parsed HIL document (see :func:`hfcosim.hil.config.load_hil_config`).
@@ -336,6 +363,7 @@ def parse_hil_config(raw: dict[str, Any], file: str | None = None, base_dir: str
     """
     _check_top(raw, file)
     scenario_file, scenario = _parse_scenario(raw, file, Path(base_dir))
+    _apply_scenario_parameters(raw, file, scenario)
     run = _parse_run(raw, file, scenario, stop_time)
     hal_table, system = _parse_hal(raw, file, scenario, scenario_file)
     devices = _parse_devices(raw, file, system)

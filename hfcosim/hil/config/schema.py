@@ -5,7 +5,7 @@ from ...config import Field
 __all__ = ["TOP_KEYS", "HIL_SCHEMA", "FAULTS_SCHEMA"]
 
 #: Top-level keys of a HIL config.
-TOP_KEYS = ("scenario", "extends", "hil", "hal", "devices", "controller", "faults")
+TOP_KEYS = ("scenario", "extends", "hil", "hal", "devices", "controller", "faults", "scenario_parameters")
 
 HIL_SCHEMA = {
     "name": Field(str, None, doc="run name (run folder, metrics); default 'hil_<scenario name>'"),

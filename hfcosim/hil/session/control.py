@@ -39,7 +39,9 @@ class ControlSession(Session):
         super().__init__(cfg, mode, outdir)
         self.bus = open_session_bus(cfg)
         try:
-            clock = self.clock if mode == "lockstep" else None
+            # lockstep: simulation time; real time: one monotonic clock for sent and received
+            # frames, so that the log's timestamps never run backwards
+            clock = self.clock if mode == "lockstep" else time.perf_counter
             self.host = HostSide(cfg, self.bus, outdir / cfg.run["log"], clock=clock,
                                  defer_log=(mode == "realtime"))
         except BaseException:

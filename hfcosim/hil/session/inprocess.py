@@ -97,7 +97,9 @@ class InProcessSession(Session):
         self.device = None
         try:
             self.device_bus = open_session_bus(cfg, in_process_peer=True, channel_suffix=suffix)
-            clock = self.clock if mode == "lockstep" else None
+            # lockstep: simulation time; real time: one monotonic clock for sent and received
+            # frames, so that the log's timestamps never run backwards
+            clock = self.clock if mode == "lockstep" else time.perf_counter
             self.host = HostSide(cfg, self.host_bus, outdir / cfg.run["log"], clock=clock,
                                  defer_log=(mode == "realtime"))
         except BaseException:
