@@ -146,8 +146,10 @@ def test_metrics_and_every_frame_in_the_can_log(classic):
     out, outcome = classic
     m = json.loads((out / "metrics.json").read_text())
     for key in ("frames_sent", "frames_received", "bus_load_percent", "latency_p50_us", "latency_p99_us",
-                "latency_max_us", "deadline_misses", "faults_injected", "faults_detected"):
+                "latency_max_us", "faults_injected", "faults_detected"):
         assert key in m, key
+    # a lockstep cycle has no release time: no deadline figures
+    assert not {"deadline_misses", "deadline_us", "late_releases"} & set(m)
     frames = list(can.ASCReader(str(out / "can.asc")))
     sent = sum(not f.is_rx for f in frames)
     received = sum(f.is_rx for f in frames)
@@ -165,7 +167,6 @@ def test_metrics_and_every_frame_in_the_can_log(classic):
     lat = np.loadtxt(out / "hil_cycles.csv", delimiter=",", skiprows=1, usecols=2)
     assert np.all(np.isfinite(lat)) and len(lat) == n
     assert m["latency_max_us"] == pytest.approx(lat.max(), rel=1e-6)
-    assert m["deadline_misses"] == int(np.count_nonzero(lat > 1000.0))
     config = (out / "config.toml").read_text()
     assert 'mode = "lockstep"' in config and "case4_pric_errors.toml" in config
     assert (out / "scenario.toml").exists()

@@ -88,6 +88,8 @@ def test_realtime_run_records_every_cycle(tmp_path):
     # one SYNC per cycle, in order (the pacing itself is tested with a fake clock above and
     # measured in benchmarks/bench_hil.py)
     assert len(syncs) == 401 and np.all(np.diff(syncs) >= 0)
+    # one monotonic clock stamps sent and received frames: the log never runs backwards
+    assert np.all(np.diff([f.timestamp for f in frames]) >= 0)
     assert (tmp_path / "hil_latency.png").stat().st_size > 1000
     assert (tmp_path / "contact_force.png").exists()   # the scenario kind's plots as in the direct run
 

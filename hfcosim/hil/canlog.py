@@ -244,15 +244,20 @@ def run_database(system: Any) -> Any:
     import cantools  # noqa: PLC0415
     from hal.codecs import load_database  # noqa: PLC0415
 
-    messages = list(copy.deepcopy(load_database("canopen").messages))
+    base = load_database("canopen")
+    messages = list(copy.deepcopy(base.messages))
+    specifics = base.dbc
     for dev in system.devices:
         db = load_database(dev.layout.database)
+        if db.dbc is not None and "VFrameFormat" in db.dbc.attribute_definitions:
+            specifics = db.dbc          # the attribute definitions of the FD frames
         for fdef in dev.layout.frames.values():
             msg = copy.deepcopy(db.get_message_by_name(fdef.codec.name))
             msg.frame_id = fdef.can_id(dev.node_id)
             msg.name = f"{dev.name}_{msg.name}"
             messages.append(msg)
-    return cantools.database.can.Database(messages=messages, strict=True)
+    return cantools.database.can.Database(messages=messages, dbc_specifics=copy.deepcopy(specifics),
+                                          strict=True)
 
 
 def write_run_database(system: Any, path: str | Path) -> Path:

@@ -1,0 +1,117 @@
+"""Actuator effort and the HIL claims: figures against hand computation, the quantisation
+bound derived from the frames, the run DBC, and the claims of the PRIC rehearsals."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from hfcosim.hil.config import load_hil_config
+from hfcosim.hil.effort import HIL_CLAIM_BOUNDS, effort_figures, quantisation_bounds, read_columns
+from hfcosim.hil.runner import run_hil
+
+ROOT = Path(__file__).resolve().parents[1]
+CLASSIC = ROOT / "configs" / "hil" / "pric_case4.toml"
+ENCODER = ROOT / "configs" / "hil" / "pric_case4_encoder.toml"
+
+
+def test_effort_figures_by_hand():
+    u = np.array([0.0, 1.0, -1.0, 3.0, 2.0])
+    applied = np.clip(u, -2.0, 2.0)
+    v = np.array([1.0, 1.0, 2.0, 0.5, -1.0])
+    f = effort_figures(u, applied, v, (-2.0, 2.0), 0.01)
+    assert f["peak"] == 3.0
+    assert f["rms"] == pytest.approx(math.sqrt((0 + 1 + 1 + 9 + 4) / 5))
+    assert f["chatter_rms"] == pytest.approx(math.sqrt((1 + 4 + 16 + 1) / 4))
+    assert f["time_at_limit_s"] == pytest.approx(0.02)          # 3.0 beyond, 2.0 at the limit
+    assert f["energy_J"] == pytest.approx(0.01 * (0 + 1 - 2 + 1 - 2))
+    assert effort_figures(u, applied, None, None, 0.01)["energy_J"] is None
+
+
+def test_quantisation_bound_is_half_a_step_of_the_frame_plus_half_a_count():
+    classic = quantisation_bounds(load_hil_config(CLASSIC))
+    assert classic["joint1.position"] == pytest.approx(0.5e-3)   # 16 bit at 1e-3 rad
+    assert classic["joint1.velocity"] == pytest.approx(0.5e-3)
+    assert classic["ft.force_x"] == pytest.approx(0.01)          # 0.02 N
+    enc = quantisation_bounds(load_hil_config(ENCODER))
+    assert enc["joint2.position"] == pytest.approx(0.5e-6 + math.pi / 2**17)
+
+
+@pytest.fixture(scope="module")
+def short_encoder_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("enc_short")
+    outcome = run_hil(ENCODER, mode="lockstep", outdir=out, plots=False, stop_time=1.0,
+                      overrides={"hil": {"compare_direct": False}})
+    assert outcome.status == "complete", outcome.error
+    return out
+
+
+def test_logged_positions_are_whole_counts_within_the_bound(short_encoder_run):
+    """Decode every feedback frame of the log with the run's DBC; compare with the plant."""
+    out = short_encoder_run
+    db = cantools.database.load_file(str(out / "can.dbc"))
+    res = read_columns(out / "results.csv")
+    bound = quantisation_bounds(load_hil_config(ENCODER))["joint1.position"]
+    count = 2 * math.pi / 2**17
+    n = 0
+    for frame in can.ASCReader(str(out / "can.asc")):
+        decoded = db.decode_message(frame.arbitration_id, frame.data)   # every frame decodes
+        msg = db.get_message_by_frame_id(frame.arbitration_id)
+        if msg.name not in ("joint1_MD_FeedbackFD", "joint2_MD_FeedbackFD"):
+            continue
+        k = int(round(frame.timestamp / 1e-3))
+        true = res["arm.q1" if msg.name.startswith("joint1") else "arm.q2"][k]
+        pos = decoded["Position"]
+        assert abs(pos - true) <= bound * (1 + 1e-9), (k, pos, true)
+        assert abs(pos / count - round(pos / count)) * count <= 0.5e-6 + 1e-12   # a count, to the frame
+        n += 1
+    assert n == 2 * 1001
+
+
+def test_run_dbc_has_the_node_ids(short_encoder_run):
+    db = cantools.database.load_file(str(short_encoder_run / "can.dbc"))
+    ids = {m.name: m.frame_id for m in db.messages}
+    assert ids["joint1_MD_CommandFD"] == 0x201 and ids["joint2_MD_FeedbackFD"] == 0x182
+    assert ids["ft_FT_WrenchFD"] == 0x190 and ids["SYNC"] == 0x080
+
+
+@pytest.fixture(scope="module")
+def classic_claims(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pric_effort")
+    return json.loads(json.dumps(run_hil(CLASSIC, mode="lockstep", outdir=out, plots=False).metrics))
+
+
+def test_classic_rehearsal_is_failed_with_its_figures(classic_claims):
+    """1e-3 rad positions straight into the observer: the torque chatters at the clamp."""
+    m = classic_claims
+    assert m["claim_hil_peak_effort"] is False and m["claim_hil_chatter"] is False
+    assert m["hil_claim_figures"]["peak_effort"]["figure"] > 10 * HIL_CLAIM_BOUNDS["peak_ratio"]
+    assert m["hil_effort"]["joint1"]["time_at_limit_s"] > 0          # the driver clamps at 20 N m
+    assert m["hil_effort"]["joint1"]["peak"] > 20.0
+    assert m["claim_hil_passive"] is True and m["hil_claims_hold"] is False
+    # the direct run's own figures: no chatter there
+    assert m["direct_effort"]["joint1"]["chatter_rms"] < 0.01
+
+
+@pytest.fixture(scope="module")
+def encoder_claims(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pric_encoder")
+    outcome = run_hil(ENCODER, mode="lockstep", outdir=out, plots=False)
+    return outcome.metrics, json.loads((out / "direct" / "metrics.json").read_text())
+
+
+def test_encoder_and_filter_rehearsal(encoder_claims):
+    """2**17 counts and the 20 Hz filter: chatter and positions within the targets."""
+    m, direct = encoder_claims
+    assert m["claim_hil_chatter"] is True
+    assert m["claim_hil_position_joint"] is True and m["claim_hil_position_cartesian"] is True
+    assert m["claim_hil_passive"] is True
+    # the thesis claims of the case, in the HIL run and in the direct run with the filter on
+    assert m["claims_hold"] is True and direct["claims_hold"] is True
+    assert direct["measurement_filter_hz"] == 20.0
