@@ -22,4 +22,9 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet ".${extras}"
 .venv/bin/hfcosim fmus build >/dev/null
+if [ "${1:-}" = "--test" ]; then
+    # the SocketCAN tests boot a small VM (tests/test_socketcan_vm.py); without it they skip
+    bash scripts/vm/build.sh --install >/dev/null 2>&1 \
+        || echo "setup: the VM for the SocketCAN tests could not be built; those tests will skip" >&2
+fi
 echo "setup: hfcosim installed in .venv ($(.venv/bin/python --version))" >&2
