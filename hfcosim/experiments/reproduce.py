@@ -193,6 +193,21 @@ def _faults_detected(scenario):
     return check
 
 
+def _hil_effort_claims(scenario):
+    """The HIL claims of a rehearsal against its direct run (``hfcosim.hil.effort``)."""
+    def check(m):
+        s = m[scenario]
+        figures = s.get("hil_claim_figures") or {}
+        parts = []
+        for key, fig in figures.items():
+            value = fig.get("figure")
+            shown = f"{value:.3g}" if isinstance(value, float) else str(value)
+            state = "holds" if s.get(f"claim_hil_{key}") else "FAILED"
+            parts.append(f"{key} {shown} {fig.get('unit', '')} (bound {fig.get('bound')}) {state}")
+        return "; ".join(parts) or "no HIL claim figures", bool(s.get("hil_claims_hold"))
+    return check
+
+
 CLAIMS = [
     Claim("Foundation", "Impedance control with an exact model: the contact force settles to "
           "the impedance and wall stiffness in series (within 1 %)", "eqs. 2.4.1-2.4.2",
@@ -294,6 +309,11 @@ CLAIMS = [
           "energy never exceeds its initial value", "5.4, Fig. 5.13", ("ch5/gamma1_wall",),
           _all(_violation("ch5/gamma1_wall", positive=False), _passive("ch5/gamma1_wall")),
           "ch5/gamma1_wall/energy.png"),
+    # -- HIL claims against the direct run: peak command within 1.2x, chatter <= 0.05 per
+    #    cycle, positions within 5 mrad / 5 mm, passive (hfcosim.hil.effort) --------------
+    *[Claim("HIL", f"{name}: actuator effort and positions of the rehearsal against the direct run",
+            "rehearsal", (f"hil/{name}",), _hil_effort_claims(f"hil/{name}"), f"hil/{name}/hil_latency.png")
+      for name in ("pric_case4", "pric_case4_encoder", "pric_case4_faults", "cable_gamma1_fd")],
 ]
 
 
