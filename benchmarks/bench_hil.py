@@ -38,11 +38,17 @@ CONFIG = ROOT / "configs" / "hil" / "pric_case4.toml"
 DIRECT = ROOT / "configs" / "ch4" / "case4_pric_errors.toml"
 
 
-def _run(mode, stop_time, overrides=None):
+ENCODER = ROOT / "configs" / "hil" / "pric_case4_encoder.toml"
+#: The device profiles measured: classic frames, CAN FD frames, CAN FD with 2**17-count encoders.
+PROFILES = {"classic": (CONFIG, None), "fd": (CONFIG, {"hal": {"bus": {"fd": True}}}), "fd_encoder": (ENCODER, None)}
+
+
+def _run(mode, stop_time, overrides=None, config=CONFIG):
     from hfcosim.hil import run_hil
+    overrides = {**(overrides or {}), "hil": {**(overrides or {}).get("hil", {}), "compare_direct": False}}
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        outcome = run_hil(CONFIG, mode=mode, outdir=tmp, plots=False, stop_time=stop_time,
+        outcome = run_hil(config, mode=mode, outdir=tmp, plots=False, stop_time=stop_time,
                           overrides=overrides)
     if outcome.status != "complete":
         raise SystemExit(f"HIL run failed: {outcome.error}")
@@ -64,7 +70,12 @@ def lockstep(repeats, stop_time):
     rates = [m["hil_cycles_per_s"] for m in runs]
     virtual = _run("lockstep", stop_time, {"hil": {"virtual_bus": "python-can"}})
     fd = _run("lockstep", stop_time, {"hal": {"bus": {"fd": True}}})
-    return {"cycles": runs[0]["hil_cycles"], "rates": rates, "median": statistics.median(rates),
+    profiles = {}
+    for name, (config, overrides) in PROFILES.items():
+        m = _run("lockstep", stop_time, overrides, config)
+        profiles[name] = {"cycles_per_s": m["hil_cycles_per_s"], "bus_load_percent": m["bus_load_percent"],
+                          "bus_load_measured_percent": m["bus_load_measured_percent"]}
+    return {"profiles": profiles, "cycles": runs[0]["hil_cycles"], "rates": rates, "median": statistics.median(rates),
             "best": max(rates), "python_can_virtual": virtual["hil_cycles_per_s"],
             "fd": fd["hil_cycles_per_s"], "latency_p50_us": statistics.median(m["latency_p50_us"] for m in runs),
             "latency_p99_us": statistics.median(m["latency_p99_us"] for m in runs),
@@ -176,6 +187,9 @@ def main(argv=None):
           f"runs {', '.join(f'{r:.0f}' for r in ls['rates'])})  target >= 5000")
     print(f"  lockstep, python-can virtual:  {ls['python_can_virtual']:8.0f} cycles/s")
     print(f"  lockstep, CAN FD layouts:      {ls['fd']:8.0f} cycles/s")
+    for name, p in ls["profiles"].items():
+        print(f"  profile {name:<11} lockstep {p['cycles_per_s']:8.0f} cycles/s, bus load "
+              f"{p['bus_load_percent']:.1f} % worst case, {p['bus_load_measured_percent']:.1f} % measured")
     print(f"  lockstep latency p50 / p99:    {ls['latency_p50_us']:8.0f} / {ls['latency_p99_us']:.0f} us")
     if rt is not None:
         print(f"  real time 1 kHz, {args.realtime_seconds:g} s{sched}: latency p50 {rt['latency_p50_us']:.0f} us, "

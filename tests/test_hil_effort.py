@@ -115,3 +115,38 @@ def test_encoder_and_filter_rehearsal(encoder_claims):
     # the thesis claims of the case, in the HIL run and in the direct run with the filter on
     assert m["claims_hold"] is True and direct["claims_hold"] is True
     assert direct["measurement_filter_hz"] == 20.0
+
+
+def test_measurement_delay_shows_the_previous_cycle():
+    """``[hil] measurement_delay_cycles``: hil_in outputs the state of n cycles before."""
+    from types import SimpleNamespace
+
+    from hfcosim.hil.bridges import HostReadBridge
+
+    class Session:
+        role = "hil"
+        k = 0
+
+        def __init__(self, delay):
+            dev = SimpleNamespace(name="j", type="motor_driver")
+            self.cfg = SimpleNamespace(file=None, run={"measurement_delay_cycles": delay},
+                                       system=SimpleNamespace(devices=[dev]))
+
+        def read_cycle(self, t):
+            self.k += 1
+            if self.k == 3:          # a cycle without a new state: the last one holds
+                return None
+            return SimpleNamespace(devices={"j": SimpleNamespace(position=float(self.k), velocity=0.0)})
+
+    seen = {}
+    for delay in (0, 1, 2):
+        bridge = HostReadBridge("hil_in", Session(delay), reads=[("j", "position")])
+        bridge.y = np.zeros(2)
+        out = []
+        for k in range(6):
+            bridge.output(k * 1e-3)
+            out.append(float(bridge.y[1]))
+        seen[delay] = out
+    assert seen[0] == [1, 2, 2, 4, 5, 6]
+    assert seen[1] == [1, 1, 2, 2, 4, 5]
+    assert seen[2] == [1, 1, 1, 2, 2, 4]

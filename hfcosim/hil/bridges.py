@@ -31,6 +31,8 @@ and hfcosim (cosim.component, config, hil.errors, hil.session.registry).
 
 from __future__ import annotations
 
+import collections
+
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -99,6 +101,11 @@ class HostReadBridge(_Bridge):
         pairs = zip(self.reads, getters, strict=True)
         self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(pairs)]
         self._errors = hal_errors(session.cfg.file)
+        # [hil] measurement_delay_cycles: the controller sees the states of n cycles before
+        # (the first state held until then), a rehearsal of a slower measurement path
+        self._delay = int(session.cfg.run.get("measurement_delay_cycles") or 0)
+        self._current = [0.0] * len(self.reads)
+        self._history: collections.deque = collections.deque(maxlen=self._delay + 1)
 
     def setup(self, t0: float, h: float) -> None:
         with self._errors:
@@ -112,6 +119,15 @@ class HostReadBridge(_Bridge):
             state = self.session.read_cycle(t)
         y = self.y
         y[0] = self.session.k
+        if self._delay:
+            current = self._current
+            if state is not None:
+                devices = state.devices
+                for j, name, get in self._plan:
+                    current[j - 1] = get(devices[name])
+            self._history.append(list(current))
+            y[1:] = self._history[0]
+            return
         if state is None:
             return
         devices = state.devices

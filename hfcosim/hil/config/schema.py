@@ -42,6 +42,9 @@ HIL_SCHEMA = {
     "compare_direct": Field(bool, True, doc="hfcosim hil: also run the direct co-simulation of the "
                             "scenario (run folder direct/) and report the effort ratios HIL/direct "
                             "and the HIL claims"),
+    "measurement_delay_cycles": Field(int, 0, ge=0, le=100, doc="the controller reads the device "
+                                      "states of this many cycles before (the first state held "
+                                      "until then); 0: the cycle's own"),
     "replace": Field("strings", [], doc="components of the direct scenario that model a device (a "
                      "simulated sensor); they are left out and their consumers read the device"),
     "direct_signals": Field("strings", [], doc="plant outputs 'component.port' the controller side "
