@@ -246,16 +246,16 @@ def run_database(system: Any) -> Any:
 
     base = load_database("canopen")
     messages = list(copy.deepcopy(base.messages))
-    specifics = base.dbc
+    fd = False
     for dev in system.devices:
-        db = load_database(dev.layout.database)
-        if db.dbc is not None and "VFrameFormat" in db.dbc.attribute_definitions:
-            specifics = db.dbc          # the attribute definitions of the FD frames
         for fdef in dev.layout.frames.values():
-            msg = copy.deepcopy(db.get_message_by_name(fdef.codec.name))
+            msg = copy.deepcopy(fdef.codec.message)      # the cantools message of the frame
             msg.frame_id = fdef.can_id(dev.node_id)
             msg.name = f"{dev.name}_{msg.name}"
+            fd = fd or bool(msg.is_fd)
             messages.append(msg)
+    # the FD frames need the attribute definitions of an FD database (VFrameFormat)
+    specifics = load_database("motor_driver_fd").dbc if fd else base.dbc
     return cantools.database.can.Database(messages=messages, dbc_specifics=copy.deepcopy(specifics),
                                           strict=True)
 
