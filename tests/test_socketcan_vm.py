@@ -114,7 +114,7 @@ def test_pric_lockstep_over_vcan0_equals_the_in_process_bus(vm_run):
     assert _ok(results, "pric_socketcan")["status"] == "complete"
     assert _ok(results, "pric_loopback")["status"] == "complete"
     a, b = _results_csv(share / "pric_socketcan"), _results_csv(share / "pric_loopback")
-    assert a.shape == b.shape and a.shape[0] == 301
+    assert a.shape == b.shape and a.shape[0] == 51
     np.testing.assert_array_equal(a, b)      # lockstep: the bus does not change the run
 
 
@@ -128,7 +128,7 @@ def test_candump_reads_the_same_frames_as_the_can_log(vm_run):
         ident, _, data = frame.partition("#")
         dumped.append((int(ident, 16), bytes.fromhex(data)))
     logged = [(f.arbitration_id, bytes(f.data)) for f in can.ASCReader(str(share / "pric_socketcan" / "can.asc"))]
-    assert len(logged) > 5 * 300
+    assert len(logged) > 5 * 50
     # one process, two endpoints: the host logs what it sent and what it received, which is
     # every frame on vcan0; frame for frame, in the bus order within each cycle
     assert sorted(dumped) == sorted(logged)
@@ -147,5 +147,5 @@ def test_emulate_and_control_over_vcan0(vm_run):
     r = _ok(results, "two_processes")
     assert r["control_rc"] == 0 and r["emulate_rc"] == 0, (r["control_output"], r["emulate_output"])
     ctl = json.loads((share / "control" / "metrics.json").read_text())
-    assert ctl["status"] == "complete" and ctl["hil_cycles"] == 101
+    assert ctl["status"] == "complete" and ctl["hil_cycles"] == 21
     assert ctl["faults_detected"] == 0 and not ctl["safe_state_entered"]

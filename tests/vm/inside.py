@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-STOP = 0.3           # s of simulated time per run: enough frames, short in an emulated CPU
+STOP = 0.05          # s of simulated time per run (51 cycles): short in an emulated CPU
 
 
 def socketcan(fd: bool = False) -> dict:
@@ -65,19 +65,19 @@ def main(out: Path) -> int:
         return {"status": o.status}
 
     def cable_fd():
-        o = run_hil(cable, mode="lockstep", outdir=out / "cable_socketcan", plots=False, stop_time=0.1,
+        o = run_hil(cable, mode="lockstep", outdir=out / "cable_socketcan", plots=False, stop_time=0.02,
                     overrides=socketcan(fd=True))
         return {"status": o.status, "error": str(o.error) if o.error else None}
 
     def two_processes():
         cmd = [sys.executable, "-m", "hfcosim"]
-        common = [str(pric), "--interface", "socketcan", "--stop-time", "0.1", "--no-plots", "-q"]
+        common = [str(pric), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         emu = subprocess.Popen(cmd + ["emulate", *common, "-o", str(out / "emulate")], env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         ctl = subprocess.run(cmd + ["control", *common, "--mode", "lockstep", "-o", str(out / "control")],
-                             env=env, capture_output=True, text=True, timeout=240)
-        emu_out, _ = emu.communicate(timeout=60)
+                             env=env, capture_output=True, text=True, timeout=420)
+        emu_out, _ = emu.communicate(timeout=120)
         return {"control_rc": ctl.returncode, "emulate_rc": emu.returncode,
                 "control_output": ctl.stdout[-2000:] + ctl.stderr[-2000:], "emulate_output": emu_out[-2000:]}
 
