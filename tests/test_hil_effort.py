@@ -150,3 +150,32 @@ def test_measurement_delay_shows_the_previous_cycle():
     assert seen[0] == [1, 2, 2, 4, 5, 6]
     assert seen[1] == [1, 1, 2, 2, 4, 5]
     assert seen[2] == [1, 1, 1, 2, 2, 4]
+
+
+def test_measurement_filter_against_python_control():
+    """The run-time filter is the designed transfer function; it cuts the observer's noise gain."""
+    import control as ct
+
+    from hfcosim.control.observer import MeasurementFilter
+    from hfcosim.design.bode import ObserverDesign
+    from hfcosim.design.observer import measurement_filter, measurement_filter_tf
+
+    h, fc = 1e-3, 20.0
+    filt = MeasurementFilter(*measurement_filter(fc, h))
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=400)
+    y = []
+    for v in u:
+        y.append(filt.output(float(v)))
+        filt.advance()
+    ref = ct.forced_response(ct.sample_system(measurement_filter_tf(fc), h, method="tustin"), U=u).outputs
+    np.testing.assert_allclose(y, np.ravel(ref), rtol=1e-9, atol=1e-12)
+    filt.reset(2.5)
+    assert filt.output(2.5) == pytest.approx(2.5)          # at rest at a constant input
+    # the thesis' observer (case 4): one count of position error at the Nyquist frequency
+    d = ObserverDesign("x", 1.0, 2.0, 1.0, 1e-4, 0.02, h, cutoff_hz=fc).margins()
+    assert d["noise_gain_nyquist_N_per_m"] > 5e3                    # ~ Md / T = 1e4 N/m
+    assert d["noise_gain_nyquist_N_per_m_filtered"] < d["noise_gain_nyquist_N_per_m"] / 100
+    assert d["phase_margin_deg_discrete_filtered"] > 30.0           # the observer loop keeps a margin
+    with pytest.raises(ValueError, match="Nyquist"):
+        measurement_filter(600.0, h)
