@@ -176,6 +176,7 @@ def test_measurement_filter_against_python_control():
     d = ObserverDesign("x", 1.0, 2.0, 1.0, 1e-4, 0.02, h, cutoff_hz=fc).margins()
     assert d["noise_gain_nyquist_N_per_m"] > 5e3                    # ~ Md / T = 1e4 N/m
     assert d["noise_gain_nyquist_N_per_m_filtered"] < d["noise_gain_nyquist_N_per_m"] / 100
+    assert d["noise_gain_quarter_rate_N_per_m_filtered"] < d["noise_gain_quarter_rate_N_per_m"] / 100
     assert d["phase_margin_deg_discrete_filtered"] > 30.0           # the observer loop keeps a margin
     with pytest.raises(ValueError, match="Nyquist"):
         measurement_filter(600.0, h)

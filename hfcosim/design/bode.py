@@ -95,12 +95,17 @@ class ObserverDesign:
                                  ("admittance", self.Y, self.Y_d)):
             out[f"bandwidth_rad_s_{name}_continuous"] = float(ct.bandwidth(cont))
             out[f"bandwidth_rad_s_{name}_discrete"] = _bandwidth_from_response(disc, w)
-        nyq = [0.999 * math.pi / self.h]
+        # gain from a position measurement error to f_c near the Nyquist frequency (a Tustin
+        # filter has its zeros at Nyquist itself) and at a quarter of the sampling frequency
+        nyq, quarter = [0.999 * math.pi / self.h], [0.5 * math.pi / self.h]
         out["noise_gain_nyquist_N_per_m"] = float(abs(ct.frequency_response(self.N_d, nyq).complex[0]))
+        out["noise_gain_quarter_rate_N_per_m"] = float(abs(ct.frequency_response(self.N_d, quarter).complex[0]))
         out["measurement_filter_hz"] = self.cutoff_hz
         if self.cutoff_hz is not None:
             out["noise_gain_nyquist_N_per_m_filtered"] = float(abs(ct.frequency_response(self.NF_d,
                                                                                          nyq).complex[0]))
+            out["noise_gain_quarter_rate_N_per_m_filtered"] = float(
+                abs(ct.frequency_response(self.NF_d, quarter).complex[0]))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 gm, pm, _, _, wcp, _ = ct.stability_margins(self.LF_d)
