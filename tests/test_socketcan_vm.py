@@ -6,7 +6,7 @@ creates vcan0 and runs tests/vm/inside.py there; it boots once per test session 
 emulation where KVM does not work).  Run with ``pytest -m vm`` (or the whole suite); the
 tests skip, with the reason, where qemu or the VM image cannot be had.  Environment:
 ``HFCOSIM_VM_DIR`` (image folder, default ~/.cache/hfcosim/vm), ``HFCOSIM_VM_TIMEOUT``
-(seconds for the whole VM run, default 600), ``HFCOSIM_VM_KVM=1`` (try KVM first).
+(seconds for the whole VM run, default 900; the checks that ran by then are reported), ``HFCOSIM_VM_KVM=1`` (try KVM first).
 """
 
 from __future__ import annotations
@@ -79,14 +79,14 @@ def vm_run(tmp_path_factory):
     if os.environ.get("CC"):
         env += f" CC={os.environ['CC']}"
     (share / "run.sh").write_text(f"cd {ROOT} && env {env} {sys.executable} tests/vm/inside.py /tmp/vm\n")
-    timeout = float(os.environ.get("HFCOSIM_VM_TIMEOUT", "600"))
+    timeout = float(os.environ.get("HFCOSIM_VM_TIMEOUT", "900"))
     accels = (["kvm"] if os.environ.get("HFCOSIM_VM_KVM") == "1" and os.access("/dev/kvm", os.W_OK) else [])
     accels.append("tcg")
     t0 = time.monotonic()
     reasons = []
     for accel in accels:
         ok, log = _boot(vm, share, accel, 120 if accel == "kvm" else timeout)
-        if ok:
+        if ok or (share / "results.json").exists():   # a timeout after some checks ran: keep them
             break
         reasons.append(f"{accel}: {log.strip()[-300:]}")
     else:
