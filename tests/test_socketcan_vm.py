@@ -6,7 +6,8 @@ creates vcan0 and runs tests/vm/inside.py there; it boots once per test session 
 emulation where KVM does not work).  Run with ``pytest -m vm`` (or the whole suite); the
 tests skip, with the reason, where qemu or the VM image cannot be had.  Environment:
 ``HFCOSIM_VM_DIR`` (image folder, default ~/.cache/hfcosim/vm), ``HFCOSIM_VM_TIMEOUT``
-(seconds for the whole VM run, default 900; the checks that ran by then are reported), ``HFCOSIM_VM_KVM=1`` (try KVM first).
+(seconds for the whole VM run, default 900; the checks that ran by then are reported),
+``HFCOSIM_VM_KVM=1`` (try KVM first).
 """
 
 from __future__ import annotations
