@@ -70,8 +70,11 @@ def main(out: Path) -> int:
         return {"status": o.status, "error": str(o.error) if o.error else None}
 
     def two_processes():
+        # an emulated CPU imports for minutes: each side waits that long for the other
+        slow = out / "pric_two_processes.toml"
+        slow.write_text(f'extends = "{pric}"\n[hil]\nstartup_timeout_s = 600.0\nsync_timeout_s = 600.0\n')
         cmd = [sys.executable, "-m", "hfcosim"]
-        common = [str(pric), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
+        common = [str(slow), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         emu = subprocess.Popen(cmd + ["emulate", *common, "-o", str(out / "emulate")], env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
