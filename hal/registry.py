@@ -11,7 +11,9 @@ types up here and never test classes.
 
 The built-in types (``ft_sensor``, ``motor_driver``) are registered by :mod:`hal.devices`;
 a new type joins with one :func:`register_device_type` call (docs/hal.md, "Adding a
-device").  Imports nothing of hal but its errors and schema (bottom layer); a class may be
+device"), or, from an installed package, through the ``hal.devices`` entry point group
+(``name = "module:ENTRY"``, where ``ENTRY`` is a :class:`DeviceType` or a callable returning
+one), read on the first look-up of a name that is not registered.  Imports nothing of hal but its errors and schema (bottom layer); a class may be
 given as ``"module:Class"`` and is imported on first use (a driver package need not import
 its emulator).
 """
@@ -19,14 +21,15 @@ its emulator).
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 from .errors import HalConfigError
 from .schema import Field
 
-__all__ = ["DeviceType", "DEVICE_TYPES", "register_device_type", "unregister_device_type", "device_type",
-           "device_type_names"]
+__all__ = ["DeviceType", "DEVICE_TYPES", "ENTRY_POINT_GROUP", "register_device_type", "unregister_device_type",
+           "device_type", "device_type_names", "load_entry_points"]
 
 
 def _resolve(ref: Any) -> Any:
@@ -131,8 +134,46 @@ def unregister_device_type(name: str) -> None:
     DEVICE_TYPES.pop(name, None)
 
 
+#: Entry point group through which installed packages add device types.
+ENTRY_POINT_GROUP = "hal.devices"
+_entry_points_read = False
+
+
+def load_entry_points() -> None:
+    """Register the device types that installed packages declare (once per process).
+
+    Raises
+    ------
+    HalConfigError
+        An entry point that cannot be loaded or is neither a :class:`DeviceType` nor a
+        callable returning one (the message names the entry point and its package).
+    """
+    global _entry_points_read
+    if _entry_points_read:
+        return
+    _entry_points_read = True
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in DEVICE_TYPES:
+            continue        # a built-in or an explicit registration wins
+        dist = getattr(ep, "dist", None)
+        origin = f"entry point {ep.name!r} = {ep.value!r}" + (f" of {dist.name}" if dist is not None else "")
+        try:
+            entry = ep.load()
+            if not isinstance(entry, DeviceType) and callable(entry):
+                entry = entry()
+        except Exception as exc:
+            raise HalConfigError(f"cannot load device type from {origin}: {type(exc).__name__}: {exc}") from exc
+        if not isinstance(entry, DeviceType):
+            raise HalConfigError(f"{origin} is not a hal.registry.DeviceType",
+                                 allowed="a DeviceType or a callable returning one")
+        if entry.name != ep.name:
+            raise HalConfigError(f"{origin} names its type {entry.name!r}", allowed=f"the name {ep.name!r}")
+        DEVICE_TYPES[entry.name] = entry
+
+
 def device_type_names() -> tuple[str, ...]:
-    """Names of the registered device types."""
+    """Names of the registered device types (installed packages' entry points included)."""
+    load_entry_points()
     return tuple(DEVICE_TYPES)
 
 
@@ -145,6 +186,9 @@ def device_type(name: Any, *, key: str | None = None, device: str | None = None)
         Unknown type (the message lists the registered ones).
     """
     entry = DEVICE_TYPES.get(name) if isinstance(name, str) else None
+    if entry is None and isinstance(name, str):
+        load_entry_points()
+        entry = DEVICE_TYPES.get(name)
     if entry is None:
         raise HalConfigError(f"unknown device type {name!r}", key=key, device=device,
                              allowed=", ".join(DEVICE_TYPES))

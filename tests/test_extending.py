@@ -248,3 +248,43 @@ def test_a_scenario_built_in_code_equals_its_toml(fmu_paths):
     loaded = hfcosim.load(ROOT / "configs" / "impedance_wall.toml").run(stop_time=1.0)
     assert built.names == loaded.names
     np.testing.assert_array_equal(built.data, loaded.data)
+
+
+def test_a_user_can_device_from_an_entry_point_runs_in_a_lockstep_hil(site, tmp_path):
+    """The toy temperature sensor of tests/test_hal_registry.py, published by package
+    ``labdev`` through the ``hal.devices`` entry point, samples the plant over CAN."""
+    import can
+
+    (site / "labdev").mkdir()
+    (site / "labdev" / "__init__.py").write_text(
+        "from test_hal_registry import TEMP_SENSOR  # the toy device: DBC, codec, driver, emulator\n")
+    dist = site / "labdev-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: labdev\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[hal.devices]\ntemp_sensor = labdev:TEMP_SENSOR\n")
+    hil = tmp_path / "with_temp.toml"
+    hil.write_text(textwrap.dedent(f"""\
+        extends = "{ROOT / 'configs' / 'hil' / 'impedance_wall.toml'}"
+
+        [hil]
+        name = "with_temp"
+
+        [hal.devices.temp]
+        type = "temp_sensor"
+        node_id = 5
+
+        [devices.temp]
+        temperature = "arm.x"
+        """))
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT / "tests"), str(ROOT)])}
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "hfcosim", "hil", str(hil), "--mode", "lockstep", "-o", str(out),
+                          "--stop-time", "0.05", "--no-plots", "-q"], capture_output=True, text=True, env=env,
+                         cwd=ROOT, timeout=300)
+    assert res.returncode == 0, res.stderr
+    from test_hal_registry import _CODEC
+    sampled = [_CODEC.decode(bytes(m.data))[0] for m in can.ASCReader(str(out / "can.asc"))
+               if m.arbitration_id == 0x385]
+    x = hfcosim.read_run(out)["arm.x"]
+    assert len(sampled) == len(x) == 51
+    assert sampled == pytest.approx(list(x), abs=0.0051)     # quantised to 0.01 by its DBC
