@@ -13,9 +13,11 @@ The built-in types (``ft_sensor``, ``motor_driver``) are registered by :mod:`hal
 a new type joins with one :func:`register_device_type` call (docs/hal.md, "Adding a
 device"), or, from an installed package, through the ``hal.devices`` entry point group
 (``name = "module:ENTRY"``, where ``ENTRY`` is a :class:`DeviceType` or a callable returning
-one), read on the first look-up of a name that is not registered.  Imports nothing of hal but its errors and schema (bottom layer); a class may be
-given as ``"module:Class"`` and is imported on first use (a driver package need not import
-its emulator).
+one), read on the first look-up of a name that is not registered.
+
+Imports nothing of hal but its errors and schema (bottom layer); a class may be given as
+``"module:Class"`` and is imported on first use (a driver package need not import its
+emulator).
 """
 
 from __future__ import annotations
