@@ -98,8 +98,10 @@ def optimiser(force, moment, radius):
         return -2.0 * np.cross(fh, np.cross(fh, x) + mh)
 
     cons = [
-        {"type": "eq", "fun": lambda x: x[0] ** 2 + x[1] ** 2 - 1.0, "jac": lambda x: np.array([2 * x[0], 2 * x[1], 0.0])},
-        {"type": "ineq", "fun": lambda x: -(x[0] * gh[0] + x[1] * gh[1]), "jac": lambda x: np.array([-gh[0], -gh[1], 0.0])},
+        {"type": "eq", "fun": lambda x: x[0] ** 2 + x[1] ** 2 - 1.0,
+         "jac": lambda x: np.array([2 * x[0], 2 * x[1], 0.0])},
+        {"type": "ineq", "fun": lambda x: -(x[0] * gh[0] + x[1] * gh[1]),
+         "jac": lambda x: np.array([-gh[0], -gh[1], 0.0])},
     ]
     res = minimize(fun, x0, jac=jac, constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 500})
     return res.x * radius

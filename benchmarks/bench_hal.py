@@ -64,7 +64,12 @@ def lockstep_rate(fd: bool, cycles: int, repeats: int) -> dict:
         commands = {"joint1": 1.0, "joint2": -1.0}
         try:
             for k in range(50):  # warm-up
-                hw.sync(); emus.poll(); hw.read(); hw.write(commands); emus.poll(); emus.advance((k + 1) * H)
+                hw.sync()
+                emus.poll()
+                hw.read()
+                hw.write(commands)
+                emus.poll()
+                emus.advance((k + 1) * H)
             start = time.perf_counter()
             for k in range(50, 50 + cycles):
                 hw.sync()
@@ -157,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['message']:<14} {r['bytes']:>5} {r['hal_encode_us']:>8.2f} {r['hal_decode_us']:>8.2f} "
               f"{r['hal_pack_us']:>6.2f} {r['hal_unpack_us']:>7.2f} {r['cantools_encode_us']:>13.2f} "
               f"{r['cantools_decode_us']:>13.2f} "
-              f"{r['cantools_encode_us'] / r['hal_pack_us']:>8.1f}x/{r['cantools_decode_us'] / r['hal_unpack_us']:.1f}x")
+              f"{r['cantools_encode_us'] / r['hal_pack_us']:>8.1f}x/"
+              f"{r['cantools_decode_us'] / r['hal_unpack_us']:.1f}x")
     print("\nworst-case bus load, 6 joint drivers + F/T sensor + SYNC at 1 kHz, 1 Mbit/s (FD data 5 Mbit/s)")
     for layout, v in result["bus_load_6_drivers_ft_sync_1kHz"].items():
         verdict = "does not fit" if not v["fits"] else ("fits, above 70 %" if v["warning"] else "fits")

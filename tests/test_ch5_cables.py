@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 from fmpy import extract, instantiate_fmu, read_model_description
 from scipy.optimize import linprog
 
@@ -129,7 +130,7 @@ def test_fmu_rejects_bad_routing_bodies(cable_fmu):
     fmu.setupExperiment(startTime=0.0)
     fmu.setReal([refs["cable3_from_body"]], [2.0])  # 2 -> 2: a cable on one body
     fmu.enterInitializationMode()
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         fmu.exitInitializationMode()
     assert any("cable3_from_body" in m for m in messages)
     fmu.freeInstance()

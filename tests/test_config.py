@@ -62,7 +62,9 @@ CASES = [
     ({"scenario__name": DELETE}, "scenario.name", "missing required key"),
     ({"components__ctrl__type": "pid"}, "components.ctrl.type", "unknown component type"),
     ({"components__ctrl__Dd": DELETE}, "components.ctrl.Dd", "missing required key"),
-    ({"components__ctrl__Kd": [100.0, -1.0]}, "components.ctrl.Kd", "out of range; allowed: an array of numbers of length 2 > 0.0 (target stiffness Kd, N/m; diagonal, positive definite)"),
+    ({"components__ctrl__Kd": [100.0, -1.0]}, "components.ctrl.Kd",
+     "out of range; allowed: an array of numbers of length 2 > 0.0 (target stiffness Kd, N/m; diagonal, "
+     "positive definite)"),
     ({"components__ctrl__Kd": [100.0]}, "components.ctrl.Kd", "has 1 elements"),
     ({"components__ctrl__mass_scale": 0.0}, "components.ctrl.mass_scale", "out of range"),
     ({"components__ctrl__gain": 3}, "components.ctrl.gain", "unknown key"),

@@ -56,7 +56,8 @@ def test_lifecycle_order_is_enforced():
             call()
     hw.configure()
     assert hw.lifecycle_state == "inactive"
-    with pytest.raises(HalStateError, match="cannot read\\(\\) in lifecycle state 'inactive' \\(call activate\\(\\) first\\); allowed: from active"):
+    with pytest.raises(HalStateError, match="cannot read\\(\\) in lifecycle state 'inactive' "
+                                            "\\(call activate\\(\\) first\\); allowed: from active"):
         hw.read()
     with pytest.raises(HalStateError):
         hw.write({"joint": 1.0})
@@ -258,7 +259,8 @@ def test_logging_hook_sees_every_frame(tmp_path):
     # per cycle: FT_Force, FT_Moment and two feedback frames
     assert len(received) == 5 * 4
     assert {m.arbitration_id for m in received} == {0x190, 0x290, 0x181, 0x182}
-    assert [m.timestamp for m in rec.messages if m.arbitration_id == 0x080] == pytest.approx([0, 1e-3, 2e-3, 3e-3, 4e-3])
+    syncs = [m.timestamp for m in rec.messages if m.arbitration_id == 0x080]
+    assert syncs == pytest.approx([0, 1e-3, 2e-3, 3e-3, 4e-3])
     logged = list(can.ASCReader(str(path)))
     assert len(logged) == 3 + 5 * 3 + 5 * 4
 

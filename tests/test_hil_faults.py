@@ -88,10 +88,11 @@ def test_nothing_crashes_and_every_frame_is_logged(rehearsal):
     assert silent == []
     # the corrupted frame is in the log as it was on the bus (E2E CRC wrong)
     from hal.codecs import get_codec
+    from hal.errors import HalDecodeError
     codec = get_codec("motor_driver", "MD_Feedback")
     bad = [f for f in frames if f.arbitration_id == 0x182 and abs(f.timestamp - 0.6) < 1e-9]
     assert len(bad) == 1
-    with pytest.raises(Exception):
+    with pytest.raises(HalDecodeError):
         codec.decode(bytes(bad[0].data), 0x182)
 
 
