@@ -221,7 +221,7 @@ class FTSensorModel:
         counts, wrench, saturated, error = self._finish(true, noise[None, :])
         return FTSample(counts[0], wrench[0], bool(saturated[0]), bool(error[0]))
 
-    def measure_block(self, wrenches: np.ndarray):
+    def measure_block(self, wrenches: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Sample many true wrenches at once (rows of shape (n, 6)), same stream as :meth:`measure`.
 
         Returns

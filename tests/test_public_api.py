@@ -1,4 +1,4 @@
-"""The public API of models, control, estimation, design, the compiler and the FMU builder.
+"""The public API of every hfcosim and hal module.
 
 Every public function and method of the names in a module's ``__all__`` is annotated
 (parameters and return); every co-simulation component has a ports section with units in
@@ -14,18 +14,18 @@ import pytest
 
 from hfcosim.cosim.component import Component
 
+#: Packages whose docstring starts with their name and says what they may import.
 PACKAGES = ("hfcosim.models", "hfcosim.control", "hfcosim.estimation", "hfcosim.design")
-MODULES = ("hfcosim.fmu.compiler", "hfcosim.fmu.build")
 
 
 def public_modules():
-    names = list(MODULES)
-    for package in PACKAGES:
-        names.append(package)
-        module = importlib.import_module(package)
-        names += [f"{package}.{info.name}" for info in pkgutil.iter_modules(module.__path__)
-                  if not info.name.startswith("_")]
-    return names
+    """Every module of hfcosim and hal whose dotted name has no part starting with ``_``."""
+    names = []
+    for top in ("hfcosim", "hal"):
+        package = importlib.import_module(top)
+        names += [info.name for info in pkgutil.walk_packages(package.__path__, prefix=f"{top}.")
+                  if not any(part.startswith("_") for part in info.name.split("."))]
+    return sorted(names)
 
 
 def unannotated(function):
@@ -58,7 +58,7 @@ def own_functions(module, obj):
 def test_the_public_api_is_annotated(name):
     module = importlib.import_module(name)
     problems = []
-    for public in module.__all__:
+    for public in getattr(module, "__all__", ()):   # a package without exports has none
         for qualname, function in own_functions(module, getattr(module, public)):
             missing = unannotated(function)
             if missing:
@@ -72,7 +72,8 @@ def components():
         module = importlib.import_module(name)
         for obj in vars(module).values():
             if (inspect.isclass(obj) and issubclass(obj, Component) and obj is not Component
-                    and obj.__module__ == name):
+                    and obj.__module__ == name and not obj.__name__.startswith("_")
+                    and obj.__name__ != "Monitor"):     # bases without ports of their own
                 found[f"{name}.{obj.__name__}"] = obj
     return found
 

@@ -8,6 +8,8 @@ which is below every hfcosim package).
 """
 
 
+from typing import Any, Callable, Mapping
+
 from hal.schema import REQUIRED, Field
 from hal.schema import validate_table as _validate_table
 
@@ -16,7 +18,7 @@ from ..errors import ConfigError
 __all__ = ["Field", "REQUIRED", "validate_table", "config_error_factory", "SCENARIO_SCHEMA"]
 
 
-def config_error_factory(file=None):
+def config_error_factory(file: str | None = None) -> Callable[..., ConfigError]:
     """An error factory for :mod:`hal.schema` raising :class:`~hfcosim.errors.ConfigError`.
 
     The message is ``"<what>; allowed: <allowed>"``, the key the dotted key of the value.
@@ -27,7 +29,8 @@ def config_error_factory(file=None):
     return error
 
 
-def validate_table(table, schema, path, file=None):
+def validate_table(table: Mapping[str, Any], schema: Mapping[str, Field], path: str,
+                   file: str | None = None) -> dict[str, Any]:
     """Check ``table`` against ``schema`` ({key: Field}) and return it with defaults filled.
 
     :func:`hal.schema.validate_table` with errors as :class:`~hfcosim.errors.ConfigError`.

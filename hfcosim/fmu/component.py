@@ -78,6 +78,12 @@ class FMUComponent(Component):
         The .fmu file.
     parameters : mapping, optional
         Start values for variables of causality ``parameter`` (by name).
+
+    Ports
+    -----
+    inputs : the FMU's Real variables of causality ``input``, by name and in the units of
+        its modelDescription.xml.
+    outputs : its Real variables of causality ``output``, likewise.
     """
 
     def __init__(self, name: str, path: str | Path, parameters: Mapping[str, Any] | None = None) -> None:

@@ -78,6 +78,13 @@ class HostReadBridge(_Bridge):
         Plant outputs sampled by the emulators (inputs, in order); empty on the control side.
     reads : list of (device, quantity)
         Device quantities offered as outputs ``<device>_<quantity>``.
+
+    Ports
+    -----
+    inputs : one per sample, ``<component>_<port>`` (the plant output's unit), the values
+        the emulators put on the bus this cycle (in-process side only).
+    outputs : cycle (the cycle index k); ``<device>_<quantity>`` for each read, in the
+        device's unit (rad, rad/s, N m, N), as the host driver decoded it.
     """
 
     #: The outputs are measurements that came over the bus (for scenario kinds that tell
@@ -135,6 +142,13 @@ class HostWriteBridge(_Bridge):
         Commanded drivers (inputs ``<driver>_command``).
     efforts : list of str
         Drivers whose applied effort is an output ``<driver>_effort`` (one process only).
+
+    Ports
+    -----
+    inputs : cycle (the cycle index from the read bridge); ``<driver>_command`` for each
+        commanded driver (N m for a joint, N for a winch).
+    outputs : done (the cycle index once the commands went out); ``<driver>_effort`` (N m
+        or N) the effort the emulated driver applied.
     """
 
     _ports = ("commands", "efforts")
@@ -176,6 +190,12 @@ class PlantBridge(_Bridge):
         Plant outputs sampled by the emulators (inputs).
     efforts : list of str
         Drivers whose applied effort is an output ``<driver>_effort``.
+
+    Ports
+    -----
+    inputs : one per sample, ``<component>_<port>`` (the plant output's unit).
+    outputs : ``<driver>_effort`` (N m for a joint, N for a winch) the effort each
+        emulated driver applies to the plant this cycle.
     """
 
     _ports = ("samples", "efforts")
