@@ -105,14 +105,18 @@ def _cmd_sweep(args):
 
 
 def _cmd_reproduce(args):
-    from .reproduce import reproduce
+    from .reproduce import exit_status, reproduce
 
     summary = reproduce(args.output, jobs=args.jobs, configs=args.configs)
-    failed = [r for r in summary["claims"] if not r["passed"]]
-    for r in failed:
-        print(f"FAILED: {r['chapter']}: {r['claim']}: {r['measured']}", file=sys.stderr)
+    for r in summary["claims"]:
+        if not r["as_expected"]:
+            print(f"differs: {r['id']}: verdict {r['verdict']!r}, expected {r['expected']!r}: "
+                  f"{r['details']}", file=sys.stderr)
+        elif args.strict and r["verdict"] not in ("reproduced",
+                                                  "reproduced under chosen conditions"):
+            print(f"strict: {r['id']}: {r['verdict']}", file=sys.stderr)
     print(f"report: {summary['report'][1]}")
-    return 1 if failed else 0
+    return exit_status(summary, strict=args.strict)
 
 
 def _parser():
@@ -133,14 +137,19 @@ def _parser():
 
     rep = sub.add_parser("reproduce", help="run every thesis scenario and write the report",
                          description="Run every scenario the thesis' claims need and write "
-                                     "report.md and a self-contained report.html (claim | thesis "
-                                     "| measured | verdict, figures, parameters). Exits 1 if a "
-                                     "claim fails; the report is written in any case.")
+                                     "report.md, a self-contained report.html and claims.json "
+                                     "(per claim: measured value, bound, verdict, expected "
+                                     "verdict, figure). Exits 0 when every verdict equals its "
+                                     "expectation, 1 when one differs; the report is written "
+                                     "in any case.")
     rep.add_argument("-o", "--output", metavar="OUTDIR", default="runs/reproduce",
                      help="report folder (default: runs/reproduce/)")
     rep.add_argument("--jobs", type=int, metavar="N", help="parallel runs (default: CPUs)")
     rep.add_argument("--configs", metavar="DIR",
                      help="scenario config folder (default: the configs shipped with hfcosim)")
+    rep.add_argument("--strict", action="store_true",
+                     help="exit 1 unless every claim is reproduced (plainly or under chosen "
+                          "conditions)")
     rep.set_defaults(func=_cmd_reproduce)
 
     sweep = sub.add_parser("sweep", help="run a parameter sweep on Dask",

@@ -1,31 +1,41 @@
-"""`hfcosim reproduce`: run every thesis scenario and write one report.
+"""`hfcosim reproduce`: run every thesis scenario and study, and write one report.
 
-The report (``report.md`` and a self-contained ``report.html`` with the figures
-embedded) has, per chapter, a table ``claim | thesis | measured | verdict`` — every
-claim of the chapter issues, checked on the metrics of the runs — the figure that
-shows each claim, and every parameter of every scenario, with the ones the thesis text
-lost (and this project chose) marked.  A failed claim is reported as failed; the
-report is still written whole and the command exits with status 1.
+The claims are declared in :mod:`hfcosim.claims`.  This module runs the scenarios they
+read (shipped configs and the derived study runs of :data:`hfcosim.claims.VARIANTS`) in
+parallel processes, evaluates every claim, draws the claim figures, and writes:
 
-The claims live in :data:`CLAIMS`; each names the scenarios it needs (config paths
-relative to ``configs/`` without ``.toml``), a check on their metrics and a figure.
+* ``claims.json``: provenance, and per claim the measured value (a number, in the
+  claim's unit), the bound, the verdict and the expected verdict;
+* ``report.md`` and a self-contained ``report.html`` (figures embedded): a provenance
+  header, per chapter the claim table and the claim figures with their captions, the
+  studies, and per scenario the parameters the thesis gives and the ones this project
+  chose, with units;
+* ``runs/<scenario>/``: the run folders, and ``runs/claims/`` the claim figures.
+
+:func:`exit_status` turns the summary into the command's exit status: 0 when every
+verdict equals its expectation (1 otherwise: a regression); with ``strict`` 0 only when
+every claim is reproduced (plainly or under chosen conditions).
 """
 
 import base64
+import copy
+import datetime
 import html
 import json
-import math
 import os
+import platform
+import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from .config import load_config
-from .errors import HfcosimError
+from . import claims as claims_module
+from .claims import CHOSEN, REPRODUCED, VERDICTS
 
-__all__ = ["Claim", "CLAIMS", "reproduce", "config_root"]
+__all__ = ["reproduce", "config_root", "exit_status", "provenance", "parameter_rows",
+           "UNITS"]
 
 
 def config_root():
@@ -39,288 +49,156 @@ def config_root():
     return installed if installed.is_dir() else package.parent / "configs"
 
 
-@dataclass(frozen=True)
-class Claim:
-    """One claim of the thesis, checked on run metrics.
+# -- running -----------------------------------------------------------------------
 
-    Attributes
-    ----------
-    chapter : str
-    text : str
-        What is claimed.
-    thesis : str
-        What the thesis states (value, figure or section).
-    scenarios : tuple of str
-        Scenario names (config paths relative to configs/, no suffix) it needs.
-    check : callable
-        ``check(metrics)`` with ``metrics[scenario] -> dict``; returns
-        ``(measured: str, passed: bool)``.
-    figure : str
-        ``scenario/file.png`` of the figure that shows the claim.
+def _variant_config(configs, variant, name):
+    """Resolved config of a derived run: the base TOML with the overrides applied."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    from .config import resolve_config, set_key
+
+    base = configs / f"{variant.base}.toml"
+    raw = tomllib.loads(base.read_text(encoding="utf-8"))
+    raw = copy.deepcopy(raw)
+    for key, value in variant.overrides:
+        set_key(raw, key, value)
+    if variant.drop:
+        from .cosim.master import parse_connection
+        for comp in variant.drop:
+            raw["components"].pop(comp, None)
+        kept = []
+        for i, item in enumerate(raw.get("wiring", {}).get("connections", [])):
+            c = parse_connection(item, f"wiring.connections[{i}]")
+            if c.source[0] not in variant.drop and c.target[0] not in variant.drop:
+                kept.append(item)
+        raw["wiring"]["connections"] = kept
+        record = raw["scenario"].get("record")
+        if record is not None:
+            raw["scenario"]["record"] = [r for r in record if r.split(".")[0] not in variant.drop]
+    raw["scenario"]["name"] = name.replace("/", "_")
+    return resolve_config(raw, file=str(base), base_dir=base.resolve().parent)
+
+
+def _run_one(name, configs, outdir):
+    """Run one scenario in a worker process.
+
+    Returns
+    -------
+    tuple
+        ``(name, metrics or None, error, seconds, warnings)``; warnings are one-line
+        strings (category and message), never Python warning output.
     """
-
-    chapter: str
-    text: str
-    thesis: str
-    scenarios: tuple
-    check: object
-    figure: str = ""
-
-
-def _num(m, key):
-    value = m.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise KeyError(f"metric {key!r} missing")
-    return float(value)
-
-
-def _force_matches_prediction(m):
-    s = m["impedance_wall"]
-    steady, pred = _num(s, "steady_contact_force_N"), _num(s, "predicted_contact_force_N")
-    return f"{steady:.4f} N vs {pred:.4f} N", abs(steady - pred) <= 0.01 * pred
-
-
-def _within(scenario, key, bound, unit=""):
-    """``metric <= bound``; lengths (unit "m") are shown in mm."""
-    def check(m):
-        value = _num(m[scenario], key)
-        if unit == "m":
-            shown = f"{1e3 * value:.4g} mm (bound {1e3 * bound:.4g} mm)"
-        else:
-            shown = f"{value:.3g}{unit} (bound {bound:.3g}{unit})"
-        return f"{key} = {shown}", value <= bound
-    return check
-
-
-def _passive(scenario, expect=True):
-    def check(m):
-        s = m[scenario]
-        margin, passive = _num(s, "passivity_margin_J"), bool(s.get("passive"))
-        return f"margin {margin:.3g} J, passive = {passive}", passive is expect
-    return check
-
-
-def _all(*checks):
-    def check(m):
-        parts = [c(m) for c in checks]
-        return "; ".join(p[0] for p in parts), all(p[1] for p in parts)
-    return check
-
-
-def _steady_force(scenario, target, rel=None, at_most=False):
-    def check(m):
-        f = _num(m[scenario], "steady_contact_force_N")
-        ok = f <= target * (1 + 1e-3) if at_most else abs(f - target) <= rel * target
-        bound = m[scenario].get("force_passivity_bound_N")
-        extra = f" (passivity caps it at {bound:.4f} N)" if isinstance(bound, float) else ""
-        return f"steady force {f:.4f} N{extra}", ok
-    return check
-
-
-def _overshoot(scenario, target):
-    def check(m):
-        f = _num(m[scenario], "max_contact_force_N")
-        return f"max force {f:.4f} N", f > target
-    return check
-
-
-def _rms_ratio(m):
-    r4 = _num(m["ch4/case4_pric_errors"], "rms_error_to_reference_m")
-    r2 = _num(m["ch4/case2_pic_errors"], "rms_error_to_reference_m")
-    r3 = _num(m["ch4/case3_rpic_errors"], "rms_error_to_reference_m")
-    worst = min(r2, r3) / r4 if r4 > 0 else math.inf
-    return (f"RMS |x - x_r|: PRIC {r4:.3g} m, PIC {r2:.3g} m, RPIC {r3:.3g} m "
-            f"(ratio {worst:.1f})"), worst >= 10.0
-
-
-def _cog_grows_with_u(m):
-    """Raw contact-point RMS error grows with u (the CoG's along-object z error does not)."""
-    a = _num(m["ch3/single_u010"], "contact_rms_error_raw_m")
-    b = _num(m["ch3/single_u025"], "contact_rms_error_raw_m")
-    return (f"raw contact-point RMS error u = 0.10 m: {1e3 * a:.3f} mm, u = 0.25 m: "
-            f"{1e3 * b:.3f} mm"), b > 1.2 * a
-
-
-def _filtered_better(scenario):
-    def check(m):
-        f = _num(m[scenario], "cog_max_error_m")
-        r = _num(m[scenario], "cog_max_error_raw_m")
-        return f"filtered {1e3 * f:.3f} mm, raw {1e3 * r:.3f} mm", f < r
-    return check
-
-
-def _violation(scenario, positive):
-    def check(m):
-        v = _num(m[scenario], "max_tension_violation_N")
-        return f"max tension violation {v:.3g} N", (v > 0) if positive else (v == 0)
-    return check
-
-
-def _gamma_outside_at_t0(scenario, gamma):
-    def check(m):
-        interval = m[scenario].get("gamma_at_t0_interval")
-        if isinstance(interval, dict):  # per rule
-            items = interval.items()
-        else:
-            items = [("", interval)]
-        outside = []
-        for rule, iv in items:
-            inside = isinstance(iv, (list, tuple)) and len(iv) == 2 and iv[0] <= gamma <= iv[1]
-            outside.append(not inside)
-        return f"interval at t = 0: {json.dumps(interval)}", all(outside)
-    return check
-
-
-def _with_hil_figures(scenario, check):
-    """``check`` with the run's CAN figures appended to what it measured."""
-    def wrapped(m):
-        measured, ok = check(m)
-        s = m[scenario]
-        return (f"{measured}; frames sent {s.get('frames_sent')}, received "
-                f"{s.get('frames_received')}, bus load {s.get('bus_load_percent')} %, "
-                f"{_num(s, 'hil_cycles_per_s'):.0f} lockstep cycles/s"), ok
-    return wrapped
-
-
-def _faults_detected(scenario):
-    def check(m):
-        s = m[scenario]
-        injected, within = _num(s, "faults_injected"), _num(s, "faults_detected_within_bound")
-        safe = bool(s.get("safe_state_entered"))
-        return (f"{within:.0f} of {injected:.0f} fault kinds detected within bound, safe state "
-                f"entered = {safe}, frames sent {s.get('frames_sent')}, bus load "
-                f"{s.get('bus_load_percent')} %"), injected > 0 and within == injected and safe
-    return check
-
-
-CLAIMS = [
-    Claim("Foundation", "Impedance control with an exact model: the contact force settles to "
-          "the impedance and wall stiffness in series (within 1 %)", "eqs. 2.4.1-2.4.2",
-          ("impedance_wall",), _force_matches_prediction, "impedance_wall/contact_force.png"),
-    # -- chapter 3 -----------------------------------------------------------------
-    Claim("Chapter 3", "Single contact u = 0.10 m: max CoG error per component after 1 s, "
-          "with noise and Kalman filter", "<= 0.2 mm (3.2.3)", ("ch3/single_u010",),
-          _within("ch3/single_u010", "cog_max_error_m", 0.2e-3, "m"), "ch3/single_u010/cog.png"),
-    Claim("Chapter 3", "Single contact u = 0.25 m: max CoG error per component after 1 s",
-          "<= 0.2 mm (3.2.3)", ("ch3/single_u025",),
-          _within("ch3/single_u025", "cog_max_error_m", 0.2e-3, "m"), "ch3/single_u025/cog.png"),
-    Claim("Chapter 3", "Dual contact: max CoG error per component after 1 s",
-          "<= 0.3 mm (3.2.3)", ("ch3/dual",),
-          _within("ch3/dual", "cog_max_error_m", 0.3e-3, "m"), "ch3/dual/cog.png"),
-    *[Claim("Chapter 3", f"{s}: without noise the estimate is exact", "exact (to 1e-9 m)",
-            (f"ch3/{s}",), _within(f"ch3/{s}", "cog_max_error_noise_free_m", 1e-9, "m"),
-            f"ch3/{s}/cog.png") for s in ("single_u010", "single_u025", "dual")],
-    *[Claim("Chapter 3", f"{s}: the Kalman filter reduces the CoG error", "Figs. 3.10-3.17",
-            (f"ch3/{s}",), _filtered_better(f"ch3/{s}"), f"ch3/{s}/cog.png")
-      for s in ("single_u010", "single_u025", "dual")],
-    Claim("Chapter 3", "The estimation error grows with the contact distance u (by > 20 % "
-          "from u = 0.10 m to 0.25 m)", "observation of 3.3",
-          ("ch3/single_u010", "ch3/single_u025"), _cog_grows_with_u, "ch3/single_u025/cog.png"),
-    # -- chapter 4 -----------------------------------------------------------------
-    Claim("Chapter 4", "PIC, exact model: passive, contact force settles to 1 N within 2 %",
-          "4.5.1, Figs. 4.5-4.7", ("ch4/pic_exact",),
-          _all(_passive("ch4/pic_exact"), _steady_force("ch4/pic_exact", 1.0, rel=0.02)),
-          "ch4/pic_exact/energy.png"),
-    Claim("Chapter 4", "PIC with m_hat = 1.8 m: passivity lost, force overshoots 1 N",
-          "4.5.1, Figs. 4.8-4.10", ("ch4/pic_mass18",),
-          _all(_passive("ch4/pic_mass18", expect=False), _overshoot("ch4/pic_mass18", 1.0)),
-          "ch4/pic_mass18/energy.png"),
-    Claim("Chapter 4", "RPIC with m_hat = 1.8 m: passive, force settles at or below 1 N",
-          "4.5.1, Figs. 4.11-4.13", ("ch4/rpic_mass18",),
-          _all(_passive("ch4/rpic_mass18"), _steady_force("ch4/rpic_mass18", 1.0, at_most=True)),
-          "ch4/rpic_mass18/energy.png"),
-    Claim("Chapter 4", "Case (1) PIC, exact model: passive", "4.5.2", ("ch4/case1_pic_exact",),
-          _passive("ch4/case1_pic_exact"), "ch4/case1_pic_exact/energy.png"),
-    Claim("Chapter 4", "Case (2) PIC with model errors: passivity lost, force overshoots 1 N",
-          "4.5.2", ("ch4/case2_pic_errors",),
-          _all(_passive("ch4/case2_pic_errors", expect=False),
-               _overshoot("ch4/case2_pic_errors", 1.0)), "ch4/case2_pic_errors/energy.png"),
-    Claim("Chapter 4", "Case (3) RPIC with model errors: passive", "4.5.2",
-          ("ch4/case3_rpic_errors",), _passive("ch4/case3_rpic_errors"),
-          "ch4/case3_rpic_errors/energy.png"),
-    Claim("Chapter 4", "Case (4) PRIC with model errors: passive", "4.5.2",
-          ("ch4/case4_pric_errors",), _passive("ch4/case4_pric_errors"),
-          "ch4/case4_pric_errors/energy.png"),
-    Claim("Chapter 4", "Case (4) PRIC: RMS of x - x_r at least 10x smaller than cases (2), (3)",
-          "4.5.2, Figs. 4.14-4.18",
-          ("ch4/case2_pic_errors", "ch4/case3_rpic_errors", "ch4/case4_pric_errors"),
-          _rms_ratio, "ch4/case4_pric_errors/trajectory.png"),
-    Claim("Chapter 4", "PVFC free motion, exact model: augmented kinetic energy constant "
-          "(relative drift < 1e-4 over 20 s)", "4.1.3", ("ch4/pvfc_circle",),
-          _within("ch4/pvfc_circle", "augmented_energy_drift_rel", 1e-4),
-          "ch4/pvfc_circle/energy.png"),
-    Claim("Chapter 4", "PVFC free motion: contour error < 1 mm after 5 s", "2.2, 4.1.3",
-          ("ch4/pvfc_circle",), _within("ch4/pvfc_circle", "contour_error_final_m", 1e-3, "m"),
-          "ch4/pvfc_circle/trajectory.png"),
-    Claim("Chapter 4", "PVFC with a wall: kinetic energy never exceeds its initial value",
-          "4.1.3", ("ch4/pvfc_wall",), _passive("ch4/pvfc_wall"), "ch4/pvfc_wall/energy.png"),
-    # -- chapter 5 -----------------------------------------------------------------
-    *[Claim("Chapter 5", f"gamma = 1 ({s}): every tension stays in [0, 5] N", "5.4, Fig. 5.9",
-            (f"ch5/{s}",), _violation(f"ch5/{s}", positive=False), f"ch5/{s}/tensions.png")
-      for s in ("gamma1",)],
-    Claim("Chapter 5", "gamma = 1: contour error settles below 5 mm", "5.4, Fig. 5.6",
-          ("ch5/gamma1",), _within("ch5/gamma1", "contour_error_final_m", 5e-3, "m"),
-          "ch5/gamma1/trajectory.png"),
-    Claim("Chapter 5", "gamma = 5 lies outside the admissible interval at t = 0",
-          "5.4, Figs. 5.7-5.8", ("ch5/gamma5_fixed",), _gamma_outside_at_t0("ch5/gamma5_fixed", 5.0),
-          "ch5/gamma5_fixed/gamma_bounds.png"),
-    Claim("Chapter 5", "gamma = 5 forced: the tension limits are violated", "5.4, Fig. 5.10",
-          ("ch5/gamma5_fixed",), _violation("ch5/gamma5_fixed", positive=True),
-          "ch5/gamma5_fixed/tensions.png"),
-    Claim("Chapter 5", "gamma = 5 adapted by the thesis' range (5.3.21), rule (a): tensions "
-          "within the limits", "5.3.3, (5.3.21)", ("ch5/gamma5_rule_a",),
-          _violation("ch5/gamma5_rule_a", positive=False), "ch5/gamma5_rule_a/tensions.png"),
-    *[Claim("Chapter 5", f"gamma = 5 adapted by rule ({r}) ({what}): tensions within the limits",
-            "5.3.3", (f"ch5/gamma5_rule_{r}",), _violation(f"ch5/gamma5_rule_{r}", positive=False),
-            f"ch5/gamma5_rule_{r}/tensions.png")
-      for r, what in (("b", "exact ball interval"), ("c", "exact box interval"))],
-    # -- hardware-in-the-loop rehearsals over CAN (lockstep, in-process bus) -----------
-    Claim("HIL", "PRIC case (4) over classic CAN (quantised frames): still passive",
-          "4.5.2 with the HAL", ("hil/pric_case4",),
-          _with_hil_figures("hil/pric_case4", _passive("hil/pric_case4")),
-          "hil/pric_case4/hil_latency.png"),
-    Claim("HIL", "PRIC case (4) with injected faults (drops, delay, corruption, stuck sensor, "
-          "fault bit, silent node): every fault detected within its bound, safe state entered",
-          "rehearsal", ("hil/pric_case4_faults",), _faults_detected("hil/pric_case4_faults"),
-          "hil/pric_case4_faults/contact_force.png"),
-    Claim("HIL", "Cable PVFC gamma = 1 over CAN FD: every tension within [0, 5] N", "5.4 with the HAL",
-          ("hil/cable_gamma1_fd",),
-          _with_hil_figures("hil/cable_gamma1_fd", _violation("hil/cable_gamma1_fd", positive=False)),
-          "hil/cable_gamma1_fd/tensions.png"),
-    Claim("HIL", "CoG estimation from the CAN F/T sensors, single contact: max error after 1 s",
-          "<= 0.2 mm (3.2.3) with the HAL", ("hil/cog_single",),
-          _within("hil/cog_single", "cog_max_error_m", 0.2e-3, "m"), "hil/cog_single/cog.png"),
-    Claim("Chapter 5", "Wall x + y = 1: tensions within the limits and the augmented kinetic "
-          "energy never exceeds its initial value", "5.4, Fig. 5.13", ("ch5/gamma1_wall",),
-          _all(_violation("ch5/gamma1_wall", positive=False), _passive("ch5/gamma1_wall")),
-          "ch5/gamma1_wall/energy.png"),
-]
-
-
-def _scenarios():
-    needed = []
-    for claim in CLAIMS:
-        for s in claim.scenarios:
-            if s not in needed:
-                needed.append(s)
-    return needed
-
-
-def _run_one(name, config_path, outdir):
-    """Run one scenario (in a worker process); returns (name, metrics or None, error, seconds)."""
+    from .config import load_config
+    from .errors import HfcosimError
     from .scenarios import run_scenario
 
+    configs = Path(configs)
     start = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            if name.startswith("hil/"):  # lockstep HIL rehearsal over the in-process bus
+                from .hil import run_hil
+                outcome = run_hil(str(configs / f"{name}.toml"), mode="lockstep", outdir=outdir)
+            elif name in claims_module.VARIANTS:
+                variant = claims_module.VARIANTS[name]
+                config = _variant_config(configs, variant, name)
+                outcome = run_scenario(config, outdir, plots=variant.plots)
+            else:
+                outcome = run_scenario(load_config(configs / f"{name}.toml"), outdir)
+            metrics, error = outcome.metrics, outcome.error
+        except HfcosimError as exc:
+            metrics, error = None, str(exc)
+    lines = []
+    for w in caught:
+        line = f"{w.category.__name__}: {' '.join(str(w.message).split())}"
+        if line not in lines:
+            lines.append(line)
+    return name, metrics, error, time.perf_counter() - start, lines
+
+
+def _needs_config(name):
+    return name not in claims_module.VARIANTS
+
+
+# -- provenance ----------------------------------------------------------------------
+
+_PACKAGES = ("numpy", "scipy", "fmpy", "matplotlib", "python-can", "cantools", "control")
+
+
+def provenance(wall_time_s=None):
+    """Where and with what the report was made.
+
+    Returns
+    -------
+    dict
+        ``version``, ``commit`` (git, ``+dirty`` with uncommitted changes, or
+        ``unknown``), ``python``, ``packages`` ({name: version}), ``date`` (UTC, ISO),
+        ``machine`` (host, architecture, OS, CPUs), ``wall_time_s``.
+    """
+    from importlib import metadata
+
     try:
-        if name.startswith("hil/"):  # lockstep HIL rehearsal over the in-process CAN bus
-            from .hil import run_hil
-            outcome = run_hil(config_path, mode="lockstep", outdir=outdir)
-            return name, outcome.metrics, outcome.error, time.perf_counter() - start
-        config = load_config(config_path)
-        outcome = run_scenario(config, outdir)
-        return name, outcome.metrics, outcome.error, time.perf_counter() - start
-    except HfcosimError as exc:
-        return name, None, str(exc), time.perf_counter() - start
+        version = metadata.version("hfcosim")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    root = Path(__file__).resolve().parent.parent
+    commit = "unknown"
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                             capture_output=True, text=True, timeout=10)
+        if rev.returncode == 0:
+            commit = rev.stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                    "--untracked-files=no"], capture_output=True, text=True,
+                                   timeout=10)
+            if dirty.returncode == 0 and dirty.stdout.strip():
+                commit += "+dirty"
+    except (OSError, subprocess.SubprocessError):
+        pass
+    packages = {}
+    for p in _PACKAGES:
+        try:
+            packages[p] = metadata.version(p)
+        except metadata.PackageNotFoundError:
+            packages[p] = "not installed"
+    return {"version": version, "commit": commit, "python": platform.python_version(),
+            "packages": packages,
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": f"{platform.node()} ({platform.machine()}, {platform.system()} "
+                       f"{platform.release()}, {os.cpu_count()} CPUs)",
+            "wall_time_s": wall_time_s}
+
+
+# -- parameters ---------------------------------------------------------------------
+
+#: Units of the parameters shown in the report, by key name.
+UNITS = {
+    "Md": "kg", "Dd": "N s/m", "Kd": "N/m", "S0": "J", "ke": "N/m", "de": "N s/m", "c": "m",
+    "nx": "1", "ny": "1", "m1": "kg", "m2": "kg", "L1": "m", "L2": "m", "lc1": "m",
+    "lc2": "m", "I1": "kg m^2", "I2": "kg m^2", "gravity": "m/s^2", "damping": "N m s/rad",
+    "q1_0": "rad", "q2_0": "rad", "mass_scale": "1", "com_scale": "1", "centre_end": "m",
+    "t_start": "s", "duration": "s", "gamma_S": "1/s", "alpha_sharpness": "1",
+    "tolerance_rel": "1", "T": "s^2", "b": "s", "observer_leak": "1/s", "E_bar": "J",
+    "virtual_inertia": "kg m^2", "gamma": "1", "gamma_min": "1", "gamma_max": "1",
+    "centre": "m", "radius": "m", "sigma": "m", "speed": "m/s", "normal_gain": "1/s",
+    "tension_min": "N", "tension_max": "N", "routing": "m", "Kv": "N s/m",
+    "flywheel_inertia": "kg m^2", "sigma_force": "N", "sigma_moment": "N m",
+    "bias_force": "N", "bias_moment": "N m", "lsb_force": "N", "lsb_moment": "N m",
+    "force_range": "N", "moment_range": "N m", "sample_rate": "Hz", "time_constant": "s",
+    "object_mass": "kg", "object_length": "m", "object_radius": "m", "u": "m",
+    "cog_offset": "m", "contact_distance": "m", "arm_radius": "m", "shoulder_offset": "m",
+    "theta_a": "rad", "theta_b": "rad", "sensor_roll": "rad", "nominal_angles": "rad",
+    "links": "m", "min_force": "N", "settle_window": "s", "stop_time": "s", "step": "s",
+    "output_interval": "s", "integrator_step": "s", "start": "m", "end": "m",
+    "reference": "m", "object_axis": "1", "lag1": "s", "lag2": "s", "lag3": "s",
+    "lag4": "s", "lag5": "s", "lag6": "s", "rate_hz": "Hz", "bitrate": "bit/s",
+    "effort_limits": "N m", "velocity_limit": "rad/s", "heartbeat_hz": "Hz",
+}
+_SKIP = {"type", "kind", "name", "description", "chosen", "record", "kernel", "model",
+         "start_time"}
 
 
 def _flatten(prefix, value, out):
@@ -332,36 +210,72 @@ def _flatten(prefix, value, out):
         out[prefix] = value
 
 
-def _parameters(config_path):
-    if config_path.parent.name == "hil":
-        from .hil import load_hil_config
-        hil = load_hil_config(config_path)
-        return _hil_parameters(hil)
-    config = load_config(config_path)
+def _shown(key, value):
+    leaf = key.split(".")[-1]
+    if leaf in _SKIP or (leaf.startswith("cable") and "_" in leaf):  # routing: ctrl.routing
+        return False
+    return leaf in UNITS
+
+
+def parameter_rows(config):
+    """The parameters of a resolved config the report lists.
+
+    Only physical values with a unit (:data:`UNITS`): structural keys (types, model
+    names, wiring, recording) are left out, as is the plant's per-cable routing, which
+    the controller's ``routing`` repeats.
+
+    Returns
+    -------
+    list of (key, value, unit, chosen)
+    """
     flat = {}
     _flatten("", {"scenario": config["scenario"], "components": config["components"]}, flat)
     chosen = config["scenario"].get("chosen", [])
     rows = []
     for key, value in flat.items():
-        if key in ("scenario.chosen", "scenario.description"):
+        if not _shown(key, value):
             continue
         mark = any(key == c or key.startswith(c + ".") for c in chosen)
-        rows.append((key, value, mark))
-    return config["scenario"].get("description", ""), rows
+        rows.append((key, value, UNITS[key.split(".")[-1]], mark))
+    return rows
 
 
-def _hil_parameters(hil):
-    """Parameters of a HIL config: its scenario's plus the hal system table."""
-    flat = {}
-    _flatten("", {"scenario": hil.scenario["scenario"], "components": hil.scenario["components"],
-                  "hal": hil.hal}, flat)
-    rows = [(k, v, False) for k, v in flat.items()
-            if k not in ("scenario.chosen", "scenario.description")]
-    return hil.scenario["scenario"].get("description", ""), rows
+def _parameters(configs, name):
+    """(description, rows, reused_from) of a shipped config; HIL configs reuse a scenario."""
+    from .config import load_config
+
+    path = configs / f"{name}.toml"
+    if name.startswith("hil/"):
+        from .hil import load_hil_config
+        hil = load_hil_config(path)
+        scenario = hil.scenario
+        flat = {}
+        _flatten("hal", hil.hal, flat)
+        rows = [(k, v, UNITS[k.split(".")[-1]], False) for k, v in flat.items()
+                if _shown(k, v)]
+        base = scenario.get("_file") or ""
+        try:
+            reused = str(Path(base).resolve().relative_to(configs.resolve()).with_suffix(""))
+        except ValueError:
+            reused = base
+        return scenario["scenario"].get("description", ""), rows, reused
+    config = load_config(path)
+    return config["scenario"].get("description", ""), parameter_rows(config), None
 
 
-def reproduce(outdir="runs/reproduce", jobs=None, progress=sys.stderr, configs=None):
-    """Run every scenario the claims need and write report.md and report.html.
+# -- the command ------------------------------------------------------------------------
+
+def exit_status(summary, strict=False):
+    """0 if every verdict equals its expectation (strict: every claim reproduced), else 1."""
+    rows = summary["claims"]
+    if strict:
+        return 0 if all(r["verdict"] in (REPRODUCED, CHOSEN) for r in rows) else 1
+    return 0 if all(r["as_expected"] for r in rows) else 1
+
+
+def reproduce(outdir="runs/reproduce", jobs=None, progress=sys.stderr, configs=None,
+              claims=None):
+    """Run every scenario the claims need and write claims.json, report.md, report.html.
 
     Parameters
     ----------
@@ -369,77 +283,149 @@ def reproduce(outdir="runs/reproduce", jobs=None, progress=sys.stderr, configs=N
     jobs : int, optional
         Parallel runs (processes); default the number of CPUs.
     progress : file or None
-        Where progress lines go.
+        Where progress lines (in completion order, with the time left) and warnings go.
     configs : Path, optional
         Config folder (default :func:`config_root`).
+    claims : list of Claim, optional
+        Default :data:`hfcosim.claims.CLAIMS`.
 
     Returns
     -------
     dict
-        ``claims`` (list of dicts with verdicts), ``passed`` (bool), ``report`` paths.
+        The content of claims.json plus ``report`` (the two report paths).
     """
+    claim_list = claims_module.CLAIMS if claims is None else claims
+    start = time.perf_counter()
     outdir = Path(outdir)
     configs = Path(configs) if configs else config_root()
     runs = outdir / "runs"
     runs.mkdir(parents=True, exist_ok=True)
-    names = _scenarios()
-    metrics, errors, seconds = {}, {}, {}
-    missing = [n for n in names if not (configs / f"{n}.toml").is_file()]
-    for n in missing:
-        errors[n] = f"config {n}.toml not found"
-    todo = [n for n in names if n not in missing]
-    start = time.perf_counter()
+    names = claims_module.scenarios(claim_list)
+    metrics, errors, seconds, warned = {}, {}, {}, {}
+    for n in names:
+        base = n if _needs_config(n) else claims_module.VARIANTS[n].base
+        if not (configs / f"{base}.toml").is_file():
+            errors[n] = f"config {base}.toml not found in {configs}"
+    todo = [n for n in names if n not in errors]
     jobs = jobs or os.cpu_count() or 1
 
-    def report_line(i, name):
+    def say(line):
         if progress:
-            state = "ok" if name in metrics and not errors.get(name) else f"FAILED: {errors.get(name)}"
-            progress.write(f"[{i}/{len(todo)}] {name}: {state} ({seconds.get(name, 0):.1f} s)\n")
+            progress.write(line + "\n")
             progress.flush()
 
-    if progress:
-        progress.write(f"reproduce: {len(todo)} scenarios on {jobs} process(es) -> {outdir}\n")
+    say(f"reproduce: {len(todo)} runs on {jobs} process(es) -> {outdir}")
+    for n, e in errors.items():
+        say(f"error: {n}: {e}")
+    cost = _expected_cost(outdir, todo)
+    # longest runs first so the pool ends together
+    heavy = sorted(todo, key=lambda n: -cost[n])
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_run_one, n, str(configs / f"{n}.toml"), str(runs / n)) for n in todo]
-        for i, fut in enumerate(futures, 1):
-            name, m, err, secs = fut.result()
+        futures = {pool.submit(_run_one, n, str(configs), str(runs / n)): n for n in heavy}
+        done, done_cost, total_cost = 0, 0.0, sum(cost.values())
+        for fut in as_completed(futures):
+            name, m, err, secs, lines = fut.result()
+            done += 1
+            done_cost += cost[name]
             seconds[name] = secs
             if m is not None:
                 metrics[name] = m
             if err:
                 errors[name] = err
-            report_line(i, name)
-    total = time.perf_counter() - start
-    results = []
-    for claim in CLAIMS:
-        absent = [s for s in claim.scenarios if s not in metrics]
-        if absent:
-            measured = "not run: " + "; ".join(f"{s}: {errors.get(s, 'no metrics')}" for s in absent)
-            passed = False
-        else:
+            warned[name] = lines
+            elapsed = time.perf_counter() - start
+            left = elapsed / done_cost * (total_cost - done_cost)
+            state = "ok" if not err else f"FAILED: {err}"
+            say(f"[{done}/{len(todo)}] {name}: {state} ({secs:.1f} s; about {left:.0f} s left)")
+            for line in lines:
+                say(f"warning: {name}: {line}")
+    rows = [claims_module.evaluate(c, metrics, errors) for c in claim_list]
+    figure_errors = _draw_figures(claim_list, runs, metrics)
+    for row in rows:
+        if row["figure"] in figure_errors:
+            row["details"] += f" (figure not drawn: {figure_errors[row['figure']]})"
+        row["figure_exists"] = (runs / row["figure"]).is_file()
+    params = {}
+    for n in todo:
+        if _needs_config(n):
             try:
-                measured, passed = claim.check(metrics)
-            except (KeyError, TypeError, ValueError) as exc:
-                measured, passed = f"cannot check: {exc}", False
-        results.append({"chapter": claim.chapter, "claim": claim.text, "thesis": claim.thesis,
-                        "measured": measured, "passed": bool(passed), "figure": claim.figure,
-                        "scenarios": list(claim.scenarios)})
-    params = {n: _parameters(configs / f"{n}.toml") for n in todo}
-    summary = {"claims": results, "passed": all(r["passed"] for r in results),
-               "scenarios": {n: {"seconds": seconds.get(n), "error": errors.get(n, "")}
-                             for n in names},
-               "wall_time_s": total}
-    (outdir / "claims.json").write_text(json.dumps(summary, indent=2) + "\n")
-    md = _markdown(summary, params, metrics)
-    (outdir / "report.md").write_text(md)
-    (outdir / "report.html").write_text(_html(summary, params, metrics, runs))
+                params[n] = _parameters(configs, n)
+            except Exception as exc:  # the report is written whole in any case
+                params[n] = (f"parameters not readable: {exc}", [], None)
+    total = time.perf_counter() - start
+    summary = {
+        "provenance": provenance(total),
+        "verdicts": VERDICTS,
+        "claims": rows,
+        "as_expected": all(r["as_expected"] for r in rows),
+        "all_reproduced": all(r["verdict"] in (REPRODUCED, CHOSEN) for r in rows),
+        "scenarios": {n: {"seconds": seconds.get(n), "error": errors.get(n, ""),
+                          "warnings": warned.get(n, [])} for n in names},
+        "studies": _studies(),
+    }
+    (outdir / "claims.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    (outdir / "report.md").write_text(_markdown(summary, params))
+    (outdir / "report.html").write_text(_html(summary, params, runs))
     summary["report"] = [str(outdir / "report.md"), str(outdir / "report.html")]
-    if progress:
-        n_ok = sum(r["passed"] for r in results)
-        progress.write(f"reproduce: {n_ok}/{len(results)} claims hold, {total:.1f} s; "
-                       f"report: {outdir / 'report.html'}\n")
+    differ = [r for r in rows if not r["as_expected"]]
+    say(f"reproduce: {len(rows)} claims, {len(rows) - len(differ)} with the expected verdict, "
+        f"{len(differ)} differing; {total:.1f} s; report: {outdir / 'report.html'}")
     return summary
 
+
+def _expected_cost(outdir, names):
+    """Expected seconds of each run: from the last report in ``outdir`` if there is one,
+    else a rough weight by kind (chapter 3 and HIL runs take about ten times longer)."""
+    previous = {}
+    try:
+        old = json.loads((Path(outdir) / "claims.json").read_text())
+        previous = {n: s["seconds"] for n, s in old.get("scenarios", {}).items()
+                    if isinstance(s.get("seconds"), (int, float))}
+    except (OSError, ValueError, AttributeError):
+        pass
+    out = {}
+    for n in names:
+        default = 10.0 if n.startswith(("ch3/", "hil/")) else 3.0 if n.startswith(
+            "studies/ch3") else 1.0
+        out[n] = max(previous.get(n, default), 1e-3)
+    return out
+
+
+def _draw_figures(claim_list, runs, metrics):
+    """Draw every ``claims/`` figure once; returns {figure: error} of those that failed."""
+    (runs / "claims").mkdir(parents=True, exist_ok=True)
+    failed, drawn = {}, set()
+    for c in claim_list:
+        if c.draw is None or c.figure in drawn:
+            continue
+        drawn.add(c.figure)
+        if any(s not in metrics for s in c.scenarios):
+            failed[c.figure] = "a run it needs is missing"
+            continue
+        try:
+            c.draw(runs, metrics, runs / c.figure)
+        except (KeyError, ValueError, OSError, IndexError, TypeError) as exc:
+            failed[c.figure] = f"{type(exc).__name__}: {exc}"
+    return failed
+
+
+def _studies():
+    return {
+        "case2_paths": {"directions_deg": list(claims_module.PATH_DIRECTIONS_DEG),
+                        "path_length_m": claims_module.PATH_LENGTH_M,
+                        "base": "ch4/case2_pic_errors",
+                        "changed": "centre path (direction, length, duration at the same speed), "
+                                   "wall out of reach (c = 3 m)"},
+        "ch3_noise": {"factors": list(claims_module.NOISE_FACTORS),
+                      "bases": ["ch3/single_u010", "ch3/dual"],
+                      "changed": "sigma_force, sigma_moment of both sensors times the factor"},
+        "gamma1_mass": {"masses_kg": list(claims_module.LINK_MASSES_KG), "base": "ch5/gamma1",
+                        "changed": "m1, m2, I1 = I2 = m L^2 / 12 of the plant and the "
+                                   "controller's model"},
+    }
+
+
+# -- report text ---------------------------------------------------------------------------
 
 def _fmt(value):
     if isinstance(value, float):
@@ -449,83 +435,173 @@ def _fmt(value):
     return str(value)
 
 
-def _markdown(summary, params, metrics):
-    lines = ["# Reproduction of the thesis' claims", "",
-             f"{sum(r['passed'] for r in summary['claims'])} of {len(summary['claims'])} claims "
-             f"hold; {len(params)} scenarios ran in {summary['wall_time_s']:.1f} s.", ""]
-    chapters = []
-    for r in summary["claims"]:
-        if r["chapter"] not in chapters:
-            chapters.append(r["chapter"])
-    for ch in chapters:
-        lines += [f"## {ch}", "", "| claim | thesis | measured | verdict |", "|---|---|---|---|"]
-        for r in summary["claims"]:
-            if r["chapter"] == ch:
-                verdict = "holds" if r["passed"] else "**FAILED**"
-                lines.append(f"| {r['claim']} | {r['thesis']} | {r['measured']} | {verdict} |")
+def _value(row):
+    v = row["value"]
+    if v is None:
+        return "—"
+    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+        return f"{v:.3g} {row['unit']}"
+    return f"{v:.4g} {row['unit']}"
+
+
+def _chapters(rows):
+    out = []
+    for r in rows:
+        if r["chapter"] not in out:
+            out.append(r["chapter"])
+    return out
+
+
+def _counts(rows):
+    counts = {}
+    for r in rows:
+        counts[r["verdict"]] = counts.get(r["verdict"], 0) + 1
+    return ", ".join(f"{n} {v}" for v, n in counts.items())
+
+
+def _header_lines(summary):
+    p = summary["provenance"]
+    pk = ", ".join(f"{k} {v}" for k, v in p["packages"].items())
+    rows = summary["claims"]
+    differ = [r for r in rows if not r["as_expected"]]
+    return [
+        f"hfcosim {p['version']}, commit {p['commit']}; Python {p['python']}; {pk}",
+        f"{p['date']} on {p['machine']}; wall time {p['wall_time_s']:.1f} s",
+        f"{len(rows)} claims: {_counts(rows)}. "
+        + ("Every verdict equals its expectation." if not differ else
+           f"{len(differ)} verdict(s) differ from the expectation: "
+           + "; ".join(r["id"] for r in differ) + "."),
+    ]
+
+
+def _legend_lines():
+    return [f"**{v}**: {meaning}." for v, meaning in VERDICTS.items()]
+
+
+def _measured(row):
+    text = _value(row) + f" (bound {row['bound']} {row['unit']})"
+    return text
+
+
+def _notes(row):
+    parts = [row["details"]] if row["details"] else []
+    if row["conditions"]:
+        parts.append("chosen conditions: " + "; ".join(row["conditions"]))
+    if row["corrected_statement"]:
+        parts.append("corrected statement: " + row["corrected_statement"])
+    return " — ".join(parts)
+
+
+def _markdown(summary, params):
+    rows = summary["claims"]
+    lines = ["# Reproduction of the thesis' claims", ""]
+    lines += [f"- {x}" for x in _header_lines(summary)] + [""]
+    lines += ["Verdicts:", ""] + [f"- {x}" for x in _legend_lines()] + [""]
+    for ch in _chapters(rows):
+        lines += [f"## {ch}", "", "| claim | section | measured (bound) | verdict | expected | "
+                  "notes | figure |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            if r["chapter"] != ch:
+                continue
+            mark = "" if r["as_expected"] else " **(differs)**"
+            lines.append(
+                f"| {r['statement']} | {r['section']} | {_measured(r)} | {r['verdict']}{mark} | "
+                f"{r['expected']}: {r['reason']} ([docs]({r['docs']})) | {_notes(r)} | "
+                f"[{r['figure']}](runs/{r['figure']}) |")
         lines.append("")
-        figures = []
-        for r in summary["claims"]:
-            if r["chapter"] == ch and r["figure"] and r["figure"] not in figures:
-                figures.append(r["figure"])
-        lines += [f"![{f}](runs/{f})" for f in figures]
-        lines.append("")
-    lines += ["## Parameters", "",
-              "Values marked **chosen** are not in the thesis text (lost tables, unstated) and "
-              "were chosen by this project; the scenario configs say why.", ""]
-    for name, (desc, rows) in params.items():
-        lines += [f"### {name}", "", desc, "", "| key | value | |", "|---|---|---|"]
-        lines += [f"| `{k}` | {_fmt(v)} | {'**chosen**' if mark else ''} |" for k, v, mark in rows]
+        seen = set()
+        for r in rows:
+            if r["chapter"] == ch and r["figure"] not in seen:
+                seen.add(r["figure"])
+                lines += [f"![{r['figure']}](runs/{r['figure']})", "",
+                          f"*{r['figure']}*: {r['caption']}.", ""]
+    lines += ["## Studies", "", "Derived runs (shipped configs with the keys below changed):", ""]
+    for name, s in summary["studies"].items():
+        lines.append(f"- **{name}**: {json.dumps({k: v for k, v in s.items()})}")
+    lines += ["", "## Warnings", ""]
+    ws = [(n, w) for n, s in summary["scenarios"].items() for w in s["warnings"]]
+    lines += [f"- {n}: {w}" for n, w in ws] or ["none"]
+    lines += ["", "## Parameters", "",
+              "Per scenario the physical parameters with units: **chosen** marks the values the "
+              "thesis text does not give (lost tables, unstated), the others are the thesis'. "
+              "Types, wiring and recording settings are in each run's config.toml.", ""]
+    for name, (desc, prows, reused) in params.items():
+        lines += [f"### {name}", "", desc, ""]
+        if reused:
+            lines += [f"Reuses every scenario value of **{reused}** (see its section); its own "
+                      "values are the HAL's:", ""]
+        lines += ["| key | value | unit | |", "|---|---|---|---|"]
+        lines += [f"| `{k}` | {_fmt(v)} | {u} | {'**chosen**' if mark else 'thesis' if not reused else 'HIL'} |"
+                  for k, v, u, mark in prows]
         lines.append("")
     return "\n".join(lines) + "\n"
 
 
-def _html(summary, params, metrics, runs):
-    def img(rel):
+def _html(summary, params, runs):
+    esc = html.escape
+    rows = summary["claims"]
+
+    def img(rel, caption):
         path = runs / rel
         if not path.is_file():
-            return f"<p class='missing'>figure {html.escape(rel)} was not produced</p>"
+            return f"<p class='missing'>figure {esc(rel)} was not produced</p>"
         data = base64.b64encode(path.read_bytes()).decode()
-        return f"<figure><img src='data:image/png;base64,{data}'><figcaption>{html.escape(rel)}</figcaption></figure>"
+        return (f"<figure id='{esc(rel)}'><img src='data:image/png;base64,{data}'>"
+                f"<figcaption><b>{esc(rel)}</b>: {esc(caption)}.</figcaption></figure>")
 
     out = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>hfcosim reproduction</title>",
-           "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;"
-           "vertical-align:top}th{background:#eee}.ok{color:#060;font-weight:bold}"
+           "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
+           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 6px;"
+           "vertical-align:top;font-size:90%}th{background:#eee}.ok{color:#060;font-weight:bold}"
            ".bad{color:#b00;font-weight:bold}img{max-width:100%}figure{display:inline-block;"
-           "width:48%;margin:0.5%}code{font-size:90%}.chosen{background:#fff3c4}"
+           "width:48%;margin:0.5%;vertical-align:top}code{font-size:90%}.chosen{background:#fff3c4}"
            ".missing{color:#b00}</style></head><body>",
-           "<h1>Reproduction of the thesis' claims</h1>",
-           f"<p>{sum(r['passed'] for r in summary['claims'])} of {len(summary['claims'])} claims "
-           f"hold; {len(params)} scenarios ran in {summary['wall_time_s']:.1f} s.</p>"]
-    chapters = []
-    for r in summary["claims"]:
-        if r["chapter"] not in chapters:
-            chapters.append(r["chapter"])
-    for ch in chapters:
-        out.append(f"<h2>{html.escape(ch)}</h2><table><tr><th>claim</th><th>thesis</th>"
-                   "<th>measured</th><th>verdict</th></tr>")
-        figures = []
-        for r in summary["claims"]:
+           "<h1>Reproduction of the thesis' claims</h1><ul>"]
+    out += [f"<li>{esc(x)}</li>" for x in _header_lines(summary)]
+    out.append("</ul><p>Verdicts:</p><ul>")
+    out += [f"<li><b>{esc(v)}</b>: {esc(m)}.</li>" for v, m in VERDICTS.items()]
+    out.append("</ul>")
+    for ch in _chapters(rows):
+        out.append(f"<h2>{esc(ch)}</h2><table><tr><th>claim</th><th>section</th>"
+                   "<th>measured (bound)</th><th>verdict</th><th>expected</th><th>notes</th>"
+                   "<th>figure</th></tr>")
+        seen = []
+        for r in rows:
             if r["chapter"] != ch:
                 continue
-            verdict = "<span class='ok'>holds</span>" if r["passed"] else "<span class='bad'>FAILED</span>"
-            out.append(f"<tr><td>{html.escape(r['claim'])}</td><td>{html.escape(r['thesis'])}</td>"
-                       f"<td>{html.escape(r['measured'])}</td><td>{verdict}</td></tr>")
-            if r["figure"] and r["figure"] not in figures:
-                figures.append(r["figure"])
+            cls = "ok" if r["as_expected"] else "bad"
+            mark = "" if r["as_expected"] else " (differs from the expectation)"
+            out.append(f"<tr><td>{esc(r['statement'])}</td><td>{esc(r['section'])}</td>"
+                       f"<td>{esc(_measured(r))}</td><td class='{cls}'>{esc(r['verdict'] + mark)}"
+                       f"</td><td>{esc(r['expected'])}: {esc(r['reason'])} (<code>"
+                       f"{esc(r['docs'])}</code>)</td><td>{esc(_notes(r))}</td>"
+                       f"<td><a href='#{esc(r['figure'])}'>{esc(r['figure'])}</a></td></tr>")
+            if r["figure"] not in [f for f, _ in seen]:
+                seen.append((r["figure"], r["caption"]))
         out.append("</table>")
-        out.extend(img(f) for f in figures)
-    out.append("<h2>Parameters</h2><p>Rows marked <span class='chosen'>chosen</span> are not in "
-               "the thesis text (lost tables, unstated) and were chosen by this project; the "
-               "scenario configs say why.</p>")
-    for name, (desc, rows) in params.items():
-        out.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(desc)}</p><table>"
-                   "<tr><th>key</th><th>value</th></tr>")
-        for k, v, mark in rows:
+        out.extend(img(f, c) for f, c in seen)
+    out.append("<h2>Studies</h2><ul>")
+    out += [f"<li><b>{esc(n)}</b>: <code>{esc(json.dumps(s))}</code></li>"
+            for n, s in summary["studies"].items()]
+    out.append("</ul><h2>Warnings</h2><ul>")
+    ws = [(n, w) for n, s in summary["scenarios"].items() for w in s["warnings"]]
+    out += [f"<li>{esc(n)}: {esc(w)}</li>" for n, w in ws] or ["<li>none</li>"]
+    out.append("</ul><h2>Parameters</h2><p>Per scenario the physical parameters with units: "
+               "rows marked <span class='chosen'>chosen</span> are not in the thesis text (lost "
+               "tables, unstated) and were chosen by this project; the others are the thesis'. "
+               "Types, wiring and recording settings are in each run's config.toml.</p>")
+    for name, (desc, prows, reused) in params.items():
+        out.append(f"<h3>{esc(name)}</h3><p>{esc(desc)}</p>")
+        if reused:
+            out.append(f"<p>Reuses every scenario value of <b>{esc(reused)}</b> (see its "
+                       "section); its own values are the HAL's:</p>")
+        out.append("<table><tr><th>key</th><th>value</th><th>unit</th><th></th></tr>")
+        for k, v, u, mark in prows:
             cls = " class='chosen'" if mark else ""
-            out.append(f"<tr{cls}><td><code>{html.escape(k)}</code></td>"
-                       f"<td>{html.escape(_fmt(v))}</td></tr>")
+            tag = "chosen" if mark else ("HIL" if reused else "thesis")
+            out.append(f"<tr{cls}><td><code>{esc(k)}</code></td><td>{esc(_fmt(v))}</td>"
+                       f"<td>{esc(u)}</td><td>{tag}</td></tr>")
         out.append("</table>")
     out.append("</body></html>")
     return "\n".join(out) + "\n"
+

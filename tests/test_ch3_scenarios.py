@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hfcosim.claims import CHOSEN, CLAIMS, evaluate, noise_crossing
 from hfcosim.config import load_config
 from hfcosim.errors import ConfigError
 from hfcosim.estimation.kalman import design_filter
@@ -38,6 +39,10 @@ def runs(tmp_path_factory):
     return out
 
 
+def claim_by_id(cid):
+    return next(c for c in CLAIMS if c.id == cid)
+
+
 def metrics(runs, name):
     return runs[name][1].metrics
 
@@ -52,8 +57,14 @@ def test_thesis_claims_reproduce(runs, name):
     assert m["cog_max_error_noise_free_m"] <= 1e-9        # exact without noise
     assert m["cog_max_error_raw_m"] > 5 * m["cog_max_error_m"]   # the filter is what makes it
     assert m["cog_max_error_smoothed_m"] < m["cog_max_error_m"]  # offline RTS does better still
-    assert m["claims"] == {"filtered_within_limit": True, "noise_free_within_1e-9": True,
-                           "filter_reduces_error": True}
+    # the first second is excluded by choice: over the full run the filtered max is larger
+    assert m["cog_max_error_full_run_m"] > m["cog_max_error_m"]
+    assert m["cog_max_error_raw_full_run_m"] >= m["cog_max_error_raw_m"]
+    assert "claims" not in m                               # claims live in hfcosim.claims
+    row = evaluate(claim_by_id("3.2.3-dual" if name == "dual" else f"3.2.3-{name}"),
+                   {f"ch3/{name}": m})
+    assert row["verdict"] == row["expected"] == CHOSEN   # holds, on chosen conditions only
+    assert row["numbers"]["raw_after_1s"]["value"] == pytest.approx(1e3 * m["cog_max_error_raw_m"])
     for key, value in m.items():  # no estimator lost a sample
         if key.endswith(".invalid_samples"):
             assert value == 0, key
@@ -188,3 +199,28 @@ def test_lifting_keeps_the_noise_free_estimate_exact_and_the_filtered_one_within
     assert m["cog_max_error_noise_free_m"] <= 1e-9
     assert m["cog_max_error_m"] <= 3e-4
     assert m["cog_error_by_estimator"]["cog_cv"]["path"] == "filtered"
+
+
+def test_raw_estimate_meets_the_bound_only_at_lower_sensor_noise(tmp_path):
+    """The noise sweep of the report, on two of its points: the per-sample estimate (the
+    thesis' method) meets 0.2 mm at 0.03 x the chosen noise, not at 0.1 x, so the crossing
+    lies between them."""
+    from hfcosim.claims import VARIANTS
+    from hfcosim.reproduce import _variant_config
+
+    raw = {}
+    for f in (0.03, 0.1):
+        name = f"studies/ch3_noise/single_u010_x{f:g}"
+        config = _variant_config(ROOT / "configs", VARIANTS[name], name)
+        assert "cog_kf" not in config["components"]          # only the raw chain runs
+        raw[f] = 1e3 * run_scenario(config, tmp_path / str(f), plots=False).metrics[
+            "cog_max_error_raw_m"]
+    assert raw[0.03] <= 0.2 < raw[0.1]
+    cross = noise_crossing([0.03, 0.1], [raw[0.03], raw[0.1]], 0.2)
+    assert 0.03 < cross < 0.1
+
+
+def test_noise_crossing_interpolates_in_log_log():
+    assert noise_crossing([0.1, 1.0], [0.1, 1.0], 0.3) == pytest.approx(0.3)
+    assert noise_crossing([0.1, 1.0], [0.5, 5.0], 0.3) is None
+    assert noise_crossing([0.1, 1.0], [0.01, 0.1], 0.3) == 1.0

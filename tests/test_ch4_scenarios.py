@@ -3,9 +3,9 @@
 Each scenario of configs/ch4 runs once per module (in-process, no files); a test then
 checks one claim of the thesis against the measured metric, plus invariants that do
 not depend on the claim (energy balance, an independent recomputation of E + S, the
-passivity bound of the static force, the impact force of the damped wall).  Claims
-that do not reproduce are ``xfail(strict=True)`` with the reason: if one starts to
-hold, the suite says so.  docs/passivity.md discusses every number.
+passivity bound of the static force, the impact force of the damped wall).  Where the
+thesis is imprecise or does not reproduce, the test asserts what was found instead, and
+the claim's verdict in :mod:`hfcosim.claims`.  docs/passivity.md discusses every number.
 """
 
 import json
@@ -15,13 +15,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hfcosim.claims import (IMPACT_WINDOW_S, IMPRECISE, NOT_REPRODUCED, REPRODUCED, CLAIMS,
+                            evaluate, force_passivity_bound)
 from hfcosim.config import load_config, resolve_config, set_key
 from hfcosim.errors import ConfigError
 from hfcosim.scenarios import build_system, ch4, run_scenario
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "ch4"
-ORDER = ["pic_exact", "pic_mass18", "rpic_mass18", "case1_pic_exact", "case2_pic_errors",
-         "case3_rpic_errors", "case4_pric_errors", "pvfc_circle", "pvfc_wall"]
+ORDER = ["pic_exact", "pic_exact_slow", "pic_mass18", "rpic_mass18", "case1_pic_exact",
+         "case2_pic_errors", "case2_pic_errors_free", "case3_rpic_errors", "case4_pric_errors",
+         "pvfc_circle", "pvfc_wall"]
 
 
 def run(name, **overrides):
@@ -40,17 +43,17 @@ def run(name, **overrides):
 @pytest.fixture(scope="module")
 def runs():
     out = {}
-    for name in ORDER:                 # cases 2 and 3 before 4: its comparison reuses them
+    for name in ORDER:
         out[name] = run(name)
     return out
 
 
+def claim_by_id(cid):
+    return next(c for c in CLAIMS if c.id == cid)
+
+
 def M(runs, name):
     return runs[name][0]
-
-
-def claim(m, name):
-    return m[f"claim_{name}"]["holds"]
 
 
 # -- 4.5.1 ----------------------------------------------------------------------------
@@ -58,7 +61,7 @@ def claim(m, name):
 def test_pic_exact_is_passive(runs):
     m, result, _ = runs["pic_exact"]
     assert m["passivity_margin_J"] <= m["passivity_tolerance_J"]
-    assert m["passive"] and claim(m, "passive")
+    assert m["passive"]
     # E + S recomputed from the recorded signals, independently of the monitor
     col = result.column
     E = (0.5 * (col("arm.xd") ** 2 + col("arm.yd") ** 2)
@@ -76,12 +79,27 @@ def test_pic_exact_energy_balance_converges_with_step():
     assert abs(b["model_error_work_J"]) == pytest.approx(abs(a["model_error_work_J"]) / 2, rel=0.15)
 
 
-@pytest.mark.xfail(strict=True, reason="passivity bounds the static force: E + S <= E0 + S0 = "
-                   "0.02 J and E_static = F^2/(2 kd) + F^2/(2 ke) give F <= 0.968 N < 0.98 N; the "
-                   "measured 0.924 N is that bound less the impact losses (docs/passivity.md)")
-def test_pic_exact_force_settles_to_1N_within_2_percent(runs):
+def test_pic_exact_force_is_below_1N_and_below_the_bound_computed_from_the_config(runs):
+    """4.5.1 "converges to 1 N" is imprecise: passivity caps the static force."""
     m = M(runs, "pic_exact")
-    assert abs(m["steady_contact_force_N"] - 1.0) <= 0.02
+    config = load_config(CONFIGS / "pic_exact.toml")
+    bound = force_passivity_bound(config)                # from Kd, ke, S0 of the config only
+    assert bound == pytest.approx(m["force_passivity_bound_N"], rel=1e-9)
+    assert bound < 0.98                                  # the thesis' 1 N is out of reach
+    assert m["steady_contact_force_N"] <= bound
+    assert abs(m["steady_contact_force_N"] - 1.0) > 0.02
+
+
+def test_slow_approach_reaches_the_passivity_bound(runs):
+    """Slower impact, less energy into the wall damper: the force comes closer to the bound."""
+    fast = M(runs, "pic_exact")
+    slow = M(runs, "pic_exact_slow")
+    bound = force_passivity_bound(load_config(CONFIGS / "pic_exact_slow.toml"))
+    assert fast["steady_contact_force_N"] < slow["steady_contact_force_N"] <= bound
+    assert slow["steady_contact_force_N"] >= 0.98 * bound
+    row = evaluate(claim_by_id("4.5.1-pic-exact-force"), {"ch4/pic_exact": fast,
+                                                        "ch4/pic_exact_slow": slow})
+    assert row["verdict"] == row["expected"] == IMPRECISE
 
 
 def test_pic_exact_force_is_the_passivity_limited_value(runs):
@@ -92,13 +110,12 @@ def test_pic_exact_force_is_the_passivity_limited_value(runs):
     assert 0.9 * bound < F <= bound
     # in static contact the impedance spring holds F: E_final = F^2 / (2 kd), S -> 0
     assert m["final_storage_J"] - m["S_final_J"] == pytest.approx(F ** 2 / 50, rel=1e-3)
-    assert not claim(m, "steady_force")
 
 
 def test_pic_mass18_loses_passivity(runs):
     m, result, _ = runs["pic_mass18"]
     assert m["passivity_margin_J"] > 3 * m["passivity_tolerance_J"]
-    assert not m["passive"] and claim(m, "not_passive")
+    assert not m["passive"]
     # analytic reference (docs/passivity.md): with M_hat = k M the loop is the impedance with
     # inertia Md / k, so in free motion E + S - (E0 + S0) = (1 - 1/k) 1/2 xdot^T Md xdot
     kin = 0.5 * (result.column("arm.xd") ** 2 + result.column("arm.yd") ** 2)
@@ -110,7 +127,7 @@ def test_pic_mass18_loses_passivity(runs):
 
 def test_pic_mass18_force_overshoots_1N(runs):
     m = M(runs, "pic_mass18")
-    assert m["max_contact_force_N"] > 1.0 and claim(m, "force_overshoot")
+    assert m["max_contact_force_N"] > 1.0
 
 
 def test_impact_force_is_the_wall_damping_spike_with_either_model(runs):
@@ -124,21 +141,23 @@ def test_impact_force_is_the_wall_damping_spike_with_either_model(runs):
     assert M(runs, "pic_exact")["max_contact_force_N"] > 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="after the impact spike the force rises monotonically to "
-                   "0.936 N: in the horizontal plane a mass-scaled model only changes the apparent "
-                   "inertia (Md/1.8), not the static force (docs/passivity.md)")
-def test_pic_mass18_force_exceeds_1N_after_impact(runs):
-    m = M(runs, "pic_mass18")
-    assert m["max_contact_force_after_impact_N"] > 1.0
+def test_pic_mass18_force_after_impact_stays_below_1N(runs):
+    """Judged after the impact spike, the m_hat = 1.8 m force does not exceed 1 N."""
+    m, exact = M(runs, "pic_mass18"), M(runs, "pic_exact")
+    assert ch4.IMPACT_WINDOW_S == IMPACT_WINDOW_S
+    assert exact["max_contact_force_after_impact_N"] < m["max_contact_force_after_impact_N"] < 1.0
+    row = evaluate(claim_by_id("4.5.1-pic-mass18-force"), {"ch4/pic_mass18": m,
+                                                         "ch4/pic_exact": exact})
+    assert row["verdict"] == row["expected"] == NOT_REPRODUCED
 
 
 def test_rpic_mass18_is_passive_and_settles_at_or_below_1N(runs):
     m = M(runs, "rpic_mass18")
-    assert m["passive"] and claim(m, "passive")
-    assert m["steady_contact_force_N"] <= 1.0 * 1.02 and claim(m, "steady_force_at_most")
+    assert m["passive"]
+    assert m["steady_contact_force_N"] <= 1.0 * 1.02
     assert m["steady_contact_force_N"] <= m["force_passivity_bound_N"]
     # premise: M - J^T Md J > 0 along the run (plant), hence E_m = K - 1/2 xdot^T Md xdot >= 0
-    assert m["min_eig_M_minus_Mhat"] > 0 and claim(m, "rpic_premise")
+    assert m["min_eig_M_minus_Mhat"] > 0
     assert m["min_E_m_J"] >= -1e-12
     assert m["storage_kind"].startswith("E(4.3.1")
 
@@ -147,18 +166,22 @@ def test_rpic_mass18_is_passive_and_settles_at_or_below_1N(runs):
 
 def test_case1_pic_exact_is_passive(runs):
     m = M(runs, "case1_pic_exact")
-    assert m["passive"] and claim(m, "passive")
+    assert m["passive"]
     assert abs(m["model_error_work_J"]) < 0.001 * 0.5            # exact model: no f_m work
     assert m["rms_error_to_reference_m"] < 1e-4                    # it realises the impedance
 
 
-@pytest.mark.xfail(strict=True, reason="with m_hat = 0.5 m, lg_hat = 0.5 lg the model is lighter "
-                   "than the arm; E (4.1.16) counts 1/2 xdot^T Md xdot while the closed loop moves "
-                   "a larger apparent inertia, and f_m does negative work before contact: E + S "
-                   "stays below E0 + S0 (docs/passivity.md)")
-def test_case2_pic_errors_loses_passivity(runs):
-    m = M(runs, "case2_pic_errors")
-    assert not m["passive"]
+def test_case2_wall_path_hides_the_loss_and_the_free_path_shows_it(runs):
+    """The thesis' case (2) claim reproduces, but not on every path (docs/passivity.md)."""
+    wall, free = M(runs, "case2_pic_errors"), M(runs, "case2_pic_errors_free")
+    assert wall["passive"]
+    assert not free["passive"]
+    assert free["passivity_margin_J"] > free["passivity_tolerance_J"]
+    # the free path is the study's 300 deg path: same model errors, same gains
+    raw = load_config(CONFIGS / "case2_pic_errors_free.toml")["components"]["ctrl"]
+    ref = load_config(CONFIGS / "case2_pic_errors.toml")["components"]["ctrl"]
+    for key in ("Md", "Dd", "Kd", "S0", "mass_scale", "com_scale", "model"):
+        assert raw[key] == ref[key], key
 
 
 def test_case2_model_errors_degrade_the_impedance(runs):
@@ -169,21 +192,23 @@ def test_case2_model_errors_degrade_the_impedance(runs):
 
 def test_case3_rpic_errors_is_passive(runs):
     m = M(runs, "case3_rpic_errors")
-    assert m["passive"] and claim(m, "passive")
-    assert m["min_eig_M_minus_Mhat"] > 0 and claim(m, "rpic_premise")
+    assert m["passive"]
+    assert m["min_eig_M_minus_Mhat"] > 0
     # the controller's own (wrong, lighter) model would say the premise fails
     assert m["min_eig_M_minus_Mhat_model"] < 0 and not m["premise_holds_by_model"]
 
 
 def test_case4_pric_is_passive_and_10x_closer_to_the_reference(runs):
     m4 = M(runs, "case4_pric_errors")
-    assert m4["passive"] and claim(m4, "passive")
+    assert m4["passive"]
     for other in ("case2_pic_errors", "case3_rpic_errors"):
         assert M(runs, other)["rms_error_to_reference_m"] >= 10 * m4["rms_error_to_reference_m"]
-    assert claim(m4, "rms_error_ratio") and m4["claims_hold"]
-    ratios = m4["claim_rms_error_ratio"]["measured"]
-    assert ratios["case2_pic_errors"] == pytest.approx(
-        M(runs, "case2_pic_errors")["rms_error_to_reference_m"] / m4["rms_error_to_reference_m"])
+    # the claim reads the three runs in the claims module, not inside a run
+    row = evaluate(claim_by_id("4.5.2-rms-ratio"), {f"ch4/{n}": M(runs, n) for n in ORDER})
+    assert row["value"] == pytest.approx(min(
+        M(runs, n)["rms_error_to_reference_m"] for n in ("case2_pic_errors", "case3_rpic_errors"))
+        / m4["rms_error_to_reference_m"])
+    assert row["verdict"] == row["expected"] == REPRODUCED
     assert m4["observer_saturated_steps"] == 0
 
 
@@ -203,8 +228,8 @@ def test_case4_observer_cancels_the_model_error_force(runs):
 
 def test_pvfc_circle_energy_constant_and_contour_converges(runs):
     m = M(runs, "pvfc_circle")
-    assert m["augmented_energy_drift_rel"] < 1e-4 and claim(m, "energy_constant")
-    assert m["contour_error_final_m"] < 1e-3 and claim(m, "contour_error")
+    assert m["augmented_energy_drift_rel"] < 1e-4
+    assert m["contour_error_final_m"] < 1e-3
     # the arm is really moving round the circle (energy went from the flywheel to the arm)
     _, result, _ = runs["pvfc_circle"]
     speed = np.hypot(result.column("arm.xd"), result.column("arm.yd"))[result.time > 5]
@@ -220,7 +245,6 @@ def test_pvfc_without_sampling_correction_drifts():
 def test_pvfc_wall_never_exceeds_initial_kinetic_energy(runs):
     m, result, _ = runs["pvfc_wall"]
     assert m["passivity_margin_J"] <= m["passivity_tolerance_J"] and m["passive"]
-    assert claim(m, "passive")
     assert m["max_contact_force_N"] > 1.0 and m["energy_to_environment_J"] > 0.01   # it hit the wall
     K = result.column("energy.augmented_energy")
     assert K.max() <= K[0] * (1 + 1e-9)              # never above its initial value
@@ -237,18 +261,18 @@ def test_run_folder_has_metrics_and_plots(tmp_path):
     outcome = run_scenario(config, tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for key in ("passivity_margin_J", "passive", "steady_contact_force_N", "max_contact_force_N",
-                "min_eig_M_minus_Mhat", "realtime_factor", "claim_passive", "claims_hold"):
+                "min_eig_M_minus_Mhat", "realtime_factor", "max_contact_force_after_impact_N"):
         assert key in metrics
+    assert not any(k.startswith("claim") for k in metrics)     # claims live in hfcosim.claims
     names = {p.name for p in outcome.plots}
     assert {"trajectory.png", "contact_force.png", "energy.png", "model_error_force.png"} <= names
     assert all((tmp_path / n).stat().st_size > 1000 for n in names)
 
 
-def test_every_run_reports_a_verdict_and_is_fast_enough(runs):
+def test_every_run_reports_a_verdict(runs):
     for name in ORDER:
         m = M(runs, name)
         assert isinstance(m["passive"], bool) and "passivity_margin_J" in m
-        assert m["realtime_factor"] > 10       # the 30x target is measured by benchmarks/bench_ch4.py
 
 
 def _raw(name):

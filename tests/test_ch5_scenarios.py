@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hfcosim.claims import CHOSEN, CLAIMS, GAP, VARIANTS, evaluate
 from hfcosim.cli import main
 from hfcosim.config import load_config
 from hfcosim.scenarios import run_scenario
@@ -101,6 +102,42 @@ def test_thesis_range_is_not_sufficient_in_the_run(runs):
     assert a[1] > b[1]
     assert runs["gamma5_rule_a"]["cols"]["ctrl.gamma"][0] == pytest.approx(a[1])
     assert m["max_tension_violation_N"] > 0.0
+
+
+def test_rule_a_counterexample_state_is_inside_its_interval_and_outside_the_box(runs):
+    ce = runs["gamma5_rule_a"]["m"]["first_violation"]
+    assert ce["rule"] == "a" and ce["violation_N"] > 0
+    lo, hi = ce["rule_interval"]
+    assert lo <= ce["gamma"] <= hi and ce["gamma_in_rule_interval"]
+    assert ce["gamma"] > ce["box_interval"][1] and not ce["gamma_in_box_interval"]
+    # the state is the recorded one at that time
+    cols = runs["gamma5_rule_a"]["cols"]
+    k = int(np.argmin(np.abs(cols["time"] - ce["t_s"])))
+    assert cols["arm.q1"][k] == pytest.approx(ce["q1"]) and cols["ctrl.gamma"][k] == ce["gamma"]
+    claim = next(c for c in CLAIMS if c.id == "5.3.3-rule-a")
+    row = evaluate(claim, {"ch5/gamma5_rule_a": runs["gamma5_rule_a"]["m"]})
+    assert row["verdict"] == row["expected"] == GAP and row["counterexample"] == ce
+    # the rules that keep the limits report no violating state
+    for rule in ("b", "c"):
+        assert "first_violation" not in runs[f"gamma5_rule_{rule}"]["m"]
+
+
+def test_gamma1_violates_the_limits_with_heavier_links(runs, tmp_path):
+    """The gamma = 1 claim holds for the chosen 0.5 kg links only."""
+    from hfcosim.reproduce import _variant_config
+
+    name = "studies/gamma1_mass/m2kg"
+    config = _variant_config(CONFIGS.parent, VARIANTS[name], name)
+    assert config["components"]["arm"]["parameters"]["m1"] == 2.0
+    assert config["components"]["ctrl"]["model"]["m2"] == 2.0   # the controller knows the plant
+    heavy = run_scenario(config, tmp_path, plots=False).metrics
+    assert heavy["max_tension_violation_N"] > 1.0
+    claim = next(c for c in CLAIMS if c.id == "5.4-gamma1-tensions")
+    metrics = {"ch5/gamma1": runs["gamma1"]["m"], name: heavy,
+               "studies/gamma1_mass/m1kg": runs["gamma1"]["m"]}
+    row = evaluate(claim, metrics)
+    assert row["holds"] and row["verdict"] == row["expected"] == CHOSEN
+    assert row["numbers"]["violation_links_2kg"]["value"] == heavy["max_tension_violation_N"]
 
 
 def test_wall_keeps_the_limits_and_the_augmented_energy_below_its_initial_value(runs):

@@ -94,7 +94,7 @@ def _check_same_as_in_process(in_process, emu_dir, ctl_dir):
     assert {c.split(".")[0] for c in sides["emulate"]} == {"arm", "wall"}
     mc = json.loads((ctl_dir / "metrics.json").read_text())
     me = json.loads((emu_dir / "metrics.json").read_text())
-    assert mc["hil_left_out"] == ["energy", "claims"]
+    assert mc["hil_left_out"] == ["energy"]
     assert mc["status"] == me["status"] == "complete"
     # every frame the emulators sent reached the host; the host's last frames (deactivate)
     # come after the emulate side's last cycle

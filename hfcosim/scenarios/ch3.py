@@ -22,6 +22,8 @@ metrics.json (names stable; lengths in m):
 * ``cog_max_error_m``: filtered path, max over components and estimates, for
   t >= ``error_window_start_s`` (1 s: "after the first second", section 3.2.3);
 * ``cog_max_error_raw_m``: the same for the raw path;
+* ``cog_max_error_full_run_m``, ``cog_max_error_raw_full_run_m``: the filtered and raw
+  maxima over the whole run, first second included (the window is a choice);
 * ``cog_max_error_noise_free_m``: noise-free path, over the **whole** run;
 * ``cog_max_error_smoothed_m``: RTS path (when enabled);
 * ``cog_rms_error_m``, ``cog_rms_error_raw_m``: ``{x, y, z}`` RMS error over the thesis
@@ -32,9 +34,8 @@ metrics.json (names stable; lengths in m):
 * ``cog_error_by_estimator``: per estimator name, path, and for each estimate and axis
   ``{max, rms, mean}`` in the error window; the same under ``contact_error_by_estimator`` for
   the contact points (forearm contact B) against ``arms.*_pB_*``;
-* ``claim_limit_m`` (0.2 mm for one contact, 0.3 mm for two, section 3.2.3) and
-  ``claims``: ``filtered_within_limit``, ``noise_free_within_1e-9`` (both also need
-  every estimate in the window to be valid), ``filter_reduces_error``;
+* ``claim_limit_m`` (0.2 mm for one contact, 0.3 mm for two, section 3.2.3; the claims
+  themselves are in :mod:`hfcosim.claims`), ``valid_fraction`` per path;
 * ``mode``, ``u_m``, ``contact_separation_m`` (the plant's L_RL) and
   ``estimator_contact_distance_m`` (what the estimators assume).
 """
@@ -267,6 +268,7 @@ def metrics(config, system, result):
     everywhere = np.ones(len(result.time), bool)
     steps = _grid_steps(config, system, result)
     headline = {p: None for p in PATHS}
+    full_run = {}
     valid_fraction = {}
     rms_axis, rms_contact = {}, {}
     cog_error, contact_error = {}, {}
@@ -280,6 +282,7 @@ def metrics(config, system, result):
         cog_error[cog.name] = {"path": path, **report}
         if headline[path] is None:
             headline[path] = worst
+            full_run[path] = _error_report(est, truth, valid, everywhere)[1]
             valid_fraction[path] = report["valid_fraction"]
             rms_axis[path] = _rms_by_axis(est, truth, win)
             rms_contact[path] = _contact_rms(result, chain, win)
@@ -315,15 +318,11 @@ def metrics(config, system, result):
             out[f"cog_rms_error{suffix}_m"] = rms_axis[path]
         if rms_contact.get(path) is not None:
             out[f"contact_rms_error{suffix}_m"] = rms_contact[path]
-    claims = {}  # a claim also needs every sample of its window to be a valid estimate
-    if headline["filtered"] is not None:
-        claims["filtered_within_limit"] = bool(headline["filtered"] <= limit and valid_fraction["filtered"] == 1.0)
-    if headline["noise_free"] is not None:
-        claims["noise_free_within_1e-9"] = bool(headline["noise_free"] <= NOISE_FREE_LIMIT_M
-                                                and valid_fraction["noise_free"] == 1.0)
-    if headline["filtered"] is not None and headline["raw"] is not None:
-        claims["filter_reduces_error"] = bool(headline["filtered"] < headline["raw"])
-    out["claims"] = claims
+    for path, key in (("filtered", "cog_max_error_full_run_m"),
+                      ("raw", "cog_max_error_raw_full_run_m")):
+        if path in full_run:
+            out[key] = full_run[path]
+    out["valid_fraction"] = valid_fraction
     return out
 
 
@@ -391,9 +390,13 @@ def plots(config, system, result, outdir):
 
 def _overview(outdir, t, truth, est_main, est_raw, names, limit, every, colours):
     """cog.png: the estimates of all thesis estimates over time, and their errors against the claim."""
-    fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    panels = 3 if est_raw is not None else 2
+    fig, axes = plt.subplots(panels, 1, figsize=(7, 2.6 * panels + 1), sharex=True,
+                             gridspec_kw={"height_ratios": [3] + [2] * (panels - 1)})
+    ax, ax_err = axes[0], axes[-1]
     late = t >= ERROR_WINDOW_START_S - 1e-9
     worst = max(float(np.abs(est_main[n] - truth)[late].max()) for n in names) if late.any() else math.nan
+    full = max(float(np.abs(est_main[n] - truth).max()) for n in names)
     raw_worst = (max(float(np.abs(est_raw[n] - truth)[late].max()) for n in names)
                  if est_raw is not None and late.any() else math.nan)
     for i, c in enumerate("xyz"):
@@ -402,6 +405,9 @@ def _overview(outdir, t, truth, est_main, est_raw, names, limit, every, colours)
                     label=f"Pg_{c}" if k == 0 else None)
             ax_err.plot(t[::every], 1e3 * (est_main[n] - truth)[::every, i], lw=0.7, color=colours[i],
                         label=c if k == 0 else None)
+            if est_raw is not None:
+                axes[1].plot(t[::every], 1e3 * (est_raw[n] - truth)[::every, i], lw=0.3,
+                             color=colours[i], alpha=0.6, label=c if k == 0 else None)
         ax.plot(t[::every], truth[::every, i], "--", color="k", lw=0.8)
     ax.plot([], [], "--", color="k", lw=0.8, label="true")
     ax.set_ylabel("distance (m)")
@@ -414,9 +420,19 @@ def _overview(outdir, t, truth, est_main, est_raw, names, limit, every, colours)
     ax_err.set_ylim(-2e3 * limit, 2e3 * limit)
     ax_err.set_ylabel("error (mm)")
     ax_err.set_xlabel("time (s)")
-    ax_err.set_title(f"max error after {ERROR_WINDOW_START_S:g} s: filtered {1e3 * worst:.3f} mm "
-                     f"(claim <= {1e3 * limit:g} mm), raw {1e3 * raw_worst:.2f} mm", fontsize=9)
+    ax_err.set_ylabel("filtered error (mm)")
+    ax_err.set_title(f"filtered (Kalman, chosen): max {1e3 * worst:.3f} mm after "
+                     f"{ERROR_WINDOW_START_S:g} s (chosen window), {1e3 * full:.3f} mm over the "
+                     f"full run; claim <= {1e3 * limit:g} mm (red)", fontsize=8)
     ax_err.legend(ncol=3, fontsize=8, loc="upper right")
-    for a in (ax, ax_err):
+    if est_raw is not None:
+        for sign in (-1, 1):
+            axes[1].axhline(sign * 1e3 * limit, color="r", lw=0.8, ls=":")
+        axes[1].axvline(ERROR_WINDOW_START_S, color="0.5", lw=0.8, ls=":")
+        axes[1].set_ylabel("raw error (mm)")
+        axes[1].set_title(f"raw per-sample estimate (the thesis' method): max {1e3 * raw_worst:.2f} mm "
+                          f"after {ERROR_WINDOW_START_S:g} s", fontsize=8)
+        axes[1].legend(ncol=3, fontsize=8, loc="upper right")
+    for a in axes:
         a.grid(alpha=0.3)
     return save(fig, outdir / "cog.png")

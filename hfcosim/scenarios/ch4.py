@@ -2,8 +2,8 @@
 
 Component roles (by name): ``arm`` (TwoLinkArm FMU), ``ctrl`` (``pic``, ``rpic``,
 ``pric`` or ``pvfc``), ``energy`` (``passivity_monitor`` or ``augmented_energy_monitor``),
-optionally ``wall`` (Wall FMU), ``reference`` (``impedance_reference``) and ``claims``
-(:class:`Claims`: which thesis statements this run checks).
+optionally ``wall`` (Wall FMU) and ``reference`` (``impedance_reference``).  The thesis
+claims these runs check live in :mod:`hfcosim.claims`.
 
 Metrics added to metrics.json (besides those of the components):
 
@@ -11,15 +11,13 @@ Metrics added to metrics.json (besides those of the components):
   series at the end of the centre path), ``force_passivity_bound_N`` (the largest static
   force compatible with ``E + S <= E0 + S0``: ``sqrt(2 (E0 + S0) / (n^T Kd^-1 n + 1/ke))``),
   ``first_contact_s``, ``max_contact_force_after_impact_N`` (max force from
-  ``impact_window`` after the first contact on), and for RPIC
+  :data:`IMPACT_WINDOW_S` after the first contact on), and for RPIC
   ``min_eig_M_minus_Mhat``: the minimum over the recorded joint angles of the smallest
   eigenvalue of ``M - J^T Md J`` with the *plant's* parameters (the verification side may
   read them; the controller never does; it reports ``min_eig_M_minus_Mhat_model`` with
   its own model);
 * PVFC: ``contour_error_final_m`` (max ``|r - R|`` of the plant's end effector from
-  ``contour_settle_s`` on), ``contour_error_rms_m``;
-* ``claim_<name>``: ``{"holds": bool, "measured": ..., "criterion": str}`` for every
-  claim configured in ``claims``, and ``claims_hold`` (all of them).
+  :data:`CONTOUR_SETTLE_S` on), ``contour_error_rms_m``.
 """
 
 import math
@@ -27,74 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Field
-from ..cosim.component import Component
 from ..cosim.fmu import parameter_value
 from ..errors import ConfigError
 from .plotting import plt, save
 
-__all__ = ["Claims", "metrics", "plots", "IMPEDANCE_TYPES"]
+__all__ = ["check", "metrics", "plots", "IMPEDANCE_TYPES", "IMPACT_WINDOW_S", "CONTOUR_SETTLE_S"]
 
 IMPEDANCE_TYPES = ("pic", "rpic", "pric")
-
-
-class Claims(Component):
-    """The thesis claims a ch4 run checks (no ports; read by the ``ch4`` kind).
-
-    Every key is optional; each given key adds one ``claim_*`` entry to metrics.json.
-    """
-
-    config_schema = {
-        "passive": Field(bool, None, doc="expected passivity verdict of the energy monitor"),
-        "steady_force_N": Field(float, None, gt=0.0, doc="claimed steady contact force, N"),
-        "steady_force_at_most_N": Field(float, None, gt=0.0,
-                                        doc="claimed upper bound of the steady force, N"),
-        "steady_force_rel_tol": Field(float, 0.02, ge=0.0, doc="relative tolerance of the two "
-                                                               "steady-force claims"),
-        "force_exceeds_N": Field(float, None, gt=0.0, doc="claimed: the contact force exceeds "
-                                                          "this value during the run, N"),
-        "impact_window": Field(float, 0.05, ge=0.0, doc="length of the impact transient after "
-                                                        "the first contact, s"),
-        "premise": Field(bool, None, doc="RPIC: M - J^T Md J positive definite along the run "
-                                         "(plant parameters)"),
-        "rms_error_ratio_min": Field(float, None, gt=0.0, doc="claimed: rms |x - x_r| of the "
-                                     "runs in rms_error_ratio_against is at least this many "
-                                     "times this run's"),
-        "rms_error_ratio_against": Field("strings", [], doc="configs (relative to this file) "
-                                         "whose rms error is compared"),
-        "energy_drift_max": Field(float, None, gt=0.0, doc="claimed bound of the relative drift "
-                                                           "of the augmented kinetic energy"),
-        "contour_error_max_m": Field(float, None, gt=0.0, doc="claimed bound of the contour "
-                                                              "error after contour_settle_s, m"),
-        "contour_settle_s": Field(float, 5.0, ge=0.0, doc="time after which the contour error "
-                                                          "is measured, s"),
-    }
-    stateful = False
-
-    def __init__(self, name, claims, base_dir="."):
-        super().__init__(name, [], [])
-        self.claims = dict(claims)
-        self.base_dir = Path(base_dir)
-
-    @classmethod
-    def check_config(cls, name, cfg, file, base_dir):
-        # make the comparison configs absolute, so the resolved config saved in a run
-        # folder still finds them
-        paths = []
-        for i, rel in enumerate(cfg.get("rms_error_ratio_against", [])):
-            path = Path(rel) if Path(rel).is_absolute() else Path(base_dir) / rel
-            if not path.is_file():
-                raise ConfigError(f"comparison config {rel!r} not found", file=file,
-                                  key=f"components.{name}.rms_error_ratio_against[{i}]")
-            paths.append(str(path.resolve()))
-        cfg["rms_error_ratio_against"] = paths
-        if cfg.get("rms_error_ratio_min") is not None and not paths:
-            raise ConfigError("rms_error_ratio_min needs rms_error_ratio_against", file=file,
-                              key=f"components.{name}.rms_error_ratio_against")
-
-    @classmethod
-    def from_config(cls, name, cfg, context):
-        return cls(name, cfg, context.base_dir)
+#: Length of the impact transient after the first contact (wall-damping spike), s.
+IMPACT_WINDOW_S = 0.05
+#: Time from which the PVFC contour error counts as settled, s.
+CONTOUR_SETTLE_S = 5.0
 
 
 # -- helpers ------------------------------------------------------------------------
@@ -158,40 +99,10 @@ def min_eig_M_minus_JtMdJ(model, Md, q1, q2):
     return worst
 
 
-_RMS_CACHE = {}
-
-
-def _rms_of_config(path):
-    """rms_error_to_reference_m of another ch4 config, run in-process (cached by content)."""
-    from ..config import dump_toml, load_config
-    from . import build_system
-    config = load_config(path)
-    key = dump_toml({k: v for k, v in config.items() if not k.startswith("_")})
-    if key not in _RMS_CACHE:
-        with build_system(config) as system:
-            result = system.run()
-        if result.status != "complete":
-            raise ConfigError(f"comparison run failed: {result.error or result.status}",
-                              file=str(path))
-        _RMS_CACHE[key] = result.metrics.get("rms_error_to_reference_m")
-    return _RMS_CACHE[key]
-
-
-def remember_rms(config, value):
-    """Cache this run's rms error so a later comparison does not rerun it."""
-    from ..config import dump_toml
-    key = dump_toml({k: v for k, v in config.items() if not k.startswith("_")})
-    _RMS_CACHE[key] = value
-
-
-def _claim(out, name, holds, measured, criterion):
-    out[f"claim_{name}"] = {"holds": bool(holds), "measured": measured, "criterion": criterion}
-
-
 # -- metrics --------------------------------------------------------------------------
 
 def metrics(config, system, result):
-    """Scenario figures and the configured claims (see module doc)."""
+    """Scenario figures (see module doc)."""
     check(config, system)
     m = dict(result.metrics)
     out = {}
@@ -200,8 +111,6 @@ def metrics(config, system, result):
     t = result.time
     col = result.column
     if ctype in IMPEDANCE_TYPES:
-        if "rms_error_to_reference_m" in m:
-            remember_rms(config, m["rms_error_to_reference_m"])
         if wall is not None:
             nx, ny, c, ke = _wall_geometry(wall)
             kd1, kd2 = ctrl.Kd
@@ -217,8 +126,7 @@ def metrics(config, system, result):
             if len(touching):
                 t_contact = float(t[touching[0]])
                 out["first_contact_s"] = t_contact
-                window = system["claims"].claims["impact_window"] if _get(system, "claims") else 0.05
-                after = force[t >= t_contact + window]
+                after = force[t >= t_contact + IMPACT_WINDOW_S]
                 out["max_contact_force_after_impact_N"] = float(after.max()) if len(after) else 0.0
         if ctype == "rpic":
             out["min_eig_M_minus_Mhat"] = min_eig_M_minus_JtMdJ(
@@ -226,67 +134,9 @@ def metrics(config, system, result):
     else:
         field = ctrl.field
         d = np.hypot(col("arm.x") - field.centre[0], col("arm.y") - field.centre[1]) - field.radius
-        settle = system["claims"].claims["contour_settle_s"] if _get(system, "claims") else 5.0
-        late = np.abs(d[t >= settle])
+        late = np.abs(d[t >= CONTOUR_SETTLE_S])
         out["contour_error_final_m"] = float(late.max()) if len(late) else math.nan
         out["contour_error_rms_m"] = float(np.sqrt(np.mean(late ** 2))) if len(late) else math.nan
-    out.update(_claims(config, system, {**m, **out}))
-    system.ch4_metrics = out
-    return out
-
-
-def _claims(config, system, m):
-    claims = _get(system, "claims")
-    if claims is None:
-        return {}
-    c = claims.claims
-    out = {}
-    tol = c["steady_force_rel_tol"]
-    if c.get("passive") is not None:
-        margin, bound = m.get("passivity_margin_J"), m.get("passivity_tolerance_J")
-        verdict = m.get("passive")
-        word = "passive" if c["passive"] else "not_passive"
-        _claim(out, word, verdict is c["passive"], margin,
-               f"passivity_margin_J {'<=' if c['passive'] else '>'} tolerance {bound:.3g} J")
-    if c.get("steady_force_N") is not None:
-        F, target = m.get("steady_contact_force_N"), c["steady_force_N"]
-        _claim(out, "steady_force", F is not None and abs(F - target) <= tol * target, F,
-               f"steady force within {100 * tol:g} % of {target:g} N")
-    if c.get("steady_force_at_most_N") is not None:
-        F, bound = m.get("steady_contact_force_N"), c["steady_force_at_most_N"]
-        _claim(out, "steady_force_at_most", F is not None and F <= bound * (1 + tol), F,
-               f"steady force <= {bound:g} N (+{100 * tol:g} %)")
-    if c.get("force_exceeds_N") is not None:
-        F, bound = m.get("max_contact_force_N"), c["force_exceeds_N"]
-        _claim(out, "force_overshoot", F is not None and F > bound, F,
-               f"max contact force > {bound:g} N")
-        F2 = m.get("max_contact_force_after_impact_N")
-        _claim(out, "force_overshoot_after_impact", F2 is not None and F2 > bound, F2,
-               f"max contact force > {bound:g} N after the first {c['impact_window']:g} s of "
-               f"contact (excludes the wall-damping impact spike)")
-    if c.get("premise") is not None:
-        e = m.get("min_eig_M_minus_Mhat")
-        _claim(out, "rpic_premise", e is not None and (e > 0) is c["premise"], e,
-               "min eigenvalue of M - J^T Md J (plant) > 0 along the run")
-    if c.get("rms_error_ratio_min") is not None:
-        own = m.get("rms_error_to_reference_m")
-        ratios = {}
-        for rel in c["rms_error_ratio_against"]:
-            path = Path(rel) if Path(rel).is_absolute() else claims.base_dir / rel
-            other = _rms_of_config(path)
-            ratios[Path(rel).stem] = other / own if own and other is not None else math.nan
-        holds = bool(ratios) and all(r >= c["rms_error_ratio_min"] for r in ratios.values())
-        _claim(out, "rms_error_ratio", holds, ratios,
-               f"rms |x - x_r| of {', '.join(ratios)} >= {c['rms_error_ratio_min']:g} x this run's")
-    if c.get("energy_drift_max") is not None:
-        drift = m.get("augmented_energy_drift_rel")
-        _claim(out, "energy_constant", drift is not None and drift < c["energy_drift_max"], drift,
-               f"relative drift of the augmented kinetic energy < {c['energy_drift_max']:g}")
-    if c.get("contour_error_max_m") is not None:
-        d = m.get("contour_error_final_m")
-        _claim(out, "contour_error", d is not None and d < c["contour_error_max_m"], d,
-               f"contour error < {c['contour_error_max_m']:g} m after {c['contour_settle_s']:g} s")
-    out["claims_hold"] = all(v["holds"] for k, v in out.items() if k.startswith("claim_"))
     return out
 
 
@@ -328,10 +178,7 @@ def plots(config, system, result, outdir):
     outdir = Path(outdir)
     col, t = result.column, result.time
     ctype = _ctrl_type(config)
-    kind_metrics = getattr(system, "ch4_metrics", None)
-    if kind_metrics is None:
-        kind_metrics = metrics(config, system, result)
-    m = {**result.metrics, **kind_metrics}
+    m = {**result.metrics, **metrics(config, system, result)}
     written = []
     x, y = col("arm.x"), col("arm.y")
     fig, ax = plt.subplots(figsize=(5.5, 5))
@@ -375,11 +222,15 @@ def plots(config, system, result, outdir):
         ax.plot(t, col("energy.E"), lw=0.8, label="E")
         ax.plot(t, col("ctrl.S"), lw=0.8, label="S")
         ax.axhline(m["initial_storage_J"], color="k", ls="--", label="E0 + S0")
+        ax.axhline(m["initial_storage_J"] + m["passivity_tolerance_J"], color="r", ls=":",
+                   lw=1, label="E0 + S0 + tolerance")
     else:
         ax.plot(t, col("energy.augmented_energy"), label="augmented kinetic energy")
         ax.plot(t, col("arm.kinetic_energy"), lw=0.8, label="arm")
         ax.plot(t, col("ctrl.flywheel_energy"), lw=0.8, label="flywheel")
         ax.axhline(m["augmented_energy_initial_J"], color="k", ls="--", label="initial")
+        ax.axhline(m["augmented_energy_initial_J"] + m["passivity_tolerance_J"], color="r",
+                   ls=":", lw=1, label="initial + tolerance")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("energy (J)")
     ax.set_title(f"passivity margin {m['passivity_margin_J']:.3g} J "
@@ -437,10 +288,23 @@ def plots(config, system, result, outdir):
         d = np.hypot(x - f.centre[0], y - f.centre[1]) - f.radius
         fig, ax = plt.subplots(figsize=(7, 3.5))
         ax.semilogy(t, np.abs(d) + 1e-12)
-        ax.axhline(1e-3, color="k", ls="--", lw=1, label="1 mm")
+        ax.axhline(1e-3, color="k", ls="--", lw=1, label="claim: 1 mm")
+        ax.axvline(CONTOUR_SETTLE_S, color="0.5", ls=":", lw=1,
+                   label=f"from {CONTOUR_SETTLE_S:g} s on")
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("|contour error| (m)")
+        ax.set_ylabel("|contour error| (m, log)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3, which="both")
         written.append(save(fig, outdir / "contour_error.png"))
+        K = col("energy.augmented_energy")
+        drift = np.abs(K - K[0]) / max(abs(K[0]), 1e-300)
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.semilogy(t, drift + 1e-16, label="|K_bar(t) - K_bar(0)| / K_bar(0)")
+        ax.axhline(1e-4, color="r", ls="--", lw=1, label="claim: < 1e-4")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("relative drift (1, log)")
+        ax.set_title("augmented kinetic energy (4.1.3)", fontsize=9)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+        written.append(save(fig, outdir / "energy_drift.png"))
     return written

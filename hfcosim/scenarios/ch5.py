@@ -16,18 +16,24 @@ metrics.json (names stable, see docs/cable_pvfc.md):
 - ``contour_error_final_m``: max |contour error| over the last ``SETTLE_S`` seconds;
 - ``passivity_margin_J`` (max of K_bar - K_bar(0); <= 0: never above the initial
   value), ``passive``, ``realtime_factor`` (from the run), ``routing_matches_plant``;
-- ``claims``: each thesis statement this run can check, with its measured value.
+- ``first_violation`` (cable PVFC only, when a recorded tension leaves its limits): the
+  first recorded state that does, ``{t_s, q1, q2, qd1, qd2, gamma, violation_N,
+  rule_interval, gamma_in_rule_interval, box_interval, gamma_in_box_interval}`` — with
+  rule (a) a counterexample to (5.3.21) (docs/cable_pvfc.md, "Rule (a)").
+
+The thesis claims these runs check live in :mod:`hfcosim.claims`.
 """
 
 import math
 
 import numpy as np
 
+from ..control.cable_pvfc import CablePVFCController
 from ..cosim.fmu import parameter_value
 from ..errors import ConfigError
 from .plotting import plt, save
 
-__all__ = ["metrics", "plots", "SETTLE_S", "CONTOUR_TOLERANCE_M"]
+__all__ = ["check", "metrics", "plots", "SETTLE_S", "CONTOUR_TOLERANCE_M", "first_violation"]
 
 #: Window at the end of a run over which the contour error is "settled", s.
 SETTLE_S = 1.0
@@ -77,33 +83,53 @@ def metrics(config, system, result):
     tail = result.time >= result.time[-1] - SETTLE_S
     out["contour_error_final_m"] = float(d[tail].max())
     out["contour_error_end_m"] = float(d[-1])
-    is_pvfc = hasattr(ctrl, "gamma_nominal")
+    is_pvfc = isinstance(ctrl, CablePVFCController)
     if not is_pvfc:
         out["gamma_infeasible_steps"] = None
         out["gamma_at_t0_interval"] = None
     if "passivity_margin_J" not in m:
         out["passivity_margin_J"] = None
         out["passive"] = None
-    claims = {}
-
-    def claim(name, holds, measured, criterion):
-        claims[name] = {"holds": bool(holds), "measured": measured, "criterion": criterion}
-
-    viol = m.get("max_tension_violation_N", out["recorded_max_tension_violation_N"])
-    claim("tensions_within_limits", viol == 0.0, viol,
-          "max_tension_violation_N == 0 (every commanded tension in [T_min, T_max])")
-    claim("contour_error_settles_below_5mm", out["contour_error_final_m"] < CONTOUR_TOLERANCE_M,
-          out["contour_error_final_m"], f"max |d| over the last {SETTLE_S} s < 5 mm")
     if is_pvfc:
-        t0 = m.get("gamma_nominal_admissible_at_t0", {})
-        claim("nominal_gamma_admissible_at_t0", all(t0.values()), t0,
-              "nominal gamma inside the admissible interval of rules a, b, c at t = 0")
-    if m.get("passivity_margin_J") is not None:
-        claim("augmented_energy_never_exceeds_initial", m.get("passive"), m["passivity_margin_J"],
-              f"max K_bar - K_bar(0) <= {m.get('passivity_tolerance_J')} J (discretisation "
-              f"tolerance)")
-    out["claims"] = claims
+        found = first_violation(result, ctrl)
+        if found is not None:
+            out["first_violation"] = found
     return out
+
+
+def _interval(lo, hi):
+    return None if lo < 0 and hi < 0 else [float(lo), float(hi)]
+
+
+def first_violation(result, ctrl):
+    """The first recorded state whose commanded tensions leave their limits, or None.
+
+    Returns
+    -------
+    dict or None
+        ``t_s`` (s), ``q1``, ``q2`` (rad), ``qd1``, ``qd2`` (rad/s), ``gamma``,
+        ``violation_N``, ``rule_interval`` (the controller's rule, [lo, hi]) with
+        ``gamma_in_rule_interval``, and ``box_interval`` (rule (c), exact for the tension
+        box) with ``gamma_in_box_interval``.
+    """
+    col = result.column
+    viol = col("ctrl.tension_violation")
+    idx = np.nonzero(viol > 0)[0]
+    if not len(idx):
+        return None
+    k = int(idx[0])
+    g = float(col("ctrl.gamma")[k])
+    rule = (_interval(col(f"ctrl.gamma_{ctrl.rule}_lo")[k], col(f"ctrl.gamma_{ctrl.rule}_hi")[k])
+            if ctrl.rule in ("a", "b", "c") else None)
+    box = _interval(col("ctrl.gamma_c_lo")[k], col("ctrl.gamma_c_hi")[k])
+    tol = 1e-9 * max(1.0, abs(g))
+    return {"t_s": float(result.time[k]), "q1": float(col("arm.q1")[k]),
+            "q2": float(col("arm.q2")[k]), "qd1": float(col("arm.qd1")[k]),
+            "qd2": float(col("arm.qd2")[k]), "gamma": g, "violation_N": float(viol[k]),
+            "rule": ctrl.rule, "rule_interval": rule,
+            "gamma_in_rule_interval": bool(rule and rule[0] - tol <= g <= rule[1] + tol),
+            "box_interval": box,
+            "gamma_in_box_interval": bool(box and box[0] - tol <= g <= box[1] + tol)}
 
 
 # -- plots --------------------------------------------------------------------------
@@ -166,7 +192,7 @@ def plots(config, system, result, outdir):
     ax.legend(loc="upper right", fontsize=8)
     written.append(save(fig, outdir / "trajectory.png"))
 
-    if hasattr(ctrl, "gamma_nominal"):
+    if isinstance(ctrl, CablePVFCController):
         fig, axes = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
         early = t <= t[0] + 0.5
         for ax, mask in zip(axes, (slice(None), early)):
@@ -202,6 +228,21 @@ def plots(config, system, result, outdir):
     ax.grid(alpha=0.3)
     written.append(save(fig, outdir / "tensions.png"))
 
+    d = np.abs(col("ctrl.contour_error"))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.semilogy(t, d + 1e-12, lw=1)
+    ax.axhline(CONTOUR_TOLERANCE_M, color="r", ls="--", lw=1, label="claim: 5 mm")
+    ax.axvspan(t[-1] - SETTLE_S, t[-1], color="0.9", label=f"last {SETTLE_S:g} s")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("|contour error| (m, log)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    written.append(save(fig, outdir / "contour_error.png"))
+
+    found = first_violation(result, ctrl) if isinstance(ctrl, CablePVFCController) else None
+    if found is not None:
+        written.append(_counterexample(outdir, result, ctrl, found))
+
     fig, ax = plt.subplots(figsize=(8, 4))
     K = col("arm.kinetic_energy")
     Kv = col("ctrl.virtual_energy")
@@ -215,3 +256,36 @@ def plots(config, system, result, outdir):
     ax.grid(alpha=0.3)
     written.append(save(fig, outdir / "energy.png"))
     return written
+
+
+def _counterexample(outdir, result, ctrl, found):
+    """counterexample.png: tensions and gamma around the first violating state."""
+    col, t = result.column, result.time
+    t0 = found["t_s"]
+    near = (t >= t0 - 0.3) & (t <= t0 + 0.3)
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i in range(ctrl.n):
+        ax.plot(t[near], col(f"ctrl.T{i + 1}")[near], lw=1, label=f"T{i + 1}")
+    lims = ctrl.limits
+    ax.axhline(max(lims.T_max), color="k", ls="--", lw=1, label="limits")
+    ax.axhline(min(lims.T_min), color="k", ls="--", lw=1)
+    ax.axvline(t0, color="r", lw=1)
+    ax.set_ylabel("commanded tension (N)")
+    ax.set_title(f"first violation at t = {t0:.3f} s: {found['violation_N']:.3g} N outside "
+                 f"[{min(lims.T_min):g}, {max(lims.T_max):g}] N", fontsize=9)
+    ax.legend(fontsize=7, ncol=4)
+    rules = [r for r in (ctrl.rule, "c") if r in ("a", "b", "c")]
+    for rule, style in zip(dict.fromkeys(rules), ("-", "--")):
+        lo, hi = col(f"ctrl.gamma_{rule}_lo")[near], col(f"ctrl.gamma_{rule}_hi")[near]
+        empty = (lo < 0) & (hi < 0)
+        name = f"rule ({rule})" + (" exact box" if rule == "c" else " interval")
+        ax2.fill_between(t[near], np.where(empty, np.nan, lo), np.where(empty, np.nan, hi),
+                         alpha=0.25 if style == "-" else 0.15, label=name)
+    ax2.plot(t[near], col("ctrl.gamma")[near], "k", lw=1.5, label="applied gamma")
+    ax2.plot([t0], [found["gamma"]], "ro", label="counterexample state")
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel("gamma (1)")
+    ax2.legend(fontsize=7)
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
+    return save(fig, outdir / "counterexample.png")

@@ -29,7 +29,6 @@ COMPONENT_TYPES = {
     "impedance_reference": "hfcosim.control.observer:ImpedanceReference",
     "passivity_monitor": "hfcosim.cosim.energy:PassivityMonitor",
     "augmented_energy_monitor": "hfcosim.cosim.energy:AugmentedEnergyMonitor",
-    "ch4_claims": "hfcosim.scenarios.ch4:Claims",
     "hil_host_read": "hfcosim.hil.bridges:HostReadBridge",
     "hil_host_write": "hfcosim.hil.bridges:HostWriteBridge",
     "hil_plant": "hfcosim.hil.bridges:PlantBridge",
