@@ -61,7 +61,7 @@ def test_thesis_claims_reproduce(runs, name):
     assert m["cog_max_error_full_run_m"] > m["cog_max_error_m"]
     assert m["cog_max_error_raw_full_run_m"] >= m["cog_max_error_raw_m"]
     assert "claims" not in m                               # claims live in hfcosim.claims
-    row = evaluate(claim_by_id("3.2.3-dual" if name == "dual" else f"3.2.3-{name}"),
+    row = evaluate(claim_by_id("3.2.3-" + name.replace("_", "-")),
                    {f"ch3/{name}": m})
     assert row["verdict"] == row["expected"] == CHOSEN   # holds, on chosen conditions only
     assert row["numbers"]["raw_after_1s"]["value"] == pytest.approx(1e3 * m["cog_max_error_raw_m"])

@@ -113,7 +113,8 @@ def test_rule_a_counterexample_state_is_inside_its_interval_and_outside_the_box(
     # the state is the recorded one at that time
     cols = runs["gamma5_rule_a"]["cols"]
     k = int(np.argmin(np.abs(cols["time"] - ce["t_s"])))
-    assert cols["arm.q1"][k] == pytest.approx(ce["q1"]) and cols["ctrl.gamma"][k] == ce["gamma"]
+    assert cols["arm.q1"][k] == pytest.approx(ce["q1"])           # csv: 10 digits
+    assert cols["ctrl.gamma"][k] == pytest.approx(ce["gamma"], rel=1e-9)
     claim = next(c for c in CLAIMS if c.id == "5.3.3-rule-a")
     row = evaluate(claim, {"ch5/gamma5_rule_a": runs["gamma5_rule_a"]["m"]})
     assert row["verdict"] == row["expected"] == GAP and row["counterexample"] == ce
@@ -126,18 +127,24 @@ def test_gamma1_violates_the_limits_with_heavier_links(runs, tmp_path):
     """The gamma = 1 claim holds for the chosen 0.5 kg links only."""
     from hfcosim.reproduce import _variant_config
 
-    name = "studies/gamma1_mass/m2kg"
-    config = _variant_config(CONFIGS.parent, VARIANTS[name], name)
-    assert config["components"]["arm"]["parameters"]["m1"] == 2.0
-    assert config["components"]["ctrl"]["model"]["m2"] == 2.0   # the controller knows the plant
-    heavy = run_scenario(config, tmp_path, plots=False).metrics
-    assert heavy["max_tension_violation_N"] > 1.0
+    metrics = {"ch5/gamma1": runs["gamma1"]["m"]}
+    # the shipped run never adapted gamma, so it is the gamma-held-at-1 run at 0.5 kg
+    assert runs["gamma1"]["m"]["gamma_adapted_steps"] == 0
+    metrics["studies/gamma1_mass/m0.5kg"] = runs["gamma1"]["m"]
+    for mass in ("1", "2"):
+        name = f"studies/gamma1_mass/m{mass}kg"
+        config = _variant_config(CONFIGS.parent, VARIANTS[name], name)
+        assert config["components"]["arm"]["parameters"]["m1"] == float(mass)
+        assert config["components"]["ctrl"]["model"]["m2"] == float(mass)  # model = plant
+        assert config["components"]["ctrl"]["gamma_rule"] == "fixed"
+        metrics[name] = run_scenario(config, tmp_path / mass, plots=False).metrics
+    v1 = metrics["studies/gamma1_mass/m1kg"]["max_tension_violation_N"]
+    v2 = metrics["studies/gamma1_mass/m2kg"]["max_tension_violation_N"]
+    assert 0.0 < v1 < v2 and v2 > 1.0
     claim = next(c for c in CLAIMS if c.id == "5.4-gamma1-tensions")
-    metrics = {"ch5/gamma1": runs["gamma1"]["m"], name: heavy,
-               "studies/gamma1_mass/m1kg": runs["gamma1"]["m"]}
     row = evaluate(claim, metrics)
     assert row["holds"] and row["verdict"] == row["expected"] == CHOSEN
-    assert row["numbers"]["violation_links_2kg"]["value"] == heavy["max_tension_violation_N"]
+    assert row["numbers"]["violation_links_2kg"]["value"] == v2
 
 
 def test_wall_keeps_the_limits_and_the_augmented_energy_below_its_initial_value(runs):

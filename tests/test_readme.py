@@ -38,11 +38,25 @@ def test_main_job_runs_from_a_clean_clone(tmp_path):
                          timeout=1500)
     out = clone / re.search(r"-o (\S+)", main).group(1)
     claims = json.loads((out / "claims.json").read_text())
-    # the report is written whole; the exit status says whether every claim held
-    assert res.returncode == (0 if claims["passed"] else 1), res.stderr[-4000:]
+    # every verdict equals its expectation: the main job succeeds
+    assert res.returncode == 0, res.stderr[-4000:]
+    assert claims["as_expected"] and all(c["as_expected"] for c in claims["claims"])
     assert len(claims["claims"]) >= 25
-    assert not any(c["measured"].startswith(("not run", "cannot check")) for c in claims["claims"])
+    assert {c["verdict"] for c in claims["claims"]} == {
+        "reproduced", "reproduced under chosen conditions", "thesis imprecise", "method gap",
+        "not reproduced"}
+    assert all(isinstance(c["value"], float) and c["figure_exists"] for c in claims["claims"])
+    # the case (2) study finds passivity lost on at least one path
+    case2 = next(c for c in claims["claims"] if c["id"] == "4.5.2-case2")
+    assert case2["numbers"]["fraction_of_paths_losing_passivity"]["value"] > 0
+    assert case2["numbers"]["worst_excess"]["value"] > case2["value"] * 0.999
     report = (out / "report.md").read_text()
-    assert report.count("| holds |") + report.count("| **FAILED** |") == len(claims["claims"])
+    rows = [line for line in report.splitlines() if line.startswith("| ") and " (bound " in line]
+    assert len(rows) == len(claims["claims"])
     html = (out / "report.html").read_text()
-    assert "was not produced" not in html and html.count("data:image/png;base64,") >= 10
+    assert "was not produced" not in html
+    assert html.count("data:image/png;base64,") == len({c["figure"] for c in claims["claims"]})
+    # warnings are one line each, not Python warnings with file paths
+    assert not re.search(r"\.py:\d+: \w*Warning", res.stderr)
+    assert all(re.fullmatch(r"warning: \S+: \w+: .+", line)
+               for line in res.stderr.splitlines() if "Warning" in line)

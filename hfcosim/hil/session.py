@@ -1195,13 +1195,15 @@ def plot_latency(path, timer, n, mode):
     axes[0].plot(np.arange(n), lat, lw=0.5)
     axes[0].axhline(timer.deadline * 1e6, color="r", ls="--", lw=1, label="deadline")
     axes[0].set_xlabel("cycle")
-    axes[0].set_ylabel("SYNC -> commands (us)")
+    axes[0].set_ylabel("SYNC -> commands (us, log)")
+    axes[0].set_yscale("log")
     axes[0].set_title(f"{mode}: cycle latency", fontsize=9)
     axes[0].legend(fontsize=8)
     finite = lat[np.isfinite(lat)]
     if len(finite):
         axes[1].hist(finite, bins=60, orientation="horizontal")
     axes[1].set_xscale("log")
+    axes[1].set_yscale("log")
     axes[1].set_xlabel("cycles")
     for a in axes:
         a.grid(alpha=0.3)
