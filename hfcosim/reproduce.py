@@ -144,11 +144,14 @@ def provenance(wall_time_s=None):
         version = metadata.version("hfcosim")
     except metadata.PackageNotFoundError:
         version = "unknown"
-    root = Path(__file__).resolve().parent.parent
     commit = "unknown"
-    try:
-        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
-                             capture_output=True, text=True, timeout=10)
+    # the checkout of the package, else (an installed package) the working directory
+    for root in (Path(__file__).resolve().parent.parent, Path.cwd()):
+        try:
+            rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                                 capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            continue
         if rev.returncode == 0:
             commit = rev.stdout.strip()
             dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
@@ -156,8 +159,7 @@ def provenance(wall_time_s=None):
                                    timeout=10)
             if dirty.returncode == 0 and dirty.stdout.strip():
                 commit += "+dirty"
-    except (OSError, subprocess.SubprocessError):
-        pass
+            break
     packages = {}
     for p in _PACKAGES:
         try:

@@ -13,10 +13,11 @@ import pytest
 PROBE = """
 import json, sys
 import hfcosim, hal
-from hfcosim import fmubuild, reproduce
+from hfcosim import claims, fmubuild, reproduce
 root = fmubuild.source_root()
 configs = reproduce.config_root()
-missing = [n for c in reproduce.CLAIMS for n in c.scenarios if not (configs / (n + ".toml")).is_file()]
+needed = {claims.VARIANTS[n].base if n in claims.VARIANTS else n for n in claims.scenarios()}
+missing = [n for n in sorted(needed) if not (configs / (n + ".toml")).is_file()]
 paths = fmubuild.build()
 print(json.dumps({"package": hfcosim.__file__, "hal": hal.__file__, "root": str(root),
                   "configs": str(configs), "missing_configs": missing,

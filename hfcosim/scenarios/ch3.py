@@ -422,8 +422,8 @@ def _overview(outdir, t, truth, est_main, est_raw, names, limit, every, colours)
     ax_err.set_xlabel("time (s)")
     ax_err.set_ylabel("filtered error (mm)")
     ax_err.set_title(f"filtered (Kalman, chosen): max {1e3 * worst:.3f} mm after "
-                     f"{ERROR_WINDOW_START_S:g} s (chosen window), {1e3 * full:.3f} mm over the "
-                     f"full run; claim <= {1e3 * limit:g} mm (red)", fontsize=8)
+                     f"{ERROR_WINDOW_START_S:g} s, {1e3 * full:.3f} mm full run; "
+                     f"bound {1e3 * limit:g} mm (red)", fontsize=8)
     ax_err.legend(ncol=3, fontsize=8, loc="upper right")
     if est_raw is not None:
         for sign in (-1, 1):

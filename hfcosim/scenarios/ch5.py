@@ -283,6 +283,7 @@ def _counterexample(outdir, result, ctrl, found):
                          alpha=0.25 if style == "-" else 0.15, label=name)
     ax2.plot(t[near], col("ctrl.gamma")[near], "k", lw=1.5, label="applied gamma")
     ax2.plot([t0], [found["gamma"]], "ro", label="counterexample state")
+    ax2.set_ylim(0.0, max(2.0 * ctrl.gamma_nominal, 1.5 * found["gamma"]))
     ax2.set_xlabel("time (s)")
     ax2.set_ylabel("gamma (1)")
     ax2.legend(fontsize=7)
