@@ -439,11 +439,12 @@ def _fmt(value):
 
 def _value(row):
     v = row["value"]
+    unit = "" if row["unit"] == "1" else f" {row['unit']}"
     if v is None:
         return "—"
     if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-        return f"{v:.3g} {row['unit']}"
-    return f"{v:.4g} {row['unit']}"
+        return f"{v:.3g}{unit}"
+    return f"{v:.4g}{unit}"
 
 
 def _chapters(rows):
@@ -481,8 +482,10 @@ def _legend_lines():
 
 
 def _measured(row):
-    text = _value(row) + f" (bound {row['bound']} {row['unit']})"
-    return text
+    """``value unit (bound B unit)``, the unit before any remark in brackets."""
+    unit = "" if row["unit"] == "1" else f" {row['unit']}"
+    head, sep, remark = row["bound"].partition(" (")
+    return f"{_value(row)} (bound {head}{unit}{' (' + remark if sep else ''})"
 
 
 def _notes(row):
@@ -492,6 +495,35 @@ def _notes(row):
     if row["corrected_statement"]:
         parts.append("corrected statement: " + row["corrected_statement"])
     return " — ".join(parts)
+
+
+_RUN_SETTINGS = {"stop_time", "step", "output_interval", "integrator_step"}
+
+
+def _relative_to_first(params):
+    """Per scenario ``(reference, rows)``: the first scenario of each config folder keeps
+    all its rows (reference None); the others keep the rows that differ from it."""
+    firsts, out = {}, {}
+    for name, (desc, rows, reused) in params.items():
+        folder = name.rsplit("/", 1)[0] if "/" in name else ""
+        if reused or folder not in firsts:
+            if not reused:
+                firsts[folder] = name
+            out[name] = (None, rows)
+            continue
+        ref = firsts[folder]
+        seen = {(k, json.dumps(v), mark) for k, v, _, mark in params[ref][1]}
+        out[name] = (ref, [r for r in rows if (r[0], json.dumps(r[1]), r[3]) not in seen])
+    return out
+
+
+def _source(key, chosen, reused, md=False):
+    """Where a parameter value comes from: chosen, the thesis, a run setting or the HAL."""
+    if chosen:
+        return "**chosen**" if md else "chosen"
+    if reused:
+        return "HIL"
+    return "run setting" if key.split(".")[-1] in _RUN_SETTINGS else "thesis"
 
 
 def _markdown(summary, params):
@@ -525,15 +557,20 @@ def _markdown(summary, params):
     lines += [f"- {n}: {w}" for n, w in ws] or ["none"]
     lines += ["", "## Parameters", "",
               "Per scenario the physical parameters with units: **chosen** marks the values the "
-              "thesis text does not give (lost tables, unstated), the others are the thesis'. "
-              "Types, wiring and recording settings are in each run's config.toml.", ""]
-    for name, (desc, prows, reused) in params.items():
+              "thesis text does not give (lost tables, unstated), *run setting* the simulation "
+              "times and steps, the others are the thesis'. Types, wiring and recording "
+              "settings are in each run's config.toml.", ""]
+    relative = _relative_to_first(params)
+    for name, (desc, _, reused) in params.items():
+        ref, prows = relative[name]
         lines += [f"### {name}", "", desc, ""]
         if reused:
             lines += [f"Reuses every scenario value of **{reused}** (see its section); its own "
                       "values are the HAL's:", ""]
+        if ref:
+            lines += [f"As **{ref}**, except:", ""]
         lines += ["| key | value | unit | |", "|---|---|---|---|"]
-        lines += [f"| `{k}` | {_fmt(v)} | {u} | {'**chosen**' if mark else 'thesis' if not reused else 'HIL'} |"
+        lines += [f"| `{k}` | {_fmt(v)} | {u} | {_source(k, mark, reused, md=True)} |"
                   for k, v, u, mark in prows]
         lines.append("")
     return "\n".join(lines) + "\n"
@@ -553,7 +590,8 @@ def _html(summary, params, runs):
 
     out = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>hfcosim reproduction</title>",
            "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em}"
-           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 6px;"
+           "table{border-collapse:collapse;margin:1em 0}"
+           "td,th{border:1px solid #bbb;padding:4px 6px;"
            "vertical-align:top;font-size:90%}th{background:#eee}.ok{color:#060;font-weight:bold}"
            ".bad{color:#b00;font-weight:bold}img{max-width:100%}figure{display:inline-block;"
            "width:48%;margin:0.5%;vertical-align:top}code{font-size:90%}.chosen{background:#fff3c4}"
@@ -592,15 +630,19 @@ def _html(summary, params, runs):
                "rows marked <span class='chosen'>chosen</span> are not in the thesis text (lost "
                "tables, unstated) and were chosen by this project; the others are the thesis'. "
                "Types, wiring and recording settings are in each run's config.toml.</p>")
-    for name, (desc, prows, reused) in params.items():
+    relative = _relative_to_first(params)
+    for name, (desc, _, reused) in params.items():
+        ref, prows = relative[name]
         out.append(f"<h3>{esc(name)}</h3><p>{esc(desc)}</p>")
         if reused:
             out.append(f"<p>Reuses every scenario value of <b>{esc(reused)}</b> (see its "
                        "section); its own values are the HAL's:</p>")
+        if ref:
+            out.append(f"<p>As <b>{esc(ref)}</b>, except:</p>")
         out.append("<table><tr><th>key</th><th>value</th><th>unit</th><th></th></tr>")
         for k, v, u, mark in prows:
             cls = " class='chosen'" if mark else ""
-            tag = "chosen" if mark else ("HIL" if reused else "thesis")
+            tag = _source(k, mark, reused)
             out.append(f"<tr{cls}><td><code>{esc(k)}</code></td><td>{esc(_fmt(v))}</td>"
                        f"<td>{esc(u)}</td><td>{tag}</td></tr>")
         out.append("</table>")
