@@ -235,8 +235,13 @@ def _mass_name(mass):
     return f"studies/gamma1_mass/m{mass:g}kg"
 
 
+#: The worst direction of the path study with the mass scaling alone (lg_hat = lg).
+_MASS_ONLY = "studies/case2_paths/mass_only_dir300"
+
 VARIANTS = {
     **{_path_name(d): _path_variant(d) for d in PATH_DIRECTIONS_DEG},
+    _MASS_ONLY: Variant("ch4/case2_pic_errors", _path_variant(300).overrides
+                        + (("components.ctrl.com_scale", 1.0),)),
     **{_noise_name(b, f): _noise_variant(b, f) for b in ("ch3/single_u010", "ch3/dual")
        for f in NOISE_FACTORS},
     **{_mass_name(m): _mass_variant(m) for m in LINK_MASSES_KG},
@@ -417,12 +422,15 @@ def _path_study(m):
     shown = 1e3 * _num(m, "ch4/case2_pic_errors_free", "passivity_margin_J")
     shown_lost = not bool(m["ch4/case2_pic_errors_free"].get("passive"))
     wall = 1e3 * _num(m, "ch4/case2_pic_errors", "passivity_margin_J")
+    mass_only = 1e3 * _num(m, _MASS_ONLY, "passivity_margin_J")
     frac = sum(lost) / len(lost)
     return Measurement(shown, shown_lost, details=(
         f"scenario case2_pic_errors_free: excess {shown:.3g} mJ; path study: {sum(lost)} of "
         f"{len(lost)} directions lose passivity ({100 * frac:.0f} %), worst excess "
-        f"{worst:.3g} mJ at {PATH_DIRECTIONS_DEG[int(np.argmax(excess))]} deg; the wall path "
-        f"of case2_pic_errors stays passive ({wall:.2g} mJ)"), numbers={
+        f"{worst:.3g} mJ at {PATH_DIRECTIONS_DEG[int(np.argmax(excess))]} deg; with the mass "
+        f"scaling alone (lg_hat = lg) the 300 deg path exceeds E0 + S0 by {mass_only:.3g} mJ; "
+        f"the wall path of case2_pic_errors stays passive ({wall:.2g} mJ)"), numbers={
+        "mass_scaling_only_excess_300deg": {"value": mass_only, "unit": "mJ"},
         "fraction_of_paths_losing_passivity": {"value": frac, "unit": "1"},
         "worst_excess": {"value": worst, "unit": "mJ"},
         "wall_path_excess": {"value": wall, "unit": "mJ"}})
@@ -843,7 +851,7 @@ CLAIMS = [
           "E + S never above the dashed E0 + S0"),
     Claim("4.5.2-case2", "Chapter 4", "4.5.2",
           "Case (2), PIC with model errors (m_hat = 0.5 m, lg_hat = 0.5 lg): passivity is lost",
-          ("ch4/case2_pic_errors_free", "ch4/case2_pic_errors")
+          ("ch4/case2_pic_errors_free", "ch4/case2_pic_errors", _MASS_ONLY)
           + tuple(_path_name(d) for d in PATH_DIRECTIONS_DEG), _path_study, "mJ",
           "> tolerance (excess of E + S)", CHOSEN,
           "the loss depends on the (lost) path: the wall path hides it, free motions in "

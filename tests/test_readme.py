@@ -56,7 +56,9 @@ def test_main_job_runs_from_a_clean_clone(tmp_path):
     html = (out / "report.html").read_text()
     assert "was not produced" not in html
     assert html.count("data:image/png;base64,") == len({c["figure"] for c in claims["claims"]})
-    # warnings are one line each, not Python warnings with file paths
-    assert not re.search(r"\.py:\d+: \w*Warning", res.stderr)
+    # the command's warnings are one line each, not Python warnings with file paths (the
+    # setup's pip output comes before the command's first line)
+    own = res.stderr[res.stderr.index("reproduce: "):]
+    assert not re.search(r"\.py:\d+: \w*Warning", own)
     assert all(re.fullmatch(r"warning: \S+: \w+: .+", line)
-               for line in res.stderr.splitlines() if "Warning" in line)
+               for line in own.splitlines() if "Warning" in line)

@@ -1199,9 +1199,10 @@ def plot_latency(path, timer, n, mode):
     axes[0].set_yscale("log")
     axes[0].set_title(f"{mode}: cycle latency", fontsize=9)
     axes[0].legend(fontsize=8)
-    finite = lat[np.isfinite(lat)]
+    finite = lat[np.isfinite(lat) & (lat > 0)]
     if len(finite):
-        axes[1].hist(finite, bins=60, orientation="horizontal")
+        bins = np.geomspace(finite.min(), finite.max() * (1 + 1e-9), 61)   # even on the log axis
+        axes[1].hist(finite, bins=bins, orientation="horizontal")
     axes[1].set_xscale("log")
     axes[1].set_yscale("log")
     axes[1].set_xlabel("cycles")
