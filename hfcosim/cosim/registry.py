@@ -42,7 +42,6 @@ COMPONENT_TYPES: dict[str, str] = {
     "impedance_reference": "hfcosim.control.observer:ImpedanceReference",
     "passivity_monitor": "hfcosim.monitors.energy:PassivityMonitor",
     "augmented_energy_monitor": "hfcosim.monitors.energy:AugmentedEnergyMonitor",
-    "ch4_claims": "hfcosim.experiments.kinds.ch4:Claims",
     "hil_host_read": "hfcosim.hil.bridges:HostReadBridge",
     "hil_host_write": "hfcosim.hil.bridges:HostWriteBridge",
     "hil_plant": "hfcosim.hil.bridges:PlantBridge",

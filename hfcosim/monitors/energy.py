@@ -1,6 +1,6 @@
 """Energy and passivity monitors for the passivity-based controllers (thesis chapter 4).
 
-Both monitors see the grid points once (:class:`hfcosim.cosim.monitors.Monitor`),
+Both monitors see the grid points once (:class:`hfcosim.cosim.monitor.Monitor`),
 integrate powers with the trapezoidal rule over the communication grid, and report a
 passivity verdict in metrics.json:
 
