@@ -142,12 +142,54 @@ def _shipped_components():
     return seen
 
 
-def _documents(doc, port):
-    if re.search(rf"(?<![\w.]){re.escape(port)}(?!\w)", doc):
+def _ports_text(doc):
+    """The ``Ports`` (or ``Inputs``/``Outputs``) sections of a numpydoc docstring."""
+    lines, out, inside = doc.splitlines(), [], False
+    for i, line in enumerate(lines):
+        if i + 1 < len(lines) and line.strip() and set(lines[i + 1].strip()) == {"-"}:
+            inside = line.strip() in ("Ports", "Inputs", "Outputs")
+        elif inside:
+            out.append(line)
+    return "\n".join(out)
+
+
+def _documented_names(doc):
+    """Port names a docstring documents, and the prefixes it documents by pattern.
+
+    Besides plain names: ``left_x/y/z`` (one name per suffix), ``r_pa_*`` (a prefix),
+    ``T1 ... Tn`` or ``gamma_a_lo ... gamma_c_hi`` (the common prefix of a range), and
+    "the same with ``l_``" (a side prefix that mirrors the names given for the other).
+    """
+    names = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", doc))
+    prefixes = set()
+    for stem, rest in re.findall(r"([A-Za-z_][A-Za-z0-9_]*_)([a-z0-9]+(?:/[a-z0-9]+)+)", doc):
+        names.update(stem + part for part in rest.split("/"))
+    prefixes.update(re.findall(r"([A-Za-z_][A-Za-z0-9_]*)\*", doc))
+    for a, b in re.findall(r"([A-Za-z_][A-Za-z0-9_]*)\s*(?:\.\.\.|\u2026|\.\.)\s*([A-Za-z_][A-Za-z0-9_]*)", doc):
+        common = ""
+        for x, y in zip(a, b):
+            if x != y:
+                break
+            common += x
+        if "_" in common:
+            prefixes.add(common[: common.rindex("_") + 1])
+    sides = set(re.findall(r"``([a-z]{1,2}_)``", doc))
+    return names, prefixes, sides
+
+
+def _documents(doc, port, found=None):
+    names, prefixes, sides = found or _documented_names(doc)
+    if port in names or any(port.startswith(p) for p in prefixes):
         return True
     stem = re.match(r"([A-Za-z_]+?)(\d+)$", port)
-    # a numbered family written once, e.g. "T1..Tn" or "q1, q2"
-    return bool(stem and re.search(rf"(?<!\w){stem.group(1)}(1|i|k)\b", doc))
+    if stem and re.search(rf"(?<!\w){stem.group(1)}(1|i|k)\b", doc):     # "T1..Tn", "q1, q2"
+        return True
+    for side in sides:                                            # "the same with ``l_``"
+        if port.startswith(side):
+            rest = port[len(side):]
+            if any(_documents(doc, other + rest, (names, prefixes, set())) for other in ("r_", "", "right_")):
+                return True
+    return False
 
 
 def test_every_component_documents_its_ports(fmu_paths):
@@ -155,5 +197,7 @@ def test_every_component_documents_its_ports(fmu_paths):
     for cls, ports in _shipped_components().items():
         doc = inspect.getdoc(cls) or ""
         assert re.search(r"^(Ports|Inputs|Outputs)\s*$", doc, re.M), f"{cls.__name__} has no Ports section"
-        undocumented += [f"{cls.__name__}.{p}" for p in sorted(ports) if not _documents(doc, p)]
+        section = _ports_text(doc)
+        found = _documented_names(section)
+        undocumented += [f"{cls.__name__}.{p}" for p in sorted(ports) if not _documents(section, p, found)]
     assert not undocumented, ", ".join(undocumented)
