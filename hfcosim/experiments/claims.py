@@ -24,10 +24,16 @@ the studies (path dependence of case (2), sensor-noise sweep of chapter 3, link-
 sensitivity of chapter 5).
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 __all__ = ["VERDICTS", "REPRODUCED", "CHOSEN", "IMPRECISE", "GAP", "NOT_REPRODUCED",
            "Claim", "Measurement", "Variant", "CLAIMS", "VARIANTS", "verdict", "scenarios",
@@ -68,8 +74,8 @@ class Variant:
     """
 
     base: str
-    overrides: tuple = ()
-    drop: tuple = ()
+    overrides: tuple[tuple[str, Any], ...] = ()
+    drop: tuple[str, ...] = ()
     plots: bool = False
 
 
@@ -95,10 +101,10 @@ class Measurement:
 
     value: float
     holds: bool
-    corrected: object = None
-    counterexample: object = None
+    corrected: bool | None = None
+    counterexample: dict[str, Any] | None = None
     details: str = ""
-    numbers: dict = field(default_factory=dict)
+    numbers: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -142,8 +148,8 @@ class Claim:
     chapter: str
     section: str
     statement: str
-    scenarios: tuple
-    measure: object
+    scenarios: tuple[str, ...]
+    measure: Callable[[Mapping[str, Mapping[str, Any]]], Measurement]
     unit: str
     bound: str
     expected: str
@@ -151,12 +157,12 @@ class Claim:
     docs: str
     figure: str
     caption: str
-    conditions: tuple = ()
+    conditions: tuple[str, ...] = ()
     corrected_statement: str = ""
-    draw: object = None
+    draw: Callable[[Path, Mapping[str, Mapping[str, Any]], Path], Any] | None = None
 
 
-def verdict(claim, m):
+def verdict(claim: Claim, m: Measurement) -> str:
     """The verdict of ``claim`` for measurement ``m`` (see module doc)."""
     if m.holds:
         return CHOSEN if claim.conditions else REPRODUCED
@@ -248,7 +254,7 @@ VARIANTS = {
 }
 
 
-def force_passivity_bound(config):
+def force_passivity_bound(config: Mapping[str, Any]) -> float:
     """Largest static contact force compatible with ``E + S <= E0 + S0``, N.
 
     At rest in contact, E holds the impedance spring ``F^2 n^T Kd^-1 n / 2`` and the
@@ -974,7 +980,7 @@ CLAIMS = [
 ]
 
 
-def scenarios(claims=None):
+def scenarios(claims: Iterable[Claim] | None = None) -> list[str]:
     """Every run the claims need, in first-use order."""
     needed = []
     for claim in claims if claims is not None else CLAIMS:
@@ -984,7 +990,8 @@ def scenarios(claims=None):
     return needed
 
 
-def evaluate(claim, metrics, errors=None):
+def evaluate(claim: Claim, metrics: Mapping[str, Mapping[str, Any]],
+             errors: Mapping[str, str] | None = None) -> dict[str, Any]:
     """One claim's row: measured value, bound, unit, verdict and expectation.
 
     A claim whose runs are missing, or whose metrics are missing or not finite, gets

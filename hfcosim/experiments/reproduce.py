@@ -17,6 +17,8 @@ verdict equals its expectation (1 otherwise: a regression); with ``strict`` 0 on
 every claim is reproduced (plainly or under chosen conditions).
 """
 
+from __future__ import annotations
+
 import base64
 import copy
 import datetime
@@ -30,15 +32,19 @@ import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping, Sequence, TextIO
 
 from . import claims as claims_module
 from .claims import CHOSEN, REPRODUCED, VERDICTS
+
+if TYPE_CHECKING:
+    from .claims import Claim
 
 __all__ = ["reproduce", "config_root", "exit_status", "provenance", "parameter_rows",
            "UNITS"]
 
 
-def config_root():
+def config_root() -> Path:
     """The folder of the shipped scenario configs.
 
     ``hfcosim/_configs`` in an installed package (the distribution maps it to
@@ -129,7 +135,7 @@ def _needs_config(name):
 _PACKAGES = ("numpy", "scipy", "fmpy", "matplotlib", "python-can", "cantools", "control")
 
 
-def provenance(wall_time_s=None):
+def provenance(wall_time_s: float | None = None) -> dict[str, Any]:
     """Where and with what the report was made.
 
     Returns
@@ -220,7 +226,7 @@ def _shown(key, value):
     return leaf in UNITS
 
 
-def parameter_rows(config):
+def parameter_rows(config: Mapping[str, Any]) -> list[tuple[str, Any, str, bool]]:
     """The parameters of a resolved config the report lists.
 
     Only physical values with a unit (:data:`UNITS`): structural keys (types, model
@@ -268,7 +274,7 @@ def _parameters(configs, name):
 
 # -- the command ------------------------------------------------------------------------
 
-def exit_status(summary, strict=False):
+def exit_status(summary: Mapping[str, Any], strict: bool = False) -> int:
     """0 if every verdict equals its expectation (strict: every claim reproduced), else 1."""
     rows = summary["claims"]
     if strict:
@@ -276,8 +282,8 @@ def exit_status(summary, strict=False):
     return 0 if all(r["as_expected"] for r in rows) else 1
 
 
-def reproduce(outdir="runs/reproduce", jobs=None, progress=sys.stderr, configs=None,
-              claims=None):
+def reproduce(outdir: str | Path = "runs/reproduce", jobs: int | None = None, progress: TextIO | None = sys.stderr,
+              configs: str | Path | None = None, claims: Sequence[Claim] | None = None) -> dict[str, Any]:
     """Run every scenario the claims need and write claims.json, report.md, report.html.
 
     Parameters
@@ -287,9 +293,9 @@ def reproduce(outdir="runs/reproduce", jobs=None, progress=sys.stderr, configs=N
         Parallel runs (processes); default the number of CPUs.
     progress : file or None
         Where progress lines (in completion order, with the time left) and warnings go.
-    configs : Path, optional
+    configs : str or Path, optional
         Config folder (default :func:`config_root`).
-    claims : list of Claim, optional
+    claims : sequence of Claim, optional
         Default :data:`hfcosim.experiments.claims.CLAIMS`.
 
     Returns

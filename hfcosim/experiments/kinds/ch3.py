@@ -40,7 +40,10 @@ metrics.json (names stable; lengths in m):
   ``estimator_contact_distance_m`` (what the estimators assume).
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -49,6 +52,11 @@ from ...errors import ConfigError, HfcosimError
 from ...estimation.components import CogEstimator, ContactEstimator, WrenchFilter
 from ...estimation.sensor import ForceTorqueSensor
 from ...plotting import plt, save
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from ...cosim.master import RunResult, System
 
 __all__ = ["metrics", "plots", "ERROR_WINDOW_START_S", "CLAIM_LIMIT_M", "classify"]
 
@@ -66,7 +74,7 @@ def _sources(system):
     return {c.target: c.source for c in system.connections}
 
 
-def check(config, system):
+def check(config: Mapping[str, Any], system: System) -> list[CogEstimator]:
     """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     if "arms" not in names or not isinstance(system["arms"], FMUComponent):
@@ -79,7 +87,7 @@ def check(config, system):
     return cogs
 
 
-def classify(system, cog):
+def classify(system: System, cog: CogEstimator) -> tuple[str, dict[str, tuple[ContactEstimator, Any]]]:
     """Path of a CoG estimator and its chain.
 
     Returns
@@ -258,7 +266,7 @@ def _smoothed(system, result, cog, chain, steps):
     return out, valid
 
 
-def metrics(config, system, result):
+def metrics(config: Mapping[str, Any], system: System, result: RunResult) -> dict[str, Any]:
     """CoG error metrics of every estimator path (see the module docstring)."""
     cogs = check(config, system)
     arms = system["arms"]
@@ -332,7 +340,7 @@ _FILES = {"right": "cog_by_right.png", "left": "cog_by_left.png", "ra": "cog_by_
           "rb": "cog_by_right_B.png", "la": "cog_by_left_A.png", "lb": "cog_by_left_B.png"}
 
 
-def plots(config, system, result, outdir):
+def plots(config: Mapping[str, Any], system: System, result: RunResult, outdir: Path) -> list[str | Path]:
     """One figure per thesis estimate (Figs. 3.10-3.17).
 
     Each figure has three panels. The top shows the filtered CoG components over time,

@@ -20,14 +20,20 @@ Metrics added to metrics.json (besides those of the components):
   :data:`CONTOUR_SETTLE_S` on), ``contour_error_rms_m``.
 """
 
+from __future__ import annotations
+
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
 from ...plotting import plt, save
+
+if TYPE_CHECKING:
+    from ...cosim.master import RunResult, System
 
 __all__ = ["check", "metrics", "plots", "IMPEDANCE_TYPES", "IMPACT_WINDOW_S", "CONTOUR_SETTLE_S"]
 
@@ -57,7 +63,7 @@ def _wall_geometry(wall):
     return nx / norm, ny / norm, float(parameter_value(wall, "c")), float(parameter_value(wall, "ke"))
 
 
-def check(config, system):
+def check(config: Mapping[str, Any], system: System) -> None:
     """Roles and settings this kind needs; raises ConfigError before the run starts."""
     missing = [r for r in ("arm", "ctrl", "energy") if _get(system, r) is None]
     if missing:
@@ -101,7 +107,7 @@ def min_eig_M_minus_JtMdJ(model, Md, q1, q2):
 
 # -- metrics --------------------------------------------------------------------------
 
-def metrics(config, system, result):
+def metrics(config: Mapping[str, Any], system: System, result: RunResult) -> dict[str, Any]:
     """Scenario figures (see module doc)."""
     check(config, system)
     m = dict(result.metrics)
@@ -171,7 +177,8 @@ def _wall_line(ax, system, xs, ys):
         ax.plot([c / nx, c / nx], [min(ys) - 0.2, max(ys) + 0.2], "k-", lw=2, label="wall surface")
 
 
-def plots(config, system, result, outdir):
+def plots(config: Mapping[str, Any], system: System, result: RunResult,
+          outdir: str | Path) -> list[str | Path]:
     """trajectory.png, contact_force.png, energy.png, model_error_force.png (f_m),
     centre_scaling.png (alpha, S) and, with a reference, reference_error.png (x - x_r)."""
     check(config, system)

@@ -24,7 +24,10 @@ metrics.json (names stable, see docs/cable_pvfc.md):
 The thesis claims these runs check live in :mod:`hfcosim.experiments.claims`.
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -32,6 +35,11 @@ from ...control.cable_pvfc import CablePVFCController
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
 from ...plotting import plt, save
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from ...cosim.master import RunResult, System
 
 __all__ = ["check", "metrics", "plots", "SETTLE_S", "CONTOUR_TOLERANCE_M", "first_violation"]
 
@@ -41,7 +49,7 @@ SETTLE_S = 1.0
 CONTOUR_TOLERANCE_M = 5e-3
 
 
-def check(config, system):
+def check(config: Mapping[str, Any], system: System) -> None:
     """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     missing = [r for r in ("arm", "ctrl") if r not in names]
@@ -63,7 +71,7 @@ def _tensions(result, ctrl):
     return np.column_stack([result.column(f"ctrl.T{i + 1}") for i in range(ctrl.n)])
 
 
-def metrics(config, system, result):
+def metrics(config: Mapping[str, Any], system: System, result: RunResult) -> dict[str, Any]:
     """Chapter-5 figures and claims (see module doc)."""
     check(config, system)
     ctrl = system["ctrl"]
@@ -101,7 +109,7 @@ def _interval(lo, hi):
     return None if lo < 0 and hi < 0 else [float(lo), float(hi)]
 
 
-def first_violation(result, ctrl):
+def first_violation(result: RunResult, ctrl: CablePVFCController) -> dict[str, Any] | None:
     """The first recorded state whose commanded tensions leave their limits, or None.
 
     Returns
@@ -162,7 +170,7 @@ def _draw_task(ax, ctrl, wall, lim):
     ax.grid(alpha=0.3)
 
 
-def plots(config, system, result, outdir):
+def plots(config: Mapping[str, Any], system: System, result: RunResult, outdir: Path) -> list[str | Path]:
     """velocity_field.png (Fig. 5.5), trajectory.png (5.6, 5.11), gamma_bounds.png
     (5.7-5.8), tensions.png (5.9-5.10, 5.12), energy.png (5.13)."""
     check(config, system)

@@ -9,7 +9,10 @@ springs in series along the wall normal n::
     F = delta / (1/ke + n^T Kd^-1 n),   delta = n.xc - c   (centre depth in the wall)
 """
 
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -17,12 +20,17 @@ from ...fmu.component import parameter_value
 from ...errors import ConfigError
 from ...plotting import plt, save, signals_by_component
 
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from ...cosim.master import RunResult, System
+
 __all__ = ["metrics", "plots", "predicted_force"]
 
 ROLES = ("arm", "wall", "ctrl", "centre", "contact")
 
 
-def check(config, system):
+def check(config: Mapping[str, Any], system: System) -> None:
     """Roles and settings this kind needs; raises ConfigError before the run starts."""
     names = {c.name for c in system.components}
     missing = [r for r in ROLES if r not in names]
@@ -39,7 +47,8 @@ def _wall(system):
     return nx / norm, ny / norm, parameter_value(w, "c"), parameter_value(w, "ke")
 
 
-def predicted_force(n, c, ke, Kd, centre):
+def predicted_force(n: Sequence[float], c: float, ke: float, Kd: Sequence[float],
+                    centre: Sequence[float]) -> float:
     """Steady contact force (N) of the impedance and the wall in series (see module doc)."""
     depth = n[0] * centre[0] + n[1] * centre[1] - c
     if depth <= 0:
@@ -47,7 +56,7 @@ def predicted_force(n, c, ke, Kd, centre):
     return depth / (1.0 / ke + n[0] ** 2 / Kd[0] + n[1] ** 2 / Kd[1])
 
 
-def metrics(config, system, result):
+def metrics(config: Mapping[str, Any], system: System, result: RunResult) -> dict[str, Any]:
     """predicted_contact_force_N and the relative error of the steady force."""
     check(config, system)
     nx, ny, c, ke = _wall(system)
@@ -59,7 +68,7 @@ def metrics(config, system, result):
     return out
 
 
-def plots(config, system, result, outdir):
+def plots(config: Mapping[str, Any], system: System, result: RunResult, outdir: Path) -> list[str | Path]:
     """trajectory.png (path, centre, wall), contact_force.png, and per-component signals."""
     check(config, system)
     nx, ny, c, ke = _wall(system)
