@@ -45,3 +45,48 @@ def open_fmu(folder, description, fmi_type="CoSimulation", values=None, logger=N
             fmu.newDiscreteStates()
             fmu.enterContinuousTimeMode()
     return fmu, refs
+
+
+def readme_commands():
+    """The README's two set-up commands: the main job and the test command."""
+    import re
+    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    return [b.strip() for b in blocks if "scripts/setup.sh" in b]
+
+
+class MainJob:
+    """The README's main job, run once in a clean clone of HEAD.
+
+    Attributes
+    ----------
+    result : subprocess.CompletedProcess
+    out : Path
+        The report folder (``runs/reproduce`` in the clone).
+    runs : Path
+        Its run folders, ``<chapter>/<scenario>/`` (results.csv, metrics.json, plots).
+    """
+
+    def __init__(self, result, out):
+        self.result, self.out, self.runs = result, out, out / "runs"
+
+
+@pytest.fixture(scope="session")
+def main_job(tmp_path_factory):
+    """Run the README's main-job command once per test session, from a clean clone.
+
+    The tests that check the report, and those that check the thesis scenarios the report
+    runs, share these run folders instead of running the scenarios again.
+    """
+    import re
+    import shutil
+    import subprocess
+
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True).returncode:
+        pytest.skip("not a git checkout with commits")
+    clone = tmp_path_factory.mktemp("main_job") / "clone"
+    subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
+    main = readme_commands()[0]
+    res = subprocess.run(["bash", "-c", main], cwd=clone, capture_output=True, text=True, timeout=1500)
+    return MainJob(res, clone / re.search(r"-o (\S+)", main).group(1))

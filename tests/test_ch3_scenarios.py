@@ -29,14 +29,24 @@ CONFIGS = ("single_u010", "single_u025", "dual")
 JOINTS = ("qA", "qB", "qD", "qE", "qH")
 
 
+class _Run:
+    """A run folder of the main job: its metrics, folder and plots."""
+
+    def __init__(self, outdir):
+        self.outdir = outdir
+        self.metrics = json.loads((outdir / "metrics.json").read_text())
+        self.plots = sorted(outdir.glob("*.png"))
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+def runs(main_job):
+    """The three scenarios as the main job ran them (``hfcosim reproduce`` runs each once)."""
     out = {}
     for name in CONFIGS:
         config = load_config(ROOT / "configs" / "ch3" / f"{name}.toml")
-        outdir = tmp_path_factory.mktemp(name)
-        outcome = run_scenario(config, outdir, plots=(name == "dual"))
-        out[name] = (config, outcome)
+        outdir = main_job.runs / "ch3" / name
+        assert (outdir / "metrics.json").is_file(), main_job.result.stderr[-3000:]
+        out[name] = (config, _Run(outdir))
     return out
 
 

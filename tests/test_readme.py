@@ -2,18 +2,8 @@
 
 import json
 import re
-import shutil
-import subprocess
 
-import pytest
-
-from conftest import ROOT
-
-
-def readme_commands():
-    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
-    setup = [b.strip() for b in blocks if "scripts/setup.sh" in b]
-    return setup
+from conftest import ROOT, readme_commands
 
 
 def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one_and_the_linter():
@@ -27,17 +17,9 @@ def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one_and_the_
     assert ci[1:] == [".venv/bin/ruff check ."], "and then only the linter"
 
 
-@pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
-def test_main_job_runs_from_a_clean_clone(tmp_path):
-    """Clone HEAD (committed work only) and run the README's main-job command there."""
-    if subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True).returncode:
-        pytest.skip("not a git checkout with commits")
-    clone = tmp_path / "clone"
-    subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
-    main = readme_commands()[0]
-    res = subprocess.run(["bash", "-c", main], cwd=clone, capture_output=True, text=True,
-                         timeout=1500)
-    out = clone / re.search(r"-o (\S+)", main).group(1)
+def test_main_job_runs_from_a_clean_clone(main_job):
+    """The README's main-job command, run in a clean clone of HEAD (committed work only)."""
+    res, out = main_job.result, main_job.out
     claims = json.loads((out / "claims.json").read_text())
     # every verdict equals its expectation: the main job succeeds
     assert res.returncode == 0, res.stderr[-4000:]
