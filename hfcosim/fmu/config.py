@@ -8,7 +8,9 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
 from ..errors import ConfigError
-from .component import FMUComponent, _read_model_description, read_model_description_once
+from ..errors import FMUError
+from .component import (INTERFACES, SOLVERS, FMUComponent, _read_model_description, choose_interface,
+                        read_model_description_once, type_class)
 
 if TYPE_CHECKING:
     from ..cosim.registry import BuildContext
@@ -27,12 +29,17 @@ class ConfiguredFMU(FMUComponent):
     """FMU component built from a config table.
 
     Config keys: ``model`` (a model of ``hfcosim fmus list``, built on demand) or
-    ``path`` (an .fmu file, relative to the config file), and ``parameters``.
+    ``path`` (an .fmu file of FMI 2.0 or 3.0, relative to the config file),
+    ``parameters`` (of any type, checked against the model description), ``interface``
+    (``"co_simulation"`` or ``"model_exchange"``; default: co-simulation where the FMU
+    has it), and for model exchange ``solver`` (``"rk4"`` or ``"cvode"``),
+    ``solver_step`` and ``tolerance``.
 
     Ports
     -----
-    The FMU's own: every Real variable of causality ``input`` is an input port and every
-    one of causality ``output`` an output port, by its name in modelDescription.xml
+    The FMU's own: every variable of causality ``input`` of type Real / Float64 /
+    Float32, Integer / Int8 ... UInt64, Boolean or Enumeration is an input port and every
+    such one of causality ``output`` an output port, by its name in modelDescription.xml
     (``hfcosim fmus list`` and each model's README.md list them with units).
     """
 
@@ -40,6 +47,13 @@ class ConfiguredFMU(FMUComponent):
         "model": Field(str, None, doc="model name from `hfcosim fmus list`"),
         "path": Field(str, None, doc="path of an .fmu file, relative to the config file"),
         "parameters": Field("table", {}, doc="start values of FMU parameters by name"),
+        "interface": Field(str, None, choices=INTERFACES,
+                           doc="FMI interface; default co-simulation where the FMU has it"),
+        "solver": Field(str, None, choices=SOLVERS, doc="model exchange: the master's integrator (default rk4)"),
+        "solver_step": Field(float, None, gt=0.0,
+                             doc="model exchange: largest integrator step, s (default: the step)"),
+        "tolerance": Field(float, None, gt=0.0, le=0.1,
+                           doc="model exchange with cvode: relative tolerance (default 1e-6)"),
     }
 
     @classmethod
@@ -59,26 +73,19 @@ class ConfiguredFMU(FMUComponent):
             source = Path(cfg["path"])
             source = source if source.is_absolute() else Path(base_dir) / source
         md = _read_model_description(source) if source.suffix == ".fmu" else _read_source_md(source)
-        params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+        try:
+            choose_interface(md, cfg.get("interface"), source)
+        except FMUError as exc:
+            raise ConfigError(str(exc), file=file, key=f"{where}.interface") from None
+        params = {v.name: v for v in md.modelVariables
+                  if v.causality in ("parameter", "structuralParameter")}
         for key, value in cfg["parameters"].items():
             full = f"{where}.parameters.{key}"
             var = params.get(key)
             if var is None:
                 raise ConfigError(f"FMU {md.modelName!r} has no parameter {key!r}; parameters: "
                                   f"{', '.join(sorted(params))}", file=file, key=full)
-            if var.type in ("Real", "Integer"):
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise ConfigError(f"{value!r} is not a number", file=file, key=full)
-                if not math.isfinite(value):
-                    raise ConfigError(f"{value!r} is not finite", file=file, key=full)
-                lo = None if var.min is None else float(var.min)
-                hi = None if var.max is None else float(var.max)
-                if (lo is not None and value < lo) or (hi is not None and value > hi):
-                    bounds = " and ".join(b for b in (lo is not None and f">= {lo:g}",
-                                                      hi is not None and f"<= {hi:g}") if b)
-                    unit = f" {var.unit}" if var.unit else ""
-                    raise ConfigError(f"{value!r} is out of range; allowed: {bounds}{unit} "
-                                      f"({var.description or key})", file=file, key=full)
+            _check_parameter(var, key, value, file, full)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> ConfiguredFMU:
@@ -89,4 +96,51 @@ class ConfiguredFMU(FMUComponent):
         else:
             path = Path(cfg["path"])
             path = path if path.is_absolute() else context.base_dir / path
-        return cls(name, path, cfg["parameters"])
+        return cls(name, path, cfg["parameters"], interface=cfg.get("interface"),
+                   solver=cfg.get("solver") or "rk4", solver_step=cfg.get("solver_step"),
+                   tolerance=cfg.get("tolerance") or 1e-6)
+
+
+_INT_RANGES = {"Int8": (-2**7, 2**7 - 1), "UInt8": (0, 2**8 - 1), "Int16": (-2**15, 2**15 - 1),
+               "UInt16": (0, 2**16 - 1), "Int32": (-2**31, 2**31 - 1), "UInt32": (0, 2**32 - 1),
+               "Integer": (-2**31, 2**31 - 1), "Int64": (-2**63, 2**63 - 1), "UInt64": (0, 2**64 - 1)}
+
+
+def _check_parameter(var, key, value, file, full):
+    """ConfigError unless ``value`` fits the type, range and items of parameter ``var``."""
+    kind = type_class(var.type)
+    if kind == "boolean":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{value!r} is not true or false (Boolean parameter)", file=file, key=full)
+        return
+    if var.type == "String":
+        if not isinstance(value, str):
+            raise ConfigError(f"{value!r} is not a string (String parameter)", file=file, key=full)
+        return
+    if kind not in ("real", "integer", "enumeration"):
+        raise ConfigError(f"parameters of type {var.type} cannot be set from a config", file=file, key=full)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{value!r} is not a number ({var.type} parameter)", file=file, key=full)
+    if not math.isfinite(value):
+        raise ConfigError(f"{value!r} is not finite", file=file, key=full)
+    if kind != "real" and value != int(value):
+        raise ConfigError(f"{value!r} is not an integer ({var.type} parameter)", file=file, key=full)
+    if kind == "enumeration":
+        items = getattr(getattr(var, "declaredType", None), "items", None) or []
+        allowed = {int(item.value): item.name for item in items}
+        if allowed and int(value) not in allowed:
+            raise ConfigError(f"{value!r} is not an item of {var.declaredType.name}; allowed: "
+                              + ", ".join(f"{v} ({n})" for v, n in sorted(allowed.items())),
+                              file=file, key=full)
+    lo = None if var.min is None else float(var.min)
+    hi = None if var.max is None else float(var.max)
+    if kind == "integer":
+        type_lo, type_hi = _INT_RANGES.get(var.type, (None, None))
+        lo = type_lo if lo is None else max(lo, type_lo)
+        hi = type_hi if hi is None else min(hi, type_hi)
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        bounds = " and ".join(b for b in (lo is not None and f">= {lo:g}",
+                                          hi is not None and f"<= {hi:g}") if b)
+        unit = f" {var.unit}" if var.unit else ""
+        raise ConfigError(f"{value!r} is out of range; allowed: {bounds}{unit} "
+                          f"({var.description or key})", file=file, key=full)
