@@ -164,6 +164,8 @@ SCENARIO_SCHEMA = {
     "record": Field("strings", None, doc="signals to record: 'component.port' or 'component.*'"),
     "chosen": Field("strings", [], doc="config keys (or key prefixes) whose values the thesis "
                                        "text does not give and this project chose"),
+    "algorithm": Field(str, None, choices=("gauss_seidel", "jacobi"),
+                       doc="master algorithm (default gauss_seidel)"),
 }
 
 

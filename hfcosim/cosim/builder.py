@@ -22,7 +22,34 @@ from ..errors import ConfigError
 from .master import System, parse_connection
 from .registry import BuildContext, component_class
 
-__all__ = ["load_config", "resolve_config", "build_system", "WIRING_SCHEMA"]
+__all__ = ["load_config", "resolve_config", "build_system", "WIRING_SCHEMA", "COMMON_COMPONENT_SCHEMA",
+           "port_type_class", "check_port_types", "unconnected_input_values"]
+
+#: Keys every component table may have besides its type's own: what an unconnected input gets.
+COMMON_COMPONENT_SCHEMA: dict[str, Field] = {
+    "use_start": Field(bool, False, doc="unconnected inputs take the model's start value"),
+    "inputs": Field("table", {}, doc="values of unconnected inputs by port name"),
+}
+
+_TYPE_CLASSES = {"Real": "real", "Float64": "real", "Float32": "real", "Boolean": "boolean",
+                 "Enumeration": "enumeration", "Integer": "integer",
+                 **{f"{u}Int{n}": "integer" for u in ("", "U") for n in (8, 16, 32, 64)}}
+
+
+def port_type_class(type_name: str) -> str:
+    """The class of a port type that a connection must keep.
+
+    ``"real"`` (Real, Float64, Float32), ``"integer"`` (Integer, Int8 ... UInt64),
+    ``"boolean"``, ``"enumeration"``; any other name, lower-cased.
+
+    >>> port_type_class("Float32"), port_type_class("UInt16"), port_type_class("Boolean")
+    ('real', 'integer', 'boolean')
+    """
+    return _TYPE_CLASSES.get(type_name, type_name.lower())
+
+
+def _port_type(component, kind, port):
+    return getattr(component, f"{kind}_types", {}).get(port, "Real")
 
 WIRING_SCHEMA: dict[str, Field] = {
     "connections": Field("list", [], doc="'a.port -> b.port' strings or tables "
@@ -77,10 +104,18 @@ def resolve_config(raw: Mapping[str, Any], file: str | None = None, base_dir: st
         if not isinstance(table, dict) or "type" not in table:
             raise ConfigError("a component table needs a 'type' key", file=file, key=where)
         cls = component_class(table["type"], where, file)
-        body = {k: v for k, v in table.items() if k != "type"}
+        common = {k: table[k] for k in COMMON_COMPONENT_SCHEMA if k in table and k not in cls.config_schema}
+        body = {k: v for k, v in table.items() if k != "type" and k not in common}
         resolved = validate_table(body, cls.config_schema, where, file)
         if hasattr(cls, "check_config"):
             cls.check_config(name, resolved, file, base_dir)
+        if common:
+            checked = validate_table(common, COMMON_COMPONENT_SCHEMA, where, file)
+            for port, value in checked["inputs"].items():
+                if not isinstance(value, (bool, int, float)):
+                    raise ConfigError(f"{value!r} is not a number or true/false", file=file,
+                                      key=f"{where}.inputs.{port}")
+            resolved.update({k: checked[k] for k in common})
         resolved_components[name] = {"type": table["type"], **resolved}
     wiring = validate_table(raw.get("wiring", {}), WIRING_SCHEMA, "wiring", file)
     config = {"scenario": scenario, "components": resolved_components, "wiring": wiring,
@@ -109,6 +144,62 @@ def _connections(config):
     return out
 
 
+def check_port_types(components: Mapping[str, Any], connections: list, file: str | None = None) -> None:
+    """ConfigError naming both ports unless every connection joins ports of one type class.
+
+    A component's port types are its ``input_types`` / ``output_types`` mappings (an
+    FMU's variable types); ports not listed there, and every Python component's, are Real.
+    Unknown components and ports are left to the :class:`System`'s wiring check.
+    """
+    for i, conn in enumerate(connections):
+        src, dst = components.get(conn.source[0]), components.get(conn.target[0])
+        if src is None or dst is None or conn.source[1] not in src.outputs or conn.target[1] not in dst.inputs:
+            continue
+        a, b = _port_type(src, "output", conn.source[1]), _port_type(dst, "input", conn.target[1])
+        if port_type_class(a) != port_type_class(b):
+            raise ConfigError(f"connection {conn}: output {'.'.join(conn.source)} is {a}, input "
+                              f"{'.'.join(conn.target)} is {b}; connect ports of one type (real: Real, "
+                              f"Float64, Float32; integer: Integer, Int8 ... UInt64; Boolean; "
+                              f"Enumeration)", file=file, key=f"wiring.connections[{i}]")
+
+
+def unconnected_input_values(config: Mapping[str, Any], components: Mapping[str, Any],
+                             connections: list) -> dict[tuple[str, str], float]:
+    """Values of the unconnected inputs that a component table provides.
+
+    ``inputs = {port = value}`` gives a value; ``use_start = true`` gives every other
+    unconnected input of that component the model's start value (``start_value(port)``
+    of an FMU).  Inputs without either are left to the :class:`System`, which refuses them.
+    ConfigError (file, key) for a value given to a port that is not an input or is
+    connected, and for ``use_start`` on a port without a start value.
+    """
+    file = config.get("_file")
+    wired = {conn.target for conn in connections}
+    values = {}
+    for name, cfg in config["components"].items():
+        comp = components[name]
+        where = f"components.{name}"
+        for port, value in (cfg.get("inputs") or {}).items():
+            if port not in comp.inputs:
+                raise ConfigError(f"{name} has no input {port!r}; inputs: {', '.join(comp.inputs) or '(none)'}",
+                                  file=file, key=f"{where}.inputs.{port}")
+            if (name, port) in wired:
+                raise ConfigError(f"input {name}.{port} is connected and also given a value; keep one",
+                                  file=file, key=f"{where}.inputs.{port}")
+            values[(name, port)] = float(value)
+        if cfg.get("use_start"):
+            for port in comp.inputs:
+                if (name, port) in wired or (name, port) in values:
+                    continue
+                start = getattr(comp, "start_value", lambda _p: None)(port)
+                if start is None:
+                    raise ConfigError(f"input {name}.{port} is not connected and has no start value; "
+                                      f"connect it or give it a value (inputs = {{{port} = ...}})",
+                                      file=file, key=f"{where}.use_start")
+                values[(name, port)] = float(start)
+    return values
+
+
 def build_system(config: Mapping[str, Any]) -> System:
     """Components and connections of a resolved config as a checked :class:`System`.
 
@@ -128,8 +219,12 @@ def build_system(config: Mapping[str, Any]) -> System:
                     raise
                 raise ConfigError(exc.detail, file=context.file, key=exc.key or where) from None
         sc = config["scenario"]
-        return System(components, _connections(config), sc["start_time"], sc["stop_time"], sc["step"],
-                      sc.get("output_interval"), sc.get("record"))
+        connections = _connections(config)
+        by_name = {c.name: c for c in components}
+        check_port_types(by_name, connections, context.file)
+        values = unconnected_input_values(config, by_name, connections)
+        return System(components, connections, sc["start_time"], sc["stop_time"], sc["step"],
+                      sc.get("output_interval"), sc.get("record"), sc.get("algorithm"), values)
     except BaseException:
         for c in components:
             c.close()

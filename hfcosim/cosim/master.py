@@ -13,6 +13,17 @@ One macro step from ``t_k = t0 + k*h`` (time is never accumulated):
 2. record (every ``output_interval / h`` steps);
 3. copy every input again, store the delayed sources, call ``advance(t_k, h)`` on
    every stateful component.
+
+That is the Gauss-Seidel algorithm (the default): a component whose outputs depend
+directly on its inputs sees the outputs of its sources at the same instant ``t_k``.
+With ``algorithm = "jacobi"`` (what libcosim and most FMI masters do) step 1 copies
+nothing after ``t0``: every component computes its outputs at ``t_k`` from the inputs
+it was given at ``t_{k-1}``, i.e. from the outputs of the previous communication point,
+so every direct-feedthrough path in a feedback loop gains one step of delay.  At ``t0``
+both algorithms run the ordered output phase once, as an initialisation.
+
+An input that is not connected is an error unless the system is given its value
+(``input_values``), which is then held for the whole run.
 """
 
 from __future__ import annotations
@@ -20,14 +31,18 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, HfcosimError, SimulationError, WiringError
 from .component import Component
 
-__all__ = ["Connection", "System", "RunResult", "parse_connection"]
+__all__ = ["Connection", "System", "RunResult", "parse_connection", "ALGORITHMS"]
+
+#: Master algorithms: ``gauss_seidel`` (default) and ``jacobi``.
+ALGORITHMS = ("gauss_seidel", "jacobi")
 
 
 @dataclass(frozen=True)
@@ -152,6 +167,11 @@ class System:
         Recording interval (s), a multiple of ``h``; default ``h``.
     record : sequence of str, optional
         Signals to record (``component.port`` or ``component.*``); default every output.
+    algorithm : {"gauss_seidel", "jacobi"}, optional
+        See the module docstring; default ``"gauss_seidel"``.
+    input_values : mapping, optional
+        ``{(component, port): value}`` for inputs that are not connected: held at that
+        value for the whole run (recorded in the run's metrics as ``unconnected_inputs``).
 
     Raises
     ------
@@ -162,8 +182,15 @@ class System:
 
     def __init__(self, components: Sequence[Component], connections: Sequence[Connection],
                  start_time: float, stop_time: float, step: float,
-                 output_interval: float | None = None, record: Sequence[str] | None = None) -> None:
+                 output_interval: float | None = None, record: Sequence[str] | None = None,
+                 algorithm: str | None = None,
+                 input_values: Mapping[tuple[str, str], float] | None = None) -> None:
         self.components = list(components)
+        self.algorithm = algorithm or "gauss_seidel"
+        if self.algorithm not in ALGORITHMS:
+            raise ConfigError(f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}",
+                              key="scenario.algorithm")
+        self.input_values = {tuple(k): float(v) for k, v in (input_values or {}).items()}
         self.connections = list(connections)
         self.start_time = float(start_time)
         self.step = float(step)
@@ -223,14 +250,27 @@ class System:
                 src_idx = offset
                 offset += 1
             self._source_of[conn.target] = (conn, src_idx, dst_idx)
+        fixed = {}
+        for (name, port), value in self.input_values.items():
+            comp = self._by_name.get(name)
+            if comp is None:
+                raise WiringError(f"input value for {name}.{port}: no component {name!r}")
+            idx = self._in_slot[name] + comp.input_index(port)
+            if (name, port) in self._source_of:
+                raise WiringError(f"input {name}.{port} is connected ({self._source_of[(name, port)][0]}) "
+                                  f"and also given a value; keep one")
+            fixed[idx] = value
         unwired = [f"{c.name}.{p}" for c in self.components for p in c.inputs
-                   if (c.name, p) not in self._source_of]
+                   if (c.name, p) not in self._source_of and (c.name, p) not in self.input_values]
         if unwired:
             raise WiringError(f"unwired input(s): {', '.join(unwired)}; connect each input "
-                              f"to an output")
+                              f"to an output, or give it a value (inputs = {{port = value}}) or "
+                              f"use_start = true in its component's table")
         self.signals = np.zeros(offset)
         for slot, _, initial in delayed:
             self.signals[slot] = initial
+        for idx, value in fixed.items():
+            self.signals[idx] = value
         self._delay_dst = np.array([d[0] for d in delayed], dtype=np.intp)
         self._delay_src = np.array([d[1] for d in delayed], dtype=np.intp)
         for c in self.components:
@@ -306,7 +346,8 @@ class System:
 
     # -- running ----------------------------------------------------------------
 
-    def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5) -> RunResult:
+    def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5,
+            log_path: str | Path | None = None) -> RunResult:
         """Run from ``start_time`` to the stop time.
 
         Parameters
@@ -314,6 +355,9 @@ class System:
         progress : callable, optional
             ``progress(fraction_done, t)`` called about every ``progress_every``
             wall-clock seconds.
+        log_path : str or Path, optional
+            Where to write the components' own log messages (an FMU's logger callback,
+            one line per message: ``component [status] category: message``), if any.
 
         Returns
         -------
@@ -328,6 +372,9 @@ class System:
         status, error, k, j = "complete", "", 0, 0
         signals, rec_idx, every = self.signals, self._record_idx, self.record_every
         plan, stateful = self._output_plan, self._stateful
+        # Jacobi: after t0 every component computes its outputs from the inputs copied
+        # at the previous step; Gauss-Seidel keeps the ordered copies every step.
+        step_plan = [(c, None, None) for c, _, _ in plan] if self.algorithm == "jacobi" else plan
         all_src, all_dst = self._all_src, self._all_dst
         delay_src, delay_dst = self._delay_src, self._delay_dst
         has_delay = len(delay_src) > 0
@@ -343,6 +390,7 @@ class System:
                     if src is not None:
                         signals[dst] = signals[src]
                     c.output(t)
+                plan = step_plan
                 if k % every == 0:
                     rec[j] = signals[rec_idx]
                     times[j] = t
@@ -377,9 +425,28 @@ class System:
                     metrics[f"{c.name}.{key}" if key in metrics else key] = value
             except Exception as exc:  # a metric must never lose the recorded data
                 metrics[f"{c.name}.metrics_error"] = str(exc)
+        if log_path is not None:
+            self.write_log(log_path)
+        if self.input_values:
+            metrics["unconnected_inputs"] = {f"{n}.{p}": v for (n, p), v in self.input_values.items()}
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
+
+    def log_lines(self) -> list[str]:
+        """The log messages the components kept (an FMU's ``log``), one line each."""
+        lines = []
+        for c in self.components:
+            for status, category, message in getattr(c, "log", ()):
+                lines.append(f"{c.name} [{status}] {category}: {message}")
+        return lines
+
+    def write_log(self, path: str | Path) -> bool:
+        """Write :meth:`log_lines` to ``path`` if there are any; True if written."""
+        lines = self.log_lines()
+        if lines:
+            Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return bool(lines)
 
     def _check_finite(self, t):
         signals = self.signals

@@ -138,7 +138,7 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
         raise
     with system:
         write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
-        result = system.run(progress=progress)
+        result = system.run(progress=progress, log_path=outdir / "fmu.log")
         write_results_csv(outdir / "results.csv", result)
         metrics = {
             "scenario": config["scenario"]["name"],

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping
 import numpy as np
 
 from ..errors import ConfigError, FMUError
+from ..cosim.builder import port_type_class
 from ..cosim.component import Component
 
 if TYPE_CHECKING:
@@ -75,17 +76,7 @@ _TYPES = {
 _FMI2_FUNCTION = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "Enumeration": "Integer"}
 
 
-def type_class(type_name: str) -> str:
-    """The class of a port type for connection checks.
-
-    ``"real"`` (Real, Float64, Float32), ``"integer"`` (Integer and the FMI 3.0
-    integer types), ``"boolean"``, ``"enumeration"``, else the lower-case type name.
-
-    >>> type_class("Float32"), type_class("UInt16"), type_class("Boolean")
-    ('real', 'integer', 'boolean')
-    """
-    entry = _TYPES.get(type_name)
-    return entry[0] if entry else type_name.lower()
+type_class = port_type_class  # the class of a port type, for connection checks
 
 
 @functools.lru_cache(maxsize=64)
