@@ -16,6 +16,15 @@
  *   ModelData            struct of all parameters, inputs and calculated variables;
  *                        when NX > 0 it has a member `double integrator_step` (s),
  *                        the largest RK4 step used by fmi2DoStep.
+ *
+ * config.h may define (all optional):
+ *   NZ                   number of event indicators (default 0); then the model implements
+ *                        getEventIndicators
+ *   HAS_EVENTS           the model implements eventUpdate (fmi2NewDiscreteStates: state and
+ *                        time events of Model Exchange); such a model offers only Model
+ *                        Exchange, whose master handles the events
+ *   HAS_INTEGER          the model has Integer variables: getInteger and setInteger
+ *   HAS_BOOLEAN          the model has Boolean variables: getBoolean and setBoolean
  */
 #ifndef MODEL_H
 #define MODEL_H
@@ -83,5 +92,30 @@ fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value
 
 /* Set the parameter or input vr (< VR_FIRST_CALCULATED); the framework checked when. */
 fmi2Status setReal(ModelInstance *comp, ValueReference vr, fmi2Real value);
+
+#ifndef NZ
+#define NZ 0
+#endif
+
+#if NZ > 0
+/* Event indicators z (NZ elements) from the current states, inputs and parameters. */
+void getEventIndicators(const ModelInstance *comp, fmi2Real z[]);
+#endif
+
+#ifdef HAS_EVENTS
+/* In Event Mode: update the discrete states, fill eventInfo (the framework has set every field
+ * to false and nextEventTime to 0). */
+fmi2Status eventUpdate(ModelInstance *comp, fmi2EventInfo *eventInfo);
+#endif
+
+#ifdef HAS_INTEGER
+fmi2Status getInteger(const ModelInstance *comp, ValueReference vr, fmi2Integer *value);
+fmi2Status setInteger(ModelInstance *comp, ValueReference vr, fmi2Integer value);
+#endif
+
+#ifdef HAS_BOOLEAN
+fmi2Status getBoolean(const ModelInstance *comp, ValueReference vr, fmi2Boolean *value);
+fmi2Status setBoolean(ModelInstance *comp, ValueReference vr, fmi2Boolean value);
+#endif
 
 #endif /* MODEL_H */

@@ -680,7 +680,8 @@ class _ModelExchange:
 
     @staticmethod
     def _crossed(z0, z1):
-        return np.any((z0 > 0) != (z1 > 0))
+        """A strict sign change of an event indicator (leaving zero after an event is none)."""
+        return bool(np.any(((z0 > 0) & (z1 <= 0)) | ((z0 < 0) & (z1 >= 0))))
 
     def _rk4_substep(self, time, dt):
         """One RK4 substep from ``time``; a state event shortens it to the first crossing.
@@ -710,8 +711,19 @@ class _ModelExchange:
         return dt, found
 
     def advance(self, t, h):
-        """Integrate from ``t`` to ``t + h`` with the inputs held, handling every event on the way."""
-        self.comp._push_all()
+        """Integrate from ``t`` to ``t + h`` with the inputs held, handling every event on the way.
+
+        Discrete (non-real) inputs may change only in Event Mode: when one changed, the step
+        starts with an event at ``t``.
+        """
+        comp = self.comp
+        if comp._in_groups:
+            before = [g.view.copy() for g in comp._in_groups]
+            comp._push_all()  # the FMU accepts them now; the event makes them take effect
+            if any((b != g.view).any() for b, g in zip(before, comp._in_groups)):
+                self._event(t)
+        else:
+            comp._push_all()
         t_end = t + h
         eps = 1e-12 * max(1.0, abs(t_end))
         time = t
