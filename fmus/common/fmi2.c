@@ -410,8 +410,13 @@ static fmi2Status noVariablesOfType(fmi2Component c, const char *function,
     if (nullArgument(comp, function, vr, "vr")) {
         return fmi2Error;
     }
+#if defined(HAS_INTEGER) || defined(HAS_BOOLEAN)
     logError(comp, "%s: unknown value reference %u (%s has no variables of this type)", function,
              vr[0], MODEL_IDENTIFIER);
+#else
+    logError(comp, "%s: unknown value reference %u (%s has only Real variables)", function,
+             vr[0], MODEL_IDENTIFIER);
+#endif
     return fmi2Error;
 }
 

@@ -38,6 +38,8 @@ __all__ = [
     "build",
     "fmu_path",
     "validate",
+    "check_rebuild",
+    "guid_header",
 ]
 
 _COMMON = "common"
@@ -197,7 +199,7 @@ def _model_description(name: str, model_dir: Path, guid: str) -> str:
         identifier = root.find(interface).get("modelIdentifier")
         if identifier != name:
             raise FMUBuildError(
-                f"{model_dir / 'modelDescription.xml'}: <{interface}> must have "
+                f"{model_dir / 'modelDescription.xml'}: <{interface}> must exist with "
                 f'modelIdentifier="{name}" (the folder name), got {identifier!r}'
             )
     if root.find("*/SourceFiles") is not None:
@@ -350,3 +352,50 @@ def validate(name: str | None = None,
             count = len(problems[model])
             progress(f"{model}: {'valid' if count == 0 else f'{count} problems'}")
     return problems
+
+
+def check_rebuild(name: str) -> list[str]:
+    """Rebuild model ``name`` from its .fmu alone with ``fmpy.build`` (CMake) and compare.
+
+    The archive is unpacked, its binary removed and rebuilt by
+    ``fmpy.build.build_platform_binary`` from ``sources/`` and the ``SourceFiles`` of
+    modelDescription.xml; both FMUs then run ``fmpy.simulate_fmu`` over the model's
+    default experiment (or 1 s) and must give the same outputs.
+
+    Returns
+    -------
+    list of str
+        Problems; empty if the rebuilt FMU gives the same results.
+    """
+    import shutil
+    import subprocess
+
+    import numpy as np
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.build import build_platform_binary
+
+    path = fmu_path(name)
+    if shutil.which("cmake") is None:
+        return ["cmake not found: cannot check that the sources rebuild with fmpy.build"]
+    md = read_model_description(str(path))
+    stop = md.defaultExperiment.stopTime if md.defaultExperiment and md.defaultExperiment.stopTime else 1.0
+    stop = min(float(stop), 1.0)
+    with tempfile.TemporaryDirectory(prefix=f"hfcosim-rebuild-{name}-") as scratch:
+        unzipped = Path(scratch) / "fmu"
+        with zipfile.ZipFile(path) as archive:
+            archive.extractall(unzipped)
+        for library in (unzipped / "binaries").rglob(f"{name}.*"):
+            library.unlink()
+        try:
+            (Path(scratch) / "build").mkdir()
+            build_platform_binary(unzipped, Path(scratch) / "build")
+        except (subprocess.CalledProcessError, OSError, IndexError, ValueError) as error:
+            return [f"fmpy.build cannot rebuild {name} from its sources: {error}"]
+        try:
+            ours = simulate_fmu(str(path), stop_time=stop, output_interval=stop / 20)
+            rebuilt = simulate_fmu(str(unzipped), stop_time=stop, output_interval=stop / 20)
+        except Exception as error:  # fmpy raises bare Exception
+            return [f"the rebuilt {name} does not run: {error}"]
+    different = [field for field in ours.dtype.names
+                 if not np.array_equal(ours[field], rebuilt[field], equal_nan=True)]
+    return [f"the rebuilt {name} differs in {', '.join(different)}"] if different else []
