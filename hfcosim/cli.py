@@ -57,7 +57,7 @@ def _cmd_fmus(args):
         for name, path in paths.items():
             print(f"{name}: {path}")
         return 0
-    problems = fmubuild.validate(args.name)
+    problems = fmubuild.validate(args.name, rebuild=not args.no_rebuild)
     bad = 0
     for name, found in problems.items():
         if found:
@@ -189,8 +189,12 @@ def _parser():
     b.add_argument("name", nargs="?", help="model name (default: all)")
     b.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
     v = fsub.add_parser("validate", help="check the built FMUs with fmpy's validator",
-                        description="Build if needed and validate with fmpy.validation.")
+                        description="Build if needed, validate with fmpy.validation and check "
+                                    "that fmpy.build (CMake) rebuilds each FMU from the sources "
+                                    "it ships with the same results.")
     v.add_argument("name", nargs="?", help="model name (default: all)")
+    v.add_argument("--no-rebuild", action="store_true",
+                   help="skip the rebuild from the shipped sources")
     fmus.set_defaults(func=_cmd_fmus)
 
     comps = sub.add_parser("components", help="list the component types a config can name",

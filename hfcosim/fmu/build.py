@@ -324,13 +324,16 @@ def fmu_path(name: str) -> Path:
 
 
 def validate(name: str | None = None,
-             progress: Callable[[str], None] | None = None) -> dict[str, list[str]]:
+             progress: Callable[[str], None] | None = None, rebuild: bool = False) -> dict[str, list[str]]:
     """Validate built FMUs with ``fmpy.validation.validate_fmu``.
 
     Parameters
     ----------
     name : str or None
         Model to validate; None validates all. Missing FMUs are built first.
+    rebuild : bool
+        Also check that ``fmpy.build`` rebuilds each FMU from its sources alone with the
+        same results (:func:`check_rebuild`; needs CMake).
     progress : callable or None
         Called with one line per model, e.g. ``"Wall: valid"`` or
         ``"Wall: 2 problems"``.
@@ -348,10 +351,36 @@ def validate(name: str | None = None,
     problems = {}
     for model, path in build(name).items():
         problems[model] = list(validate_fmu(str(path)))
+        if rebuild:
+            problems[model] += check_rebuild(model)
         if progress is not None:
             count = len(problems[model])
             progress(f"{model}: {'valid' if count == 0 else f'{count} problems'}")
     return problems
+
+
+class _output_to:
+    """Send file descriptors 1 and 2 (also of child processes) to ``path`` for a while."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __enter__(self):
+        import sys
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        self.saved = [os.dup(1), os.dup(2)]
+        self.file = open(self.path, "wb")
+        os.dup2(self.file.fileno(), 1)
+        os.dup2(self.file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        os.dup2(self.saved[0], 1)
+        os.dup2(self.saved[1], 2)
+        for fd in self.saved:
+            os.close(fd)
+        self.file.close()
 
 
 def check_rebuild(name: str) -> list[str]:
@@ -386,11 +415,14 @@ def check_rebuild(name: str) -> list[str]:
             archive.extractall(unzipped)
         for library in (unzipped / "binaries").rglob(f"{name}.*"):
             library.unlink()
+        (Path(scratch) / "build").mkdir()
+        output = Path(scratch) / "cmake.log"
         try:
-            (Path(scratch) / "build").mkdir()
-            build_platform_binary(unzipped, Path(scratch) / "build")
+            with _output_to(output):  # CMake writes to the process's stdout
+                build_platform_binary(unzipped, Path(scratch) / "build")
         except (subprocess.CalledProcessError, OSError, IndexError, ValueError) as error:
-            return [f"fmpy.build cannot rebuild {name} from its sources: {error}"]
+            tail = output.read_text(errors="replace")[-2000:] if output.is_file() else ""
+            return [f"fmpy.build cannot rebuild {name} from its sources: {error}\n{tail}".rstrip()]
         try:
             ours = simulate_fmu(str(path), stop_time=stop, output_interval=stop / 20)
             rebuilt = simulate_fmu(str(unzipped), stop_time=stop, output_interval=stop / 20)
