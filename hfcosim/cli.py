@@ -53,11 +53,11 @@ def _cmd_fmus(args):
         return 0
     if args.fmus_command == "build":
         paths = fmubuild.build(args.name, force=args.force,
-                               progress=lambda msg: print(msg, file=sys.stderr))
+                               progress=lambda msg: print(msg, file=sys.stderr), fmi_version=args.fmi)
         for name, path in paths.items():
             print(f"{name}: {path}")
         return 0
-    problems = fmubuild.validate(args.name, rebuild=not args.no_rebuild)
+    problems = fmubuild.validate(args.name, rebuild=not args.no_rebuild, fmi_version=args.fmi)
     bad = 0
     for name, found in problems.items():
         if found:
@@ -188,6 +188,7 @@ def _parser():
                         description="Compile one model (or all) into .fmu files in the cache.")
     b.add_argument("name", nargs="?", help="model name (default: all)")
     b.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the build (default 2)")
     v = fsub.add_parser("validate", help="check the built FMUs with fmpy's validator",
                         description="Build if needed, validate with fmpy.validation and check "
                                     "that fmpy.build (CMake) rebuilds each FMU from the sources "
@@ -195,6 +196,7 @@ def _parser():
     v.add_argument("name", nargs="?", help="model name (default: all)")
     v.add_argument("--no-rebuild", action="store_true",
                    help="skip the rebuild from the shipped sources")
+    v.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the builds (default 2)")
     fmus.set_defaults(func=_cmd_fmus)
 
     comps = sub.add_parser("components", help="list the component types a config can name",

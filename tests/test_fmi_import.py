@@ -231,3 +231,46 @@ def test_shipped_sources_rebuild_with_fmpy_to_the_same_results(fmu_paths, tmp_pa
     assert np.abs(ours["fx"]).max() > 1.0
     assert np.array_equal(ours["fx"], rebuilt["fx"])
     assert check_rebuild("Wall") == []
+
+
+def test_fmi3_builds_of_the_same_sources(fmu_paths):
+    """FMI 3.0 co-simulation gives the FMI 2.0 results bit for bit; the FMI 3.0 ball (model
+    exchange, Int32 and Boolean ports) follows the analytic solution and agrees with
+    fmpy's own simulation of the same FMU."""
+    from fmpy import read_model_description, simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    from hfcosim.fmu import build as fmubuild
+
+    config = load_config(ROOT / "configs" / "impedance_wall.toml")
+    runs = {}
+    for version in (2, 3):
+        comps = {k: ({**v, "fmi_version": version} if v["type"] == "fmu" else v)
+                 for k, v in config["components"].items()}
+        with build_system({**config, "components": comps}) as system:
+            runs[version] = system.run()
+            assert system["arm"].fmi3 == (version == 3)
+    assert np.array_equal(runs[2].data, runs[3].data)
+
+    path = fmubuild.fmu_path("BouncingBall", 3)
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    assert md.fmiVersion == "3.0" and md.numberOfEventIndicators == 1
+    ball = FMUComponent("ball", path, {"release_time": RELEASE})
+    assert ball.input_types == {"held": "Boolean", "max_bounces": "Int32"}
+    with System([ball], [], 0.0, 3.0, 0.01,
+                input_values={("ball", "held"): 0.0, ("ball", "max_bounces"): 5}) as system:
+        result = system.run()
+    reference = np.array([ball_analytic(t, 5) for t in result.time])
+    assert np.abs(result.column("ball.h") - reference[:, 0]).max() < 1e-9
+    assert np.array_equal(result.column("ball.bounces"), reference[:, 1])
+    theirs = simulate_fmu(str(path), stop_time=1.5, output_interval=0.01,
+                          start_values={"release_time": RELEASE}, output=["h", "bounces"])
+    with System([FMUComponent("ball", path, {"release_time": RELEASE})], [], 0.0, 1.5, 0.01,
+                input_values={("ball", "held"): 0.0, ("ball", "max_bounces"): 1000000}) as system:
+        ours = system.run()
+    # fmpy also records at the events: take its last row at or before each grid point
+    rows = np.searchsorted(theirs["time"], ours.time + 1e-9, side="right") - 1
+    assert np.array_equal(ours.column("ball.bounces"), theirs["bounces"][rows])
+    assert ours.column("ball.bounces")[-1] >= 2
+    assert np.abs(ours.column("ball.h") - theirs["h"][rows]).max() < 1e-3  # fmpy's CVode, rtol 1e-5

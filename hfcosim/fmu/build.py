@@ -153,7 +153,7 @@ def guid_header(guid: str) -> str:
             f"#define MODEL_GUID \"{guid}\"\n")
 
 
-def _compile(name: str, model_dir: Path, output: Path, generated: Path) -> None:
+def _compile(name: str, model_dir: Path, output: Path, generated: Path, fmi_version: int = 2) -> None:
     """Compile model ``name`` into the shared library ``output``; FMUBuildError on failure.
 
     ``generated`` is the folder holding ``guid.h``; no define is passed, so a tool that
@@ -161,7 +161,7 @@ def _compile(name: str, model_dir: Path, output: Path, generated: Path) -> None:
     """
     common = source_root() / _COMMON
     command = compiler.find_compiler()
-    sources = [*sorted(common.glob("*.c")), *sorted(model_dir.glob("*.c"))]
+    sources = _c_sources(model_dir, fmi_version)
     try:
         result = compiler.compile_shared_library(
             sources, output, include_dirs=(common, model_dir, generated), compiler=command)
@@ -209,9 +209,12 @@ def _model_description(name: str, model_dir: Path, guid: str) -> str:
     return text.replace(f'guid="{_GUID_PLACEHOLDER}"', f'guid="{guid}"')
 
 
-def _c_sources(model_dir: Path) -> list[Path]:
-    """The C files compiled into a model: common/*.c, then the model's own."""
-    return [*sorted((source_root() / _COMMON).glob("*.c")), *sorted(model_dir.glob("*.c"))]
+def _c_sources(model_dir: Path, fmi_version: int = 2) -> list[Path]:
+    """The C files compiled into a model: the framework of the FMI version, then the model's own.
+
+    ``common/fmi2.c`` for FMI 2.0; ``common/fmi3.c`` (which includes fmi2.c) for FMI 3.0.
+    """
+    return [source_root() / _COMMON / f"fmi{fmi_version}.c", *sorted(model_dir.glob("*.c"))]
 
 
 def _with_source_files(text: str, files: list[str]) -> str:
@@ -224,32 +227,42 @@ def _with_source_files(text: str, files: list[str]) -> str:
     return re.sub(r"<(ModelExchange|CoSimulation)\b([^>]*?)\s*/>", add, text)
 
 
-def _build_one(name: str, force: bool) -> tuple[Path, bool]:
-    """Build model ``name`` if needed; return (path, built)."""
+def _build_one(name: str, force: bool, fmi_version: int = 2) -> tuple[Path, bool]:
+    """Build model ``name`` for FMI ``fmi_version`` (2 or 3) if needed; return (path, built)."""
     model_dir = _model_dir(name)
     digest = source_hash(name)
-    target = cache_dir() / f"{name}-{digest[:12]}.fmu"
+    if fmi_version == 3:
+        digest = hashlib.sha256(f"{digest}\0fmi3".encode()).hexdigest()
+        target = cache_dir() / f"{name}-fmi3-{digest[:12]}.fmu"
+    else:
+        target = cache_dir() / f"{name}-{digest[:12]}.fmu"
     if target.is_file() and not force:
         return target, False
     description = _model_description(name, model_dir, digest)
+    if fmi_version == 3:
+        description = fmi3_model_description(name, model_dir, description, digest)
+    binaries = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"hfcosim-{name}-") as scratch:
         library = Path(scratch) / (name + compiler.library_suffix())
         generated = Path(scratch) / "generated"
         generated.mkdir()
         (generated / "guid.h").write_text(guid_header(digest), encoding="utf-8")
-        _compile(name, model_dir, library, generated)
+        _compile(name, model_dir, library, generated, fmi_version)
         handle, partial = tempfile.mkstemp(prefix=f".{name}-", suffix=".fmu.part",
                                            dir=target.parent)
         try:
             with os.fdopen(handle, "wb") as stream, \
                     zipfile.ZipFile(stream, "w", zipfile.ZIP_DEFLATED) as archive:
                 archive.writestr("modelDescription.xml", description)
-                archive.write(library, f"binaries/{fmpy.platform}/{library.name}")
+                archive.write(library, f"binaries/{binaries}/{library.name}")
                 for _, relative, path in _source_files(name):
                     if path.suffix in (".c", ".h"):
                         archive.write(path, f"sources/{relative}")
                 archive.writestr("sources/guid.h", guid_header(digest))
+                if fmi_version == 3:
+                    archive.writestr("sources/buildDescription.xml",
+                                     _build_description(name, _c_sources(model_dir, 3)))
                 archive.write(model_dir / "README.md", "documentation/README.md")
             os.chmod(partial, 0o644)  # mkstemp creates it private
             os.replace(partial, target)
@@ -257,6 +270,92 @@ def _build_one(name: str, force: bool) -> tuple[Path, bool]:
             Path(partial).unlink(missing_ok=True)
             raise
     return target, True
+
+
+def _build_description(name: str, sources: list[Path]) -> str:
+    """sources/buildDescription.xml of an FMI 3.0 source FMU (FMI 3.0, 2.5.1)."""
+    files = "".join(f'\n      <SourceFile name="{path.name}"/>' for path in sources)
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{name}">\n    <SourceFileSet language="C99">'
+            f'{files}\n    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
+
+
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+
+def fmi3_model_description(name: str, model_dir: Path, fmi2_text: str, guid: str) -> str:
+    """modelDescription.xml of the FMI 3.0 build of a model.
+
+    A model folder may hold its own ``modelDescription3.xml`` (``instantiationToken``
+    ``"@GUID@"``), needed when the model has event indicators (FMI 3.0 names the variable
+    of each); otherwise it is derived from the FMI 2.0 description: Real becomes Float64,
+    Integer Int32, index references become value references, and the independent
+    variable ``time`` is declared.
+    """
+    own = model_dir / "modelDescription3.xml"
+    if own.is_file():
+        text = own.read_text(encoding="utf-8")
+        if f'instantiationToken="{_GUID_PLACEHOLDER}"' not in text:
+            raise FMUBuildError(f"{own}: the instantiationToken attribute must be "
+                                f'"{_GUID_PLACEHOLDER}" (the builder fills in the source hash)')
+        return text.replace(f'instantiationToken="{_GUID_PLACEHOLDER}"', f'instantiationToken="{guid}"')
+    root = ElementTree.fromstring(fmi2_text.encode("utf-8"))
+    if int(root.get("numberOfEventIndicators", "0")):
+        raise FMUBuildError(f"{model_dir}: a model with event indicators needs its own "
+                            f"modelDescription3.xml for FMI 3.0")
+    E = ElementTree.Element
+    out = E("fmiModelDescription", {"fmiVersion": "3.0", "modelName": root.get("modelName"),
+                                    "instantiationToken": guid,
+                                    "description": root.get("description", ""),
+                                    "generationTool": root.get("generationTool", "hfcosim.fmubuild"),
+                                    "variableNamingConvention": root.get("variableNamingConvention", "flat")})
+    me, cs = root.find("ModelExchange"), root.find("CoSimulation")
+    if me is not None:
+        ElementTree.SubElement(out, "ModelExchange", {
+            "modelIdentifier": name, "needsCompletedIntegratorStep": "false",
+            "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "false",
+            "canSerializeFMUState": "false"})
+    if cs is not None:
+        ElementTree.SubElement(out, "CoSimulation", {
+            "modelIdentifier": name, "canHandleVariableCommunicationStepSize": "true",
+            "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "false",
+            "canSerializeFMUState": "false", "hasEventMode": "false",
+            "providesIntermediateUpdate": "false", "canReturnEarlyAfterIntermediateUpdate": "false"})
+    for section in ("UnitDefinitions", "LogCategories", "DefaultExperiment"):
+        element = root.find(section)
+        if element is not None:
+            out.append(element)
+    variables = root.find("ModelVariables").findall("ScalarVariable")
+    vr_of_index = {str(i + 1): v.get("valueReference") for i, v in enumerate(variables)}
+    listing = ElementTree.SubElement(out, "ModelVariables")
+    time_vr = str(1 + max(int(v.get("valueReference")) for v in variables))
+    ElementTree.SubElement(listing, "Float64", {"name": "time", "valueReference": time_vr,
+                                                "causality": "independent", "variability": "continuous",
+                                                "description": "simulation time"})
+    for v in variables:
+        (typed,) = [child for child in v if child.tag in _FMI3_TYPES]
+        attributes = {key: v.get(key) for key in ("name", "valueReference", "causality", "variability",
+                                                  "initial", "description") if v.get(key) is not None}
+        for key in ("unit", "min", "max", "start"):
+            if typed.get(key) is not None:
+                attributes[key] = typed.get(key)
+        if typed.get("derivative") is not None:
+            attributes["derivative"] = vr_of_index[typed.get("derivative")]
+        ElementTree.SubElement(listing, _FMI3_TYPES[typed.tag], attributes)
+    structure = ElementTree.SubElement(out, "ModelStructure")
+    old = root.find("ModelStructure")
+
+    def unknowns(section, tag):
+        for unknown in old.find(section) if old.find(section) is not None else ():
+            attributes = {"valueReference": vr_of_index[unknown.get("index")]}
+            if unknown.get("dependencies") is not None:
+                attributes["dependencies"] = " ".join(vr_of_index[i] for i in unknown.get("dependencies").split())
+            ElementTree.SubElement(structure, tag, attributes)
+    unknowns("Outputs", "Output")
+    unknowns("Derivatives", "ContinuousStateDerivative")
+    unknowns("InitialUnknowns", "InitialUnknown")
+    ElementTree.indent(out, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ElementTree.tostring(out, encoding="unicode") + "\n"
 
 
 def _names(name: str | None) -> list[str]:
@@ -268,7 +367,7 @@ def _names(name: str | None) -> list[str]:
 
 
 def build(name: str | None = None, force: bool = False,
-          progress: Callable[[str], None] | None = None) -> dict[str, Path]:
+          progress: Callable[[str], None] | None = None, fmi_version: int = 2) -> dict[str, Path]:
     """Build one model or all models into the cache.
 
     Parameters
@@ -280,6 +379,9 @@ def build(name: str | None = None, force: bool = False,
     progress : callable or None
         Called with one line per model, e.g. ``"TwoLinkArm: built /path.fmu"`` or
         ``"Wall: cached /path.fmu"``.
+    fmi_version : {2, 3}
+        The standard of the built FMU: 2.0 (``common/fmi2.c``) or 3.0 (``common/fmi3.c``),
+        from the same model sources.
 
     Returns
     -------
@@ -296,19 +398,21 @@ def build(name: str | None = None, force: bool = False,
     """
     paths = {}
     for model in _names(name):
-        paths[model], built = _build_one(model, force)
+        paths[model], built = _build_one(model, force, fmi_version)
         if progress is not None:
             progress(f"{model}: {'built' if built else 'cached'} {paths[model]}")
     return paths
 
 
-def fmu_path(name: str) -> Path:
+def fmu_path(name: str, fmi_version: int = 2) -> Path:
     """Return the path of the built FMU of model ``name``, building it if needed.
 
     Parameters
     ----------
     name : str
         Model name, one of :func:`list_models`.
+    fmi_version : {2, 3}
+        FMI 2.0 or FMI 3.0 build.
 
     Returns
     -------
@@ -320,11 +424,11 @@ def fmu_path(name: str) -> Path:
     FMUBuildError, CompilerNotFoundError
         As :func:`build`.
     """
-    return build(name)[name]
+    return build(name, fmi_version=fmi_version)[name]
 
 
-def validate(name: str | None = None,
-             progress: Callable[[str], None] | None = None, rebuild: bool = False) -> dict[str, list[str]]:
+def validate(name: str | None = None, progress: Callable[[str], None] | None = None,
+             rebuild: bool = False, fmi_version: int = 2) -> dict[str, list[str]]:
     """Validate built FMUs with ``fmpy.validation.validate_fmu``.
 
     Parameters
@@ -334,6 +438,8 @@ def validate(name: str | None = None,
     rebuild : bool
         Also check that ``fmpy.build`` rebuilds each FMU from its sources alone with the
         same results (:func:`check_rebuild`; needs CMake).
+    fmi_version : {2, 3}
+        Validate the FMI 2.0 or the FMI 3.0 builds.
     progress : callable or None
         Called with one line per model, e.g. ``"Wall: valid"`` or
         ``"Wall: 2 problems"``.
@@ -349,10 +455,10 @@ def validate(name: str | None = None,
         As :func:`build`.
     """
     problems = {}
-    for model, path in build(name).items():
+    for model, path in build(name, fmi_version=fmi_version).items():
         problems[model] = list(validate_fmu(str(path)))
         if rebuild:
-            problems[model] += check_rebuild(model)
+            problems[model] += check_rebuild(model, fmi_version)
         if progress is not None:
             count = len(problems[model])
             progress(f"{model}: {'valid' if count == 0 else f'{count} problems'}")
@@ -383,7 +489,7 @@ class _output_to:
         self.file.close()
 
 
-def check_rebuild(name: str) -> list[str]:
+def check_rebuild(name: str, fmi_version: int = 2) -> list[str]:
     """Rebuild model ``name`` from its .fmu alone with ``fmpy.build`` (CMake) and compare.
 
     The archive is unpacked, its binary removed and rebuilt by
@@ -403,7 +509,7 @@ def check_rebuild(name: str) -> list[str]:
     from fmpy import read_model_description, simulate_fmu
     from fmpy.build import build_platform_binary
 
-    path = fmu_path(name)
+    path = fmu_path(name, fmi_version)
     if shutil.which("cmake") is None:
         return ["cmake not found: cannot check that the sources rebuild with fmpy.build"]
     md = read_model_description(str(path))

@@ -413,15 +413,18 @@ class FMUComponent(Component):
             group.fn, group.name = getattr(dll, name), name
         self._push_all()  # inputs of t0 (connected values are copied later; fixed ones are here)
         self._call(f"{prefix}ExitInitializationMode", fmu.exitInitializationMode)
-        general = self.fmi3 or bool(self._in_groups or self._out_groups)
-        if general:
+        typed = bool(self._in_groups or self._out_groups)
+        general = self.fmi3 or typed
+        if typed:
             self.output = self._output_any
+        elif self.fmi3:
+            self.output = self._output3
         if self.interface == "co_simulation":
             self._do_step = dll.fmi3DoStep if self.fmi3 else dll.fmi2DoStep
             if self.fmi3:
                 self._flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
                 self._flag_refs = [ctypes.byref(f) for f in self._flags]
-                self.advance = self._advance_cs3
+                self.advance = self._advance_cs3 if typed else self._advance3
             elif general:
                 self.advance = self._advance_cs2
         else:
@@ -480,6 +483,22 @@ class FMUComponent(Component):
             status = g.fn(c, g.vr, g.n, g.buf, g.n) if fmi3 else g.fn(c, g.vr, g.n, g.buf)
             self._check(status, g.name)
             y[g.index] = g.view
+
+    def _output3(self, t):
+        self._time = t
+        c = self._c
+        if self._feed and self._n_in:
+            self._check(self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in), "fmi3SetFloat64")
+        if self._n_out:
+            self._check(self._get_real(c, self._vr_out, self._n_out, self._y_ptr, self._n_out), "fmi3GetFloat64")
+
+    def _advance3(self, t, h):
+        c, r = self._c, self._flag_refs
+        if self._n_in:
+            self._check(self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in), "fmi3SetFloat64")
+        self._check(self._do_step(c, t, h, True, r[0], r[1], r[2], r[3]), "fmi3DoStep")
+        if self._flags[1].value:
+            raise self._terminated_by_fmu(t + h)
 
     def _advance_cs2(self, t, h):
         self._push_all()

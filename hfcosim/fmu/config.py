@@ -30,7 +30,8 @@ class ConfiguredFMU(FMUComponent):
 
     Config keys: ``model`` (a model of ``hfcosim fmus list``, built on demand) or
     ``path`` (an .fmu file of FMI 2.0 or 3.0, relative to the config file),
-    ``parameters`` (of any type, checked against the model description), ``interface``
+    ``parameters`` (of any type, checked against the model description), ``fmi_version``
+    (with ``model``: 2, the default, or 3 for the FMI 3.0 build of the same sources), ``interface``
     (``"co_simulation"`` or ``"model_exchange"``; default: co-simulation where the FMU
     has it), and for model exchange ``solver`` (``"rk4"`` or ``"cvode"``),
     ``solver_step`` and ``tolerance``.
@@ -47,6 +48,8 @@ class ConfiguredFMU(FMUComponent):
         "model": Field(str, None, doc="model name from `hfcosim fmus list`"),
         "path": Field(str, None, doc="path of an .fmu file, relative to the config file"),
         "parameters": Field("table", {}, doc="start values of FMU parameters by name"),
+        "fmi_version": Field(int, None, choices=(2, 3),
+                             doc="with 'model': build the FMI 2.0 (default) or the FMI 3.0 FMU"),
         "interface": Field(str, None, choices=INTERFACES,
                            doc="FMI interface; default co-simulation where the FMU has it"),
         "solver": Field(str, None, choices=SOLVERS, doc="model exchange: the master's integrator (default rk4)"),
@@ -62,6 +65,9 @@ class ConfiguredFMU(FMUComponent):
         where = f"components.{name}"
         if ("model" in cfg) == ("path" in cfg):
             raise ConfigError("give exactly one of 'model' and 'path'", file=file, key=where)
+        if "fmi_version" in cfg and "model" not in cfg:
+            raise ConfigError("fmi_version chooses the build of a 'model'; an FMU file has its own",
+                              file=file, key=f"{where}.fmi_version")
         if "model" in cfg:
             from . import build as fmubuild
             models = fmubuild.list_models()
@@ -92,7 +98,7 @@ class ConfiguredFMU(FMUComponent):
         """The component of a config table already checked by :meth:`check_config`."""
         if "model" in cfg:
             from . import build as fmubuild
-            path = fmubuild.fmu_path(cfg["model"])
+            path = fmubuild.fmu_path(cfg["model"], cfg.get("fmi_version") or 2)
         else:
             path = Path(cfg["path"])
             path = path if path.is_absolute() else context.base_dir / path
