@@ -22,7 +22,16 @@ def _cmd_run(args):
     from .cosim.builder import load_config
     from .experiments.run import run_scenario
 
-    config = load_config(args.config)
+    if args.config.endswith((".ssp", ".ssd")):
+        from .fmu.ssp import load_ssp
+        config = load_ssp(args.config, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm)
+        for note in config.get("_ssp_notes", []):
+            print(f"note: {note}", file=sys.stderr)
+    else:
+        if args.step is not None or args.stop_time is not None or args.algorithm is not None:
+            raise HfcosimError("--step, --stop-time and --algorithm are for SSP systems; a config "
+                               "sets them in [scenario]")
+        config = load_config(args.config)
     progress = None if args.quiet else Progress(config["scenario"]["name"])
     outcome = run_scenario(config, args.output, progress=progress, plots=not args.no_plots)
     if progress:
@@ -68,6 +77,17 @@ def _cmd_fmus(args):
         else:
             print(f"{name}: valid")
     return 1 if bad else 0
+
+
+def _cmd_export(args):
+    from .cosim.builder import load_config
+    from .fmu.ssp import export_ssp
+
+    notes = export_ssp(load_config(args.config), args.output)
+    for note in notes:
+        print(f"note: {note}")
+    print(f"wrote {args.output}")
+    return 0
 
 
 def _cmd_sweep(args):
@@ -142,12 +162,30 @@ def _parser():
     run = sub.add_parser("run", help="run a scenario config and write its run folder",
                          description="Run a scenario TOML file. Writes results.csv, metrics.json, "
                                      "PNG plots and the resolved config.toml into OUTDIR.")
-    run.add_argument("config", help="scenario TOML file, e.g. configs/impedance_wall.toml")
+    run.add_argument("config", help="scenario TOML file, e.g. configs/impedance_wall.toml, or an SSP "
+                                    "system (.ssp archive or .ssd file)")
     run.add_argument("-o", "--output", metavar="OUTDIR",
                      help="run folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    run.add_argument("--step", type=float, metavar="H",
+                     help="SSP: communication step, s (default: the archive's)")
+    run.add_argument("--stop-time", type=float, metavar="T",
+                     help="SSP: stop time, s (default: the DefaultExperiment's)")
+    run.add_argument("--algorithm", choices=("gauss_seidel", "jacobi"),
+                     help="SSP: master algorithm (default: the archive's, else gauss_seidel)")
     run.set_defaults(func=_cmd_run)
+
+    export = sub.add_parser("export", help="write a scenario in another format",
+                            description="Export a scenario for other tools.")
+    esub = export.add_subparsers(dest="export_command", metavar="FORMAT", required=True)
+    ssp = esub.add_parser("ssp", help="the FMU part of a scenario as an SSP 1.0 archive",
+                          description="Write the FMUs of CONFIG, their parameters and connections as "
+                                      "an SSP archive; the ports wired to Python components become "
+                                      "system connectors (listed as notes).")
+    ssp.add_argument("config", help="scenario TOML file")
+    ssp.add_argument("-o", "--output", required=True, metavar="FILE.ssp", help="archive to write")
+    export.set_defaults(func=_cmd_export)
 
     rep = sub.add_parser("reproduce", help="run every thesis scenario and write the report",
                          description="Run every scenario the thesis' claims need and write "
