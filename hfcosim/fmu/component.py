@@ -241,6 +241,7 @@ class FMUComponent(Component):
         self._in_groups = self._groups(inputs, self._n_in)
         self._out_groups = self._groups(outputs, self._n_out)
         self._feed = self.has_feedthrough
+        self._bind_step_methods()
         params = {v.name: v for v in md.modelVariables
                   if v.causality in ("parameter", "structuralParameter")}
         self.parameters = {}
@@ -256,6 +257,25 @@ class FMUComponent(Component):
         self._unzipdir = None
         self._time = None
         self._failed = False
+
+    def _bind_step_methods(self):
+        """Choose ``output`` and ``advance`` once: the class's own methods are the FMI 2.0
+        co-simulation hot path with float64 ports only; every other case is bound here, at
+        construction, so that a wrapper set on the instance later stays in place."""
+        typed = bool(self._in_groups or self._out_groups)
+        if typed:
+            self.output = self._output_any
+        elif self.fmi3:
+            self.output = self._output3
+        if self.interface == "model_exchange":
+            self.advance = self._advance_me
+        elif self.fmi3:
+            self.advance = self._advance_cs3 if typed else self._advance3
+        elif typed:
+            self.advance = self._advance_cs2
+
+    def _advance_me(self, t, h):
+        self._me.advance(t, h)
 
     def _groups(self, variables, first):
         by_type = {}
@@ -413,23 +433,13 @@ class FMUComponent(Component):
             group.fn, group.name = getattr(dll, name), name
         self._push_all()  # inputs of t0 (connected values are copied later; fixed ones are here)
         self._call(f"{prefix}ExitInitializationMode", fmu.exitInitializationMode)
-        typed = bool(self._in_groups or self._out_groups)
-        general = self.fmi3 or typed
-        if typed:
-            self.output = self._output_any
-        elif self.fmi3:
-            self.output = self._output3
         if self.interface == "co_simulation":
             self._do_step = dll.fmi3DoStep if self.fmi3 else dll.fmi2DoStep
             if self.fmi3:
                 self._flags = [ctypes.c_bool() for _ in range(3)] + [ctypes.c_double()]
                 self._flag_refs = [ctypes.byref(f) for f in self._flags]
-                self.advance = self._advance_cs3 if typed else self._advance3
-            elif general:
-                self.advance = self._advance_cs2
         else:
             self._me = _ModelExchange(self, fmu, t0, h)
-            self.advance = self._me.advance
 
     # -- stepping -----------------------------------------------------------------
     # ``output`` and ``advance`` below are the hot path of an FMI 2.0 co-simulation FMU
@@ -567,10 +577,12 @@ class _ModelExchange:
         self._get_x = getattr(dll, f"{p}GetContinuousStates")
         self._get_dx = getattr(dll, "fmi3GetContinuousStateDerivatives" if self.fmi3 else "fmi2GetDerivatives")
         self._get_z = getattr(dll, f"{p}GetEventIndicators")
-        self.x = np.zeros(max(self.nx, 1))
-        self.z = np.zeros(max(self.nz, 1))
-        self._px = self.x.ctypes.data_as(_c_double_p)
-        self._pz = self.z.ctypes.data_as(_c_double_p)
+        # ctypes arrays: a few states are cheaper in Python floats than in numpy calls
+        vector = ctypes.c_double * max(self.nx, 1)
+        self.x = vector()
+        self.z = (ctypes.c_double * max(self.nz, 1))()
+        self._zt = (ctypes.c_double * max(self.nz, 1))()
+        self._px, self._pz = self.x, self.z
         self.events = {"state": 0, "time": 0, "step": 0}
         self.h_max = float(comp.solver_step or h)
         self.next_event = math.inf
@@ -579,12 +591,8 @@ class _ModelExchange:
         self._call("EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
         self._check(self._get_x(c, self._px, self.nx), "GetContinuousStates")
         self._read_z()
-        n = self.nx
-        self._k = [np.zeros(n) for _ in range(4)]
-        self._pk = [k.ctypes.data_as(_c_double_p) for k in self._k]
-        self._x0, self._xs, self._x1 = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._px0 = self._x0.ctypes.data_as(_c_double_p)
-        self._pxs = self._xs.ctypes.data_as(_c_double_p)
+        self._k = [vector() for _ in range(4)]
+        self._x0, self._xs, self._x1 = vector(), vector(), vector()
         self.cvode = None
         if comp.solver == "cvode":
             from fmpy.sundials import CVodeSolver
@@ -667,47 +675,43 @@ class _ModelExchange:
     def _rk4(self, t, dt):
         """Classical RK4 from ``self._x0`` at ``t`` over ``dt`` into ``self._x1``."""
         k1, k2, k3, k4 = self._k
-        p1, p2, p3, p4 = self._pk
-        x0, xs, pxs = self._x0, self._xs, self._pxs
-        self._deriv(t, self._px0, p1)
-        np.multiply(k1, 0.5 * dt, out=xs)
-        xs += x0
-        self._deriv(t + 0.5 * dt, pxs, p2)
-        np.multiply(k2, 0.5 * dt, out=xs)
-        xs += x0
-        self._deriv(t + 0.5 * dt, pxs, p3)
-        np.multiply(k3, dt, out=xs)
-        xs += x0
-        self._deriv(t + dt, pxs, p4)
-        x1 = self._x1
-        np.add(k2, k3, out=xs)
-        xs *= 2.0
-        xs += k1
-        xs += k4
-        xs *= dt / 6.0
-        np.add(x0, xs, out=x1)
+        x0, xs, d, n = self._x0, self._xs, self._deriv, self.nx
+        if n == 0:  # a model without states: only the time moves
+            return
+        half = 0.5 * dt
+        d(t, x0, k1)
+        xs[:n] = [a + half * b for a, b in zip(x0, k1)]
+        d(t + half, xs, k2)
+        xs[:n] = [a + half * b for a, b in zip(x0, k2)]
+        d(t + half, xs, k3)
+        xs[:n] = [a + dt * b for a, b in zip(x0, k3)]
+        d(t + dt, xs, k4)
+        sixth = dt / 6.0
+        self._x1[:n] = [a + sixth * (2.0 * (b2 + b3) + b1 + b4)
+                        for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)]
 
     def _states_at(self, t, x):
+        """Set time and states; the event indicators there (a list), or None."""
         self._check(self._set_time(self.c, t), "SetTime")
         if self.nx:
-            self._check(self._set_x(self.c, x.ctypes.data_as(_c_double_p), self.nx), "SetContinuousStates")
+            self._check(self._set_x(self.c, x, self.nx), "SetContinuousStates")
         if self.nz:
-            z = np.zeros(self.nz)
-            self._check(self._get_z(self.c, z.ctypes.data_as(_c_double_p), self.nz), "GetEventIndicators")
-            return z
+            self._check(self._get_z(self.c, self._zt, self.nz), "GetEventIndicators")
+            return self._zt[:self.nz]
         return None
 
     @staticmethod
     def _crossed(z0, z1):
         """A strict sign change of an event indicator (leaving zero after an event is none)."""
-        return bool(np.any(((z0 > 0) & (z1 <= 0)) | ((z0 < 0) & (z1 >= 0))))
+        return any((a > 0.0 and b <= 0.0) or (a < 0.0 and b >= 0.0) for a, b in zip(z0, z1))
 
     def _rk4_substep(self, time, dt):
         """One RK4 substep from ``time``; a state event shortens it to the first crossing.
 
         Returns (dt taken, state event found).  The FMU is left at the end of the substep.
         """
-        self._x0[:] = self.x[:self.nx]
+        n = self.nx
+        self._x0[:n] = self.x[:n]
         self._rk4(time, dt)
         z1 = self._states_at(time + dt, self._x1)
         found = bool(self.nz) and self._crossed(self.z[:self.nz], z1)
@@ -724,7 +728,7 @@ class _ModelExchange:
             dt = hi
             self._rk4(time, dt)
             z1 = self._states_at(time + dt, self._x1)
-        self.x[:self.nx] = self._x1
+        self.x[:n] = self._x1[:n]
         if self.nz:
             self.z[:self.nz] = z1
         return dt, found
