@@ -428,6 +428,12 @@ static fmi2Status noVariablesOfType(fmi2Component c, const char *function,
     if (invalidCall(comp, function, states, forBoth)) {                                     \
         return fmi2Error;                                                                   \
     }                                                                                       \
+    if ((settable) && nvr > 0 && comp->state == modelContinuousTimeMode) {                  \
+        /* Integer and Boolean variables are discrete: set in Event Mode (FMI 2.0, 3.2.3) */ \
+        logError(comp, "%s: discrete variables can be set only in Event Mode, not in "       \
+                 "Continuous-Time Mode", function);                                         \
+        return fmi2Error;                                                                   \
+    }                                                                                       \
     if (nvr > 0 && (nullArgument(comp, function, vr, "vr") ||                               \
                     nullArgument(comp, function, value, "value"))) {                        \
         return fmi2Error;                                                                   \

@@ -268,6 +268,7 @@ class FMUComponent(Component):
         elif self.fmi3:
             self.output = self._output3
         if self.interface == "model_exchange":
+            self.output = self._output_me
             self.advance = self._advance_me
         elif self.fmi3:
             self.advance = self._advance_cs3 if typed else self._advance3
@@ -461,26 +462,38 @@ class FMUComponent(Component):
         self._push_inputs()
         self._check(self._do_step(self._c, t, h, 1), "fmi2DoStep")
 
-    def _push_all(self):
+    def _push_reals(self):
         if self._failed:
             raise FMUError(f"{self.name}: refused, the FMU is terminated after an error")
-        c, fmi3 = self._c, self.fmi3
         if self._n_in:
-            n = self._n_in
-            if fmi3:
+            c, n = self._c, self._n_in
+            if self.fmi3:
                 self._check(self._set_real(c, self._vr_in, n, self._u_ptr, n), "fmi3SetFloat64")
             else:
                 self._check(self._set_real(c, self._vr_in, n, self._u_ptr), "fmi2SetReal")
-        u = self.u
+
+    def _push_groups(self):
+        c, fmi3, u = self._c, self.fmi3, self.u
         for g in self._in_groups:
             g.load(u)
             status = g.fn(c, g.vr, g.n, g.buf, g.n) if fmi3 else g.fn(c, g.vr, g.n, g.buf)
             self._check(status, g.name)
 
-    def _output_any(self, t):
-        self._time = t
-        if self._feed:
-            self._push_all()
+    def _groups_changed(self):
+        """True if a non-real input differs from the value last set in the FMU."""
+        u = self.u
+        for g in self._in_groups:
+            before = g.view.copy()
+            g.load(u)
+            if (before != g.view).any():
+                return True
+        return False
+
+    def _push_all(self):
+        self._push_reals()
+        self._push_groups()
+
+    def _pull_outputs(self):
         c, fmi3 = self._c, self.fmi3
         if self._n_out:
             n = self._n_out
@@ -493,6 +506,17 @@ class FMUComponent(Component):
             status = g.fn(c, g.vr, g.n, g.buf, g.n) if fmi3 else g.fn(c, g.vr, g.n, g.buf)
             self._check(status, g.name)
             y[g.index] = g.view
+
+    def _output_any(self, t):
+        self._time = t
+        if self._feed:
+            self._push_all()
+        self._pull_outputs()
+
+    def _output_me(self, t):
+        self._time = t
+        self._me.sync_inputs(t, self._feed)
+        self._pull_outputs()
 
     def _output3(self, t):
         self._time = t
@@ -583,7 +607,7 @@ class _ModelExchange:
         self.z = (ctypes.c_double * max(self.nz, 1))()
         self._zt = (ctypes.c_double * max(self.nz, 1))()
         self._px, self._pz = self.x, self.z
-        self.events = {"state": 0, "time": 0, "step": 0}
+        self.events = {"state": 0, "time": 0, "step": 0, "input": 0}
         self.h_max = float(comp.solver_step or h)
         self.next_event = math.inf
         self.time = t0
@@ -640,17 +664,30 @@ class _ModelExchange:
             self.next_event = t_next if defined else math.inf
         return changed
 
-    def _event(self, t):
-        """Handle an event at ``t``: Event Mode, discrete update, back to Continuous-Time Mode."""
+    def _event(self, t, in_event_mode=None):
+        """Handle an event at ``t``: Event Mode, ``in_event_mode()`` (setting discrete inputs),
+        the discrete update, back to Continuous-Time Mode."""
         fmu = self.fmu
         self._check(self._set_time(self.c, t), "SetTime")
         self._call("EnterEventMode", fmu.enterEventMode)
+        if in_event_mode is not None:
+            in_event_mode()
         self._discrete_update()
         self._call("EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
         self._check(self._get_x(self.c, self._px, self.nx), "GetContinuousStates")
         self._read_z()
         if self.cvode is not None:
             self.cvode.reset(t)
+
+    def sync_inputs(self, t, reals):
+        """Set the inputs at ``t``: the real ones (if ``reals``) in Continuous-Time Mode; the
+        discrete ones, when one changed, in Event Mode, as an event at ``t`` (FMI 2.0, 3.2.3)."""
+        comp = self.comp
+        if reals:
+            comp._push_reals()
+        if comp._in_groups and comp._groups_changed():
+            self.events["input"] += 1
+            self._event(t, comp._push_groups)
 
     def _completed_step(self, t):
         if not self.step_events:
@@ -734,19 +771,8 @@ class _ModelExchange:
         return dt, found
 
     def advance(self, t, h):
-        """Integrate from ``t`` to ``t + h`` with the inputs held, handling every event on the way.
-
-        Discrete (non-real) inputs may change only in Event Mode: when one changed, the step
-        starts with an event at ``t``.
-        """
-        comp = self.comp
-        if comp._in_groups:
-            before = [g.view.copy() for g in comp._in_groups]
-            comp._push_all()  # the FMU accepts them now; the event makes them take effect
-            if any((b != g.view).any() for b, g in zip(before, comp._in_groups)):
-                self._event(t)
-        else:
-            comp._push_all()
+        """Integrate from ``t`` to ``t + h`` with the inputs held, handling every event on the way."""
+        self.sync_inputs(t, True)
         t_end = t + h
         eps = 1e-12 * max(1.0, abs(t_end))
         time = t
