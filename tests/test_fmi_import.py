@@ -3,6 +3,7 @@ every type checked, unconnected inputs, the FMU's own log in errors and fmu.log,
 algorithm against its recurrence, and the shipped sources rebuilt by fmpy."""
 
 import math
+import re
 import zipfile
 
 import numpy as np
@@ -274,3 +275,32 @@ def test_fmi3_builds_of_the_same_sources(fmu_paths):
     assert np.array_equal(ours.column("ball.bounces"), theirs["bounces"][rows])
     assert ours.column("ball.bounces")[-1] >= 2
     assert np.abs(ours.column("ball.h") - theirs["h"][rows]).max() < 1e-3  # fmpy's CVode, rtol 1e-5
+
+
+@pytest.mark.parametrize("table, key, message", [
+    ({"parameters": {"e": 2.0}}, "components.ball.parameters.e", "out of range; allowed: >= 0 and <= 1"),
+    ({"parameters": {"g": True}}, "components.ball.parameters.g", "is not a number (Real parameter)"),
+    ({"parameters": {"mass": 1.0}}, "components.ball.parameters.mass", "has no parameter 'mass'"),
+    ({"inputs": {"held": "yes"}}, "components.ball.inputs.held", "is not a number or true/false"),
+    ({"fmi_version": 4}, "components.ball.fmi_version", "one of 2, 3"),
+])
+def test_parameters_and_values_are_checked_against_the_model_description(fmu_paths, table, key, message):
+    with pytest.raises(ConfigError, match=re.escape(f"{key}: ") + ".*" + re.escape(message)):
+        scenario({"ball": {"type": "fmu", "model": "BouncingBall", **table}})
+
+
+def test_parameters_of_the_integer_and_boolean_kinds(tmp_path, fmu_paths):
+    """Integer parameters must be integral and inside the type's range; Boolean ones true/false."""
+    from types import SimpleNamespace
+
+    from hfcosim.fmu.config import _check_parameter
+
+    int32 = SimpleNamespace(type="Int32", min=None, max=None, unit=None, description="count")
+    _check_parameter(int32, "n", 7, "t.toml", "k")
+    for bad, why in ((7.5, "not an integer"), (2**31, "out of range"), (True, "not a number")):
+        with pytest.raises(ConfigError, match=why):
+            _check_parameter(int32, "n", bad, "t.toml", "k")
+    flag = SimpleNamespace(type="Boolean", min=None, max=None, unit=None, description="")
+    _check_parameter(flag, "on", False, "t.toml", "k")
+    with pytest.raises(ConfigError, match="not true or false"):
+        _check_parameter(flag, "on", 1, "t.toml", "k")
