@@ -304,3 +304,24 @@ def test_parameters_of_the_integer_and_boolean_kinds(tmp_path, fmu_paths):
     _check_parameter(flag, "on", False, "t.toml", "k")
     with pytest.raises(ConfigError, match="not true or false"):
         _check_parameter(flag, "on", 1, "t.toml", "k")
+
+
+def test_each_instance_gets_its_own_messages(fmu_paths):
+    """fmpy's logging proxy holds one process-wide logger: messages are routed per instance."""
+    a = FMUComponent("ball_a", fmu_paths["BouncingBall"])
+    b = FMUComponent("ball_b", fmu_paths["BouncingBall"])
+    try:
+        for comp in (a, b):
+            comp.bind(np.zeros(2), np.zeros(4))
+            comp.setup(0.0, 0.01)
+        a.u[a.input_index("max_bounces")] = -5.0
+        with pytest.raises(FMUError, match=r"fmi2SetInteger of ball_a failed \(Error\).*got -5"):
+            a.output(0.0)
+        assert any("got -5" in text for _, _, text in a.log)
+        assert not any("got -5" in text for _, _, text in b.log)
+        with pytest.raises(FMUError, match="refused, the FMU is terminated after an error"):
+            a.advance(0.0, 0.01)
+        b.advance(0.0, 0.01)  # the other instance runs on
+    finally:
+        a.close()
+        b.close()

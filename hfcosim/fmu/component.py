@@ -27,9 +27,11 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import itertools
 import math
 import shutil
 import tempfile
+import weakref
 import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping
@@ -156,6 +158,29 @@ def start_value(var: Any) -> Any:
     return start
 
 
+_LOG_KEYS = itertools.count(1)
+_LOGGING: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
+_FMI2_LOGGER = []
+
+
+def _route_fmi2_message(environment, instance_name, status, category, message):
+    """The FMI 2.0 logger of every instance: to the component whose key is the environment."""
+    component = _LOGGING.get(environment or 0)
+    if component is not None:
+        component._log_message(status, category, message)
+    else:  # an FMU instantiated by other code in this process: fmpy's default behaviour
+        from fmpy.fmi1 import printLogMessage
+        printLogMessage(environment, instance_name, status, category, message)
+
+
+def _fmi2_logger():
+    """The one ctypes logger function (created once, kept alive for the process)."""
+    if not _FMI2_LOGGER:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+        _FMI2_LOGGER.append(fmi2CallbackLoggerTYPE(_route_fmi2_message))
+    return _FMI2_LOGGER[0]
+
+
 class _Group:
     """Ports of one non-float64 type: value references, a C buffer and a numpy view of it."""
 
@@ -253,6 +278,8 @@ class FMUComponent(Component):
                                   key=f"components.{name}.parameters.{key}")
             self.parameters[key] = (var, value)
         self.log: list[tuple[str, str, str]] = []
+        self._log_key = next(_LOG_KEYS)
+        _LOGGING[self._log_key] = self
         self._fmu = None
         self._unzipdir = None
         self._time = None
@@ -346,17 +373,17 @@ class FMUComponent(Component):
             return fmu, lambda: fmu.instantiate(loggingOn=False, logMessage=log3)
         from fmpy import calloc, free
         from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE,
-                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
+                               fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions)
         from fmpy.logging import addLoggerProxy
         fmu = (FMU2Slave if cs else FMU2Model)(**kwargs)
         callbacks = fmi2CallbackFunctions()
-
-        def log2(env, instance, status, category, message):
-            self._log_message(status, category, message)
-        callbacks.logger = fmi2CallbackLoggerTYPE(log2)
+        callbacks.logger = _fmi2_logger()
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        callbacks.componentEnvironment = self._log_key
+        # fmpy's proxy formats the variadic message and calls the one Python logger it
+        # holds (a process-wide pointer): ours, which routes by componentEnvironment.
+        # Registered again at every setup, in case other fmpy code replaced it.
         addLoggerProxy(ctypes.byref(callbacks))
         self._callbacks = callbacks  # kept alive as long as the instance
         return fmu, lambda: fmu.instantiate(callbacks=callbacks)
