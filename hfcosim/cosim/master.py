@@ -437,6 +437,9 @@ class System:
         """The log messages the components kept (an FMU's ``log``), one line each."""
         lines = []
         for c in self.components:
+            dropped = getattr(c, "log_dropped", 0)
+            if dropped:
+                lines.append(f"{c.name}: {dropped} earlier messages not kept")
             for status, category, message in getattr(c, "log", ()):
                 lines.append(f"{c.name} [{status}] {category}: {message}")
         return lines

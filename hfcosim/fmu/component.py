@@ -25,6 +25,7 @@ refused and ``close`` only frees it.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import functools
 import itertools
@@ -57,6 +58,7 @@ SOLVERS = ("rk4", "cvode")
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 _LOG_KEEP = 10  # messages quoted in an error
+_LOG_MAX = 10000  # messages kept per instance (a chatty FMU must not fill the memory)
 
 # Variable type -> (class, ctypes type of FMI 2.0, ctypes type of FMI 3.0, fmi3 function suffix)
 _TYPES = {
@@ -277,7 +279,9 @@ class FMUComponent(Component):
                                   f"parameters: {', '.join(sorted(params))}",
                                   key=f"components.{name}.parameters.{key}")
             self.parameters[key] = (var, value)
-        self.log: list[tuple[str, str, str]] = []
+        #: The FMU's messages, (status, category, message), the last ``_LOG_MAX`` of them.
+        self.log: collections.deque[tuple[str, str, str]] = collections.deque(maxlen=_LOG_MAX)
+        self.log_dropped = 0
         self._log_key = next(_LOG_KEYS)
         _LOGGING[self._log_key] = self
         self._fmu = None
@@ -325,13 +329,15 @@ class FMUComponent(Component):
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
         cat = category.decode("utf-8", "replace") if isinstance(category, bytes) else str(category or "")
+        if len(self.log) == self.log.maxlen:
+            self.log_dropped += 1
         self.log.append((label, cat, text))
 
     def _fail(self, function, status):
         """The FMUError of a failed call; the instance counts as terminated from now on."""
         self._failed = status > 2  # Error or Fatal: only freeing is allowed afterwards
         label = _STATUS[status] if 0 <= status < len(_STATUS) else f"status {status}"
-        reasons = [text for level, _, text in self.log[-_LOG_KEEP:] if level in ("Error", "Fatal", "Warning")]
+        reasons = [text for level, _, text in list(self.log)[-_LOG_KEEP:] if level in ("Error", "Fatal", "Warning")]
         reason = "; ".join(reasons[-3:]) or "the FMU gave no reason"
         return FMUError(f"{function} of {self.name} failed ({label}) at t = {self._time}: {reason} "
                         f"({self.path.name})")
@@ -400,10 +406,11 @@ class FMUComponent(Component):
         self._time = t0
         self._failed = False
         self.log.clear()
+        self.log_dropped = 0
         try:
             instantiate()
         except Exception as exc:
-            reason = "; ".join(text for _, _, text in self.log[-3:]) or str(exc)
+            reason = "; ".join(text for _, _, text in list(self.log)[-3:]) or str(exc)
             fmu.freeLibrary()
             self.close()
             raise FMUError(f"instantiating {self.name} failed: {reason} ({self.path.name})") from None
@@ -574,7 +581,7 @@ class FMUComponent(Component):
 
     def _terminated_by_fmu(self, t):
         self._failed = True
-        reason = "; ".join(text for _, _, text in self.log[-3:]) or "no reason given"
+        reason = "; ".join(text for _, _, text in list(self.log)[-3:]) or "no reason given"
         return FMUError(f"{self.name} requested termination at t = {t:g}: {reason} ({self.path.name})")
 
     def get(self, names: Iterable[str]) -> np.ndarray:
