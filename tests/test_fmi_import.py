@@ -41,6 +41,23 @@ def ball_analytic(t, max_bounces, g=G, e=E, h0=H0, release=RELEASE):
         t_impact += flight
 
 
+def ball_phase(t, max_bounces, g=G, e=E, h0=H0, release=RELEASE):
+    """The Enumeration Phase of the ball: 1 held, 2 falling, 3 rising, 4 resting."""
+    if t < release:
+        return 1
+    _, k = ball_analytic(t, max_bounces, g, e, h0, release)
+    if k >= max_bounces:
+        return 4
+    if k == 0:
+        return 2
+    t_impact = release + math.sqrt(2 * h0 / g)
+    v = g * (t_impact - release)
+    for _ in range(k):
+        v *= e
+        t_last, t_impact = t_impact, t_impact + 2 * v / g
+    return 3 if v - g * (t - t_last) > 0 else 2
+
+
 def scenario(components, connections=(), step=0.01, stop=3.0, **scenario_keys):
     raw = {"scenario": {"name": "t", "start_time": 0.0, "stop_time": stop, "step": step, **scenario_keys},
            "components": components, "wiring": {"connections": list(connections)}}
@@ -65,6 +82,8 @@ def test_model_exchange_ball_matches_the_analytic_solution(fmu_paths, solver, to
     assert np.abs(result.column("ball.h") - reference[:, 0]).max() < tolerance
     assert np.array_equal(result.column("ball.bounces"), reference[:, 1])
     assert result.column("ball.resting")[-1] == 1.0
+    assert ball.output_types["phase"] == "Enumeration"
+    assert np.array_equal(result.column("ball.phase"), [ball_phase(t, 5) for t in result.time])
     assert result.metrics["ball.state_events"] == 5
     assert result.metrics["ball.time_events"] == 1
 
@@ -113,7 +132,8 @@ def test_typed_ports_pass_through_the_master_and_are_type_checked(fmu_paths):
     assert result.column("ball2.bounces")[-1] <= 2
     # a Boolean output into an Integer input, and an Integer output into a Real one
     for wrong, types in (("ball1.resting -> ball2.max_bounces", "is Boolean, input ball2.max_bounces is Integer"),
-                         ("ball1.bounces -> ball2.held", "is Integer, input ball2.held is Boolean")):
+                         ("ball1.bounces -> ball2.held", "is Integer, input ball2.held is Boolean"),
+                         ("ball1.phase -> ball2.max_bounces", "is Enumeration, input ball2.max_bounces is Integer")):
         cfg = scenario({**balls, "ball2": {**balls["ball2"], "use_start": True}}, [wrong])
         with pytest.raises(ConfigError, match=f"wiring.connections\\[0\\]: connection .*{types}"):
             build_system(cfg)
@@ -265,6 +285,7 @@ def test_fmi3_builds_of_the_same_sources(fmu_paths):
     reference = np.array([ball_analytic(t, 5) for t in result.time])
     assert np.abs(result.column("ball.h") - reference[:, 0]).max() < 1e-9
     assert np.array_equal(result.column("ball.bounces"), reference[:, 1])
+    assert np.array_equal(result.column("ball.phase"), [ball_phase(t, 5) for t in result.time])  # via Int64
     theirs = simulate_fmu(str(path), stop_time=1.5, output_interval=0.01,
                           start_values={"release_time": RELEASE}, output=["h", "bounces"])
     with System([FMUComponent("ball", path, {"release_time": RELEASE})], [], 0.0, 1.5, 0.01,

@@ -7,8 +7,11 @@
 #define NX 2          /* height h, velocity v */
 #define NZ 1          /* event indicator: the height while falling */
 #define HAS_EVENTS    /* bounces (state events) and the release (a time event) */
-#define HAS_INTEGER   /* max_bounces, bounces */
+#define HAS_INTEGER   /* max_bounces, bounces, phase (an Enumeration: accessed as Integer) */
 #define HAS_BOOLEAN   /* held, resting */
+
+/* Items of the enumeration Phase (TypeDefinitions of modelDescription.xml). */
+typedef enum { phaseHeld = 1, phaseFalling = 2, phaseRising = 3, phaseResting = 4 } Phase;
 
 /* Value references, equal to those in modelDescription.xml. */
 typedef enum {
@@ -17,7 +20,7 @@ typedef enum {
     /* inputs */
     vr_held, vr_max_bounces,
     /* calculated: outputs, then the derivatives */
-    vr_h, vr_v, vr_bounces, vr_resting, vr_der_h, vr_der_v,
+    vr_h, vr_v, vr_bounces, vr_resting, vr_phase, vr_der_h, vr_der_v,
     NUMBER_OF_VARIABLES
 } ValueReference;
 

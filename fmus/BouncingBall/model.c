@@ -112,11 +112,23 @@ fmi2Status setReal(ModelInstance *comp, ValueReference vr, fmi2Real value)
     return fmi2OK;
 }
 
+static Phase phase(const ModelInstance *comp)
+{
+    if (M(resting)) {
+        return phaseResting;
+    }
+    if (!moving(comp)) {
+        return phaseHeld;
+    }
+    return comp->x[1] > 0.0 ? phaseRising : phaseFalling;
+}
+
 fmi2Status getInteger(const ModelInstance *comp, ValueReference vr, fmi2Integer *value)
 {
     switch (vr) {
     case vr_max_bounces: *value = M(max_bounces); break;
     case vr_bounces:     *value = M(bounces); break;
+    case vr_phase:       *value = (fmi2Integer)phase(comp); break;
     default:
         logError(comp, "getInteger: value reference %u is not an Integer variable", (unsigned)vr);
         return fmi2Error;

@@ -30,6 +30,16 @@
       <BaseUnit s="1"/>
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="Phase">
+      <Enumeration>
+        <Item name="held" value="1" description="before release_time or while held"/>
+        <Item name="falling" value="2"/>
+        <Item name="rising" value="3"/>
+        <Item name="resting" value="4" description="on the ground for good"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="life cycle: instantiation, initialization, reset, termination"/>
     <Category name="logStatusError" description="errors: invalid calls, value references and parameters (always reported)"/>
@@ -92,12 +102,17 @@
       <Boolean/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="der(h)" valueReference="11" causality="local" variability="continuous" initial="calculated"
+    <ScalarVariable name="phase" valueReference="11" causality="output" variability="discrete" initial="calculated"
+      description="what the ball is doing">
+      <Enumeration declaredType="Phase"/>
+    </ScalarVariable>
+    <!-- index 13 -->
+    <ScalarVariable name="der(h)" valueReference="12" causality="local" variability="continuous" initial="calculated"
       description="derivative of h">
       <Real unit="m/s" derivative="8"/>
     </ScalarVariable>
-    <!-- index 13 -->
-    <ScalarVariable name="der(v)" valueReference="12" causality="local" variability="continuous" initial="calculated"
+    <!-- index 14 -->
+    <ScalarVariable name="der(v)" valueReference="13" causality="local" variability="continuous" initial="calculated"
       description="derivative of v">
       <Real unit="m/s2" derivative="9"/>
     </ScalarVariable>
@@ -108,10 +123,11 @@
       <Unknown index="9" dependencies=""/>
       <Unknown index="10" dependencies=""/>
       <Unknown index="11" dependencies=""/>
+      <Unknown index="12" dependencies="6 9"/>
     </Outputs>
     <Derivatives>
-      <Unknown index="12" dependencies="6 9"/>
-      <Unknown index="13" dependencies="6"/>
+      <Unknown index="13" dependencies="6 9"/>
+      <Unknown index="14" dependencies="6"/>
     </Derivatives>
     <InitialUnknowns>
       <Unknown index="8" dependencies="3"/>
@@ -119,7 +135,8 @@
       <Unknown index="10" dependencies=""/>
       <Unknown index="11" dependencies=""/>
       <Unknown index="12" dependencies="4 6"/>
-      <Unknown index="13" dependencies="1 4 6"/>
+      <Unknown index="13" dependencies="4 6"/>
+      <Unknown index="14" dependencies="1 4 6"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

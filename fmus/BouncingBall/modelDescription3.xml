@@ -15,13 +15,21 @@
       <BaseUnit s="1" />
     </Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <EnumerationType name="Phase">
+      <Item name="held" value="1" description="before release_time or while held" />
+      <Item name="falling" value="2" />
+      <Item name="rising" value="3" />
+      <Item name="resting" value="4" description="on the ground for good" />
+    </EnumerationType>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="life cycle: instantiation, initialization, reset, termination" />
     <Category name="logStatusError" description="errors: invalid calls, value references and parameters (always reported)" />
   </LogCategories>
   <DefaultExperiment startTime="0" stopTime="3" stepSize="0.01" />
   <ModelVariables>
-    <Float64 name="time" valueReference="13" causality="independent" variability="continuous" description="simulation time" />
+    <Float64 name="time" valueReference="14" causality="independent" variability="continuous" description="simulation time" />
     <Float64 name="g" valueReference="0" causality="parameter" variability="fixed" description="gravity" unit="m/s2" min="0" start="9.81" />
     <Float64 name="e" valueReference="1" causality="parameter" variability="fixed" description="coefficient of restitution" min="0" max="1" start="0.7" />
     <Float64 name="h0" valueReference="2" causality="parameter" variability="fixed" description="initial height" unit="m" min="0" start="1" />
@@ -33,22 +41,25 @@
     <Float64 name="v" valueReference="8" causality="output" variability="continuous" initial="calculated" description="vertical velocity, up" unit="m/s" />
     <Int32 name="bounces" valueReference="9" causality="output" variability="discrete" initial="calculated" description="number of bounces so far" />
     <Boolean name="resting" valueReference="10" causality="output" variability="discrete" initial="calculated" description="true once the ball lies on the ground" />
-    <Float64 name="der(h)" valueReference="11" causality="local" variability="continuous" initial="calculated" description="derivative of h" unit="m/s" derivative="7" />
-    <Float64 name="der(v)" valueReference="12" causality="local" variability="continuous" initial="calculated" description="derivative of v" unit="m/s2" derivative="8" />
+    <Enumeration name="phase" valueReference="11" causality="output" variability="discrete" initial="calculated" description="what the ball is doing" declaredType="Phase" />
+    <Float64 name="der(h)" valueReference="12" causality="local" variability="continuous" initial="calculated" description="derivative of h" unit="m/s" derivative="7" />
+    <Float64 name="der(v)" valueReference="13" causality="local" variability="continuous" initial="calculated" description="derivative of v" unit="m/s2" derivative="8" />
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="7" dependencies="" />
     <Output valueReference="8" dependencies="" />
     <Output valueReference="9" dependencies="" />
     <Output valueReference="10" dependencies="" />
-    <ContinuousStateDerivative valueReference="11" dependencies="5 8" />
-    <ContinuousStateDerivative valueReference="12" dependencies="5" />
+    <Output valueReference="11" dependencies="5 8" />
+    <ContinuousStateDerivative valueReference="12" dependencies="5 8" />
+    <ContinuousStateDerivative valueReference="13" dependencies="5" />
     <InitialUnknown valueReference="7" dependencies="2" />
     <InitialUnknown valueReference="8" dependencies="" />
     <InitialUnknown valueReference="9" dependencies="" />
     <InitialUnknown valueReference="10" dependencies="" />
     <InitialUnknown valueReference="11" dependencies="3 5" />
-    <InitialUnknown valueReference="12" dependencies="0 3 5" />
-    <EventIndicator valueReference="7"/>
+    <InitialUnknown valueReference="12" dependencies="3 5" />
+    <InitialUnknown valueReference="13" dependencies="0 3 5" />
+    <EventIndicator valueReference="7" />
   </ModelStructure>
 </fmiModelDescription>

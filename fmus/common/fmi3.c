@@ -5,11 +5,14 @@
  * function on top of its functions, so the state machine, the argument checks and the
  * model interface (model.h) are those of the FMI 2.0 build (the FMI 3.0 binary exports
  * the FMI 2.0 functions as well: the standard's fmi2Functions.h adds no prefix). An FMI 3.0 build compiles fmi3.c and the model's model.c; an FMI 2.0
- * build compiles fmi2.c and model.c. Float64 maps to Real, Int32 to Integer, Boolean to
- * Boolean; the models have no variables of the other FMI 3.0 types, no clocks, no
+ * build compiles fmi2.c and model.c. Float64 maps to Real, Int32 to Integer, Int64 to
+ * Integer (the FMI 3.0 access of Enumeration variables), Boolean to Boolean; the models
+ * have no variables of the other FMI 3.0 types, no clocks, no
  * Scheduled Execution and no Event Mode in Co-Simulation.
  */
 #include "fmi2.c"
+
+#include <stdint.h>
 
 #include "fmi3Functions.h"
 
@@ -261,13 +264,73 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
                                       (const fmi2Integer *)values);
 }
 
-/* fmi3Boolean (bool) and fmi2Boolean (int) differ in size: convert in chunks. */
-#define BOOLEAN_CHUNK 64
+/* fmi3Boolean (bool) and fmi2Boolean (int) differ in size, so do fmi3Int64 and fmi2Integer:
+ * convert in chunks. Int64 is how FMI 3.0 reads and writes Enumeration variables, which
+ * the FMI 2.0 framework keeps as Integer. */
+#define CHUNK 64
 
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int64 values[], size_t nValues)
+{
+    fmi2Integer buffer[CHUNK] = {0};
+    fmi2Status status = fmi2OK, part;
+    size_t i, k, n;
+
+    if (instance == NULL || wrongValueCount(instance, "fmi3GetInt64", nValueReferences, nValues)) {
+        return fmi3Error;
+    }
+    if (nValueReferences == 0) {
+        return (fmi3Status)fmi2GetInteger(INNER, valueReferences, 0, buffer);
+    }
+    for (i = 0; i < nValueReferences; i += n) {
+        n = nValueReferences - i < CHUNK ? nValueReferences - i : CHUNK;
+        part = fmi2GetInteger(INNER, valueReferences + i, n, buffer);
+        if (part > fmi2Warning) {
+            return (fmi3Status)part;
+        }
+        status = part > status ? part : status;
+        for (k = 0; k < n; k++) {
+            values[i + k] = buffer[k];
+        }
+    }
+    return (fmi3Status)status;
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int64 values[], size_t nValues)
+{
+    fmi2Integer buffer[CHUNK] = {0};
+    fmi2Status status = fmi2OK, part;
+    size_t i, k, n;
+
+    if (instance == NULL || wrongValueCount(instance, "fmi3SetInt64", nValueReferences, nValues)) {
+        return fmi3Error;
+    }
+    if (nValueReferences == 0) {
+        return (fmi3Status)fmi2SetInteger(INNER, valueReferences, 0, buffer);
+    }
+    for (i = 0; i < nValueReferences; i += n) {
+        n = nValueReferences - i < CHUNK ? nValueReferences - i : CHUNK;
+        for (k = 0; k < n; k++) {
+            if (values[i + k] < INT32_MIN || values[i + k] > INT32_MAX) {
+                log3(W, "fmi3SetInt64: value %lld of value reference %u is out of range",
+                     (long long)values[i + k], valueReferences[i + k]);
+                return fmi3Error;
+            }
+            buffer[k] = (fmi2Integer)values[i + k];
+        }
+        part = fmi2SetInteger(INNER, valueReferences + i, n, buffer);
+        if (part > fmi2Warning) {
+            return (fmi3Status)part;
+        }
+        status = part > status ? part : status;
+    }
+    return (fmi3Status)status;
+}
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Boolean values[], size_t nValues)
 {
-    fmi2Boolean buffer[BOOLEAN_CHUNK] = {0};
+    fmi2Boolean buffer[CHUNK] = {0};
     fmi2Status status = fmi2OK, part;
     size_t i, k, n;
 
@@ -278,7 +341,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         return (fmi3Status)fmi2GetBoolean(INNER, valueReferences, 0, buffer);
     }
     for (i = 0; i < nValueReferences; i += n) {
-        n = nValueReferences - i < BOOLEAN_CHUNK ? nValueReferences - i : BOOLEAN_CHUNK;
+        n = nValueReferences - i < CHUNK ? nValueReferences - i : CHUNK;
         part = fmi2GetBoolean(INNER, valueReferences + i, n, buffer);
         if (part > fmi2Warning) {
             return (fmi3Status)part;
@@ -294,7 +357,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Boolean values[], size_t nValues)
 {
-    fmi2Boolean buffer[BOOLEAN_CHUNK] = {0};
+    fmi2Boolean buffer[CHUNK] = {0};
     fmi2Status status = fmi2OK, part;
     size_t i, k, n;
 
@@ -305,7 +368,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         return (fmi3Status)fmi2SetBoolean(INNER, valueReferences, 0, buffer);
     }
     for (i = 0; i < nValueReferences; i += n) {
-        n = nValueReferences - i < BOOLEAN_CHUNK ? nValueReferences - i : BOOLEAN_CHUNK;
+        n = nValueReferences - i < CHUNK ? nValueReferences - i : CHUNK;
         for (k = 0; k < n; k++) {
             buffer[k] = values[i + k] ? fmi2True : fmi2False;
         }
@@ -342,7 +405,6 @@ NO_VARIABLES_GET(UInt8)
 NO_VARIABLES_GET(Int16)
 NO_VARIABLES_GET(UInt16)
 NO_VARIABLES_GET(UInt32)
-NO_VARIABLES_GET(Int64)
 NO_VARIABLES_GET(UInt64)
 NO_VARIABLES_GET(String)
 NO_VARIABLES_SET(Float32)
@@ -351,7 +413,6 @@ NO_VARIABLES_SET(UInt8)
 NO_VARIABLES_SET(Int16)
 NO_VARIABLES_SET(UInt16)
 NO_VARIABLES_SET(UInt32)
-NO_VARIABLES_SET(Int64)
 NO_VARIABLES_SET(UInt64)
 NO_VARIABLES_SET(String)
 

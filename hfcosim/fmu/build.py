@@ -280,7 +280,8 @@ def _build_description(name: str, sources: list[Path]) -> str:
             f'{files}\n    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
 
-_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String",
+               "Enumeration": "Enumeration"}
 
 
 def fmi3_model_description(name: str, model_dir: Path, fmi2_text: str, guid: str) -> str:
@@ -321,9 +322,21 @@ def fmi3_model_description(name: str, model_dir: Path, fmi2_text: str, guid: str
             "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "false",
             "canSerializeFMUState": "false", "hasEventMode": "false",
             "providesIntermediateUpdate": "false", "canReturnEarlyAfterIntermediateUpdate": "false"})
-    for section in ("UnitDefinitions", "LogCategories", "DefaultExperiment"):
+    for section in ("UnitDefinitions", "TypeDefinitions", "LogCategories", "DefaultExperiment"):
         element = root.find(section)
-        if element is not None:
+        if element is None:
+            continue
+        if section == "TypeDefinitions":  # FMI 2.0 SimpleType/Enumeration -> FMI 3.0 EnumerationType
+            types = ElementTree.SubElement(out, "TypeDefinitions")
+            for simple in element.findall("SimpleType"):
+                enumeration = simple.find("Enumeration")
+                if enumeration is None:
+                    raise FMUBuildError(f"{model_dir}: only Enumeration type definitions are converted "
+                                        f"to FMI 3.0; give a modelDescription3.xml")
+                converted = ElementTree.SubElement(types, "EnumerationType", {"name": simple.get("name")})
+                for item in enumeration.findall("Item"):
+                    ElementTree.SubElement(converted, "Item", dict(item.attrib))
+        else:
             out.append(element)
     variables = root.find("ModelVariables").findall("ScalarVariable")
     vr_of_index = {str(i + 1): v.get("valueReference") for i, v in enumerate(variables)}
@@ -336,7 +349,7 @@ def fmi3_model_description(name: str, model_dir: Path, fmi2_text: str, guid: str
         (typed,) = [child for child in v if child.tag in _FMI3_TYPES]
         attributes = {key: v.get(key) for key in ("name", "valueReference", "causality", "variability",
                                                   "initial", "description") if v.get(key) is not None}
-        for key in ("unit", "min", "max", "start"):
+        for key in ("declaredType", "unit", "min", "max", "start"):
             if typed.get(key) is not None:
                 attributes[key] = typed.get(key)
         if typed.get("derivative") is not None:
