@@ -346,3 +346,23 @@ def test_each_instance_gets_its_own_messages(fmu_paths):
     finally:
         a.close()
         b.close()
+
+
+def test_compiled_rk4_step_matches_the_python_step(fmu_paths, monkeypatch):
+    """The C step of the model-exchange integrator and its Python fallback: one formula."""
+    from hfcosim.fmu import _integrator
+
+    def run():
+        ball = FMUComponent("ball", fmu_paths["BouncingBall"], {"release_time": RELEASE}, solver_step=1e-3)
+        with System([ball], [], 0.0, 3.0, 0.01,
+                    input_values={("ball", "held"): 0.0, ("ball", "max_bounces"): 5}) as system:
+            result = system.run()
+            return result, ball._me.compiled
+
+    compiled, used_c = run()
+    monkeypatch.setattr(_integrator, "load", lambda: None)
+    python, used_python_c = run()
+    assert used_c and not used_python_c
+    assert compiled.status == python.status == "complete"
+    assert np.abs(compiled.data - python.data).max() < 1e-12
+    assert np.array_equal(compiled.column("ball.bounces"), python.column("ball.bounces"))

@@ -651,6 +651,15 @@ class _ModelExchange:
         self._read_z()
         self._k = [vector() for _ in range(4)]
         self._x0, self._xs, self._x1 = vector(), vector(), vector()
+        from . import _integrator
+        kernel = _integrator.load() if self.nx else None
+        self.compiled = kernel is not None
+        if kernel is not None:  # the RK4 step in C, calling the FMU's functions directly
+            self._work = (ctypes.c_double * (5 * self.nx))()
+            pointers = [ctypes.cast(f, ctypes.c_void_p) for f in (self._set_time, self._set_x, self._get_dx)]
+            self._kernel, self._kernel_head = kernel, (c, *pointers)
+            self._rk4 = self._rk4_compiled
+            self._states_at = self._indicators_after_compiled_step
         self.cvode = None
         if comp.solver == "cvode":
             from fmpy.sundials import CVodeSolver
@@ -672,7 +681,8 @@ class _ModelExchange:
         return ("fmi3" if self.fmi3 else "fmi2") + what
 
     def _check(self, status, what):
-        self.comp._check(status, self._name(what))
+        if status > 1:
+            self.comp._check(status, self._name(what))
 
     def _call(self, what, method, *args):
         return self.comp._call(self._name(what), method, *args)
@@ -760,6 +770,19 @@ class _ModelExchange:
         sixth = dt / 6.0
         self._x1[:n] = [a + sixth * (2.0 * (b2 + b3) + b1 + b4)
                         for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)]
+
+    def _rk4_compiled(self, t, dt):
+        """:meth:`_rk4` by the compiled step (:mod:`hfcosim.fmu._integrator`)."""
+        status = self._kernel(*self._kernel_head, t, dt, self._x0, self._x1, self.nx, self._work)
+        if status > 1:
+            self._check(status, "GetDerivatives (an RK4 stage)")
+
+    def _indicators_after_compiled_step(self, t, x):
+        """:meth:`_states_at` after :meth:`_rk4_compiled`, which left the FMU at ``t`` with ``x``."""
+        if self.nz:
+            self._check(self._get_z(self.c, self._zt, self.nz), "GetEventIndicators")
+            return self._zt[:self.nz]
+        return None
 
     def _states_at(self, t, x):
         """Set time and states; the event indicators there (a list), or None."""
