@@ -21,8 +21,8 @@ declared by the component, and a whole scenario is resolved by
 :func:`hfcosim.cosim.builder.load_config`.
 """
 
-from .schema import REQUIRED, SCENARIO_SCHEMA, Field, validate_table
-from .toml import dump_toml, read_toml, set_key
+from .schema import MAX_NAME_LENGTH, REQUIRED, SCENARIO_SCHEMA, Field, check_name, validate_table
+from .toml import dump_toml, parse_toml, read_toml, set_key
 
-__all__ = ["Field", "REQUIRED", "validate_table", "SCENARIO_SCHEMA", "read_toml", "dump_toml",
-           "set_key"]
+__all__ = ["Field", "REQUIRED", "validate_table", "SCENARIO_SCHEMA", "read_toml", "parse_toml", "dump_toml",
+           "set_key", "check_name", "MAX_NAME_LENGTH"]

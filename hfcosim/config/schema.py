@@ -13,7 +13,28 @@ from hal.schema import validate_table as _validate_table
 
 from ..errors import ConfigError
 
-__all__ = ["Field", "REQUIRED", "validate_table", "config_error_factory", "SCENARIO_SCHEMA"]
+import re
+
+__all__ = ["Field", "REQUIRED", "validate_table", "config_error_factory", "SCENARIO_SCHEMA", "check_name",
+           "MAX_NAME_LENGTH"]
+
+#: Longest scenario, sweep, HIL run or component name: it becomes a folder or file name, and a
+#: run folder name adds a 16-character time stamp within the 255 bytes a file name may have.
+MAX_NAME_LENGTH = 100
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*\Z")
+
+
+def check_name(name, file=None, key=None):
+    """``name`` if it is a safe folder name (letters, digits, ``_ . -``, not starting with a dot,
+    at most :data:`MAX_NAME_LENGTH` characters), else a ConfigError naming ``file`` and ``key``.
+
+    Such a name cannot leave the output folder (no ``/``, no ``..``).
+    """
+    if not isinstance(name, str) or not _NAME.match(name) or len(name) > MAX_NAME_LENGTH:
+        shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:57] + "..."
+        raise ConfigError(f"{shown} is not a usable name; allowed: 1 to {MAX_NAME_LENGTH} letters, digits, "
+                          f"'_', '.' or '-', not starting with '.'", file=file, key=key)
+    return name
 
 
 def config_error_factory(file=None):

@@ -16,7 +16,33 @@ except ModuleNotFoundError:  # Python 3.10
 
 from ..errors import ConfigError
 
-__all__ = ["read_toml", "dump_toml", "set_key"]
+__all__ = ["read_toml", "parse_toml", "dump_toml", "set_key", "MAX_CONFIG_BYTES", "MAX_NESTING"]
+
+#: Largest config file read, bytes: the shipped configs are below 20 kB.
+MAX_CONFIG_BYTES: int = 4 * 1024 * 1024
+#: Deepest nesting of arrays and tables: the shipped configs nest at most 5 deep.
+MAX_NESTING: int = 32
+
+
+def parse_toml(text: str, file: str | None = None) -> dict[str, Any]:
+    """Parse TOML text; invalid TOML and nesting deeper than :data:`MAX_NESTING` are ConfigErrors."""
+    too_deep = ConfigError(f"arrays and tables nest too deep; allowed: at most {MAX_NESTING} levels", file=file)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML: {exc}", file=file) from None
+    except RecursionError:
+        raise too_deep from None
+    if _value_depth(data) > MAX_NESTING:
+        raise too_deep
+    return data
+
+
+def _value_depth(node: Any, depth: int = 0) -> int:
+    if depth > MAX_NESTING or not isinstance(node, (dict, list)):
+        return depth
+    items = node.values() if isinstance(node, dict) else node
+    return max((_value_depth(v, depth + 1) for v in items), default=depth + 1)
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -31,16 +57,21 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     dict
     """
     file = str(path)
+    if len(file) > 4096:
+        raise ConfigError("config file name is longer than 4096 characters", file=file[:80] + "...")
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("config file not found", file=file) from None
-    except (OSError, UnicodeDecodeError) as exc:
+        p = Path(path)
+        if not p.is_file():
+            if not p.exists():
+                raise ConfigError("config file not found", file=file)
+            raise ConfigError("not a regular file; allowed: a TOML file", file=file)
+        if p.stat().st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"larger than {MAX_CONFIG_BYTES} bytes; allowed: a TOML config up to that size",
+                              file=file)
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ConfigError(f"cannot read config file: {exc}", file=file) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", file=file) from None
+    return parse_toml(text, file)
 
 
 def set_key(config: dict[str, Any], dotted: str, value: Any) -> None:
@@ -50,7 +81,9 @@ def set_key(config: dict[str, Any], dotted: str, value: Any) -> None:
     for k in keys[:-1]:
         node = node.setdefault(k, {})
         if not isinstance(node, dict):
-            raise ConfigError(f"{k!r} is not a table", key=dotted)
+            raise ConfigError(f"{k!r} is not a table; allowed: a key below tables", key=dotted)
+    if isinstance(node.get(keys[-1]), dict) and not isinstance(value, dict):
+        raise ConfigError(f"{dotted!r} is a table; allowed: a key that names a value", key=dotted)
     node[keys[-1]] = value
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from ..config import Field
 from ..errors import ConfigError, SimulationError
 from ..models import TwoLinkArm
@@ -36,6 +38,10 @@ def model_from_config(cfg: dict[str, Any], where: str, file: str | None = None) 
         raise ConfigError(f"unknown model parameter(s) {', '.join(unknown)}; allowed: "
                           f"{', '.join(TwoLinkArm.parameter_names())}", file=file,
                           key=f"{where}.model.{unknown[0]}")
+    for key, value in cfg["model"].items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(f"{value!r} is not a finite number; allowed: a number (SI units)", file=file,
+                              key=f"{where}.model.{key}")
     try:
         model = TwoLinkArm(**cfg["model"])
     except ConfigError as exc:

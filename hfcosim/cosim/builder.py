@@ -17,9 +17,9 @@ import copy
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..config import SCENARIO_SCHEMA, Field, read_toml, validate_table
-from ..errors import ConfigError
-from .master import System, parse_connection
+from ..config import SCENARIO_SCHEMA, Field, check_name, read_toml, validate_table
+from ..errors import ConfigError, HfcosimError
+from .master import MAX_STEPS, System, parse_connection
 from .registry import BuildContext, component_class
 
 __all__ = ["load_config", "resolve_config", "build_system", "WIRING_SCHEMA"]
@@ -57,12 +57,17 @@ def resolve_config(raw: Mapping[str, Any], file: str | None = None, base_dir: st
     if "scenario" not in raw:
         raise ConfigError("missing [scenario] table", file=file, key="scenario")
     scenario = validate_table(raw["scenario"], SCENARIO_SCHEMA, "scenario", file)
+    check_name(scenario["name"], file, "scenario.name")
     if not scenario["stop_time"] > scenario["start_time"]:
         raise ConfigError(f"stop_time {scenario['stop_time']} must be after start_time "
                           f"{scenario['start_time']}", file=file, key="scenario.stop_time")
+    steps = (scenario["stop_time"] - scenario["start_time"]) / scenario["step"]
+    if not steps <= MAX_STEPS:
+        raise ConfigError(f"(stop_time - start_time) / step = {steps:g} steps; allowed: at most {MAX_STEPS:g} "
+                          f"steps (a longer step or a shorter run)", file=file, key="scenario.step")
     interval = scenario.get("output_interval", scenario["step"])
     ratio = interval / scenario["step"]
-    if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
+    if not ratio <= MAX_STEPS or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1.0) or round(ratio) < 1:
         raise ConfigError(f"{interval} is not a positive multiple of step {scenario['step']}",
                           file=file, key="scenario.output_interval")
     comps = raw.get("components")
@@ -71,16 +76,20 @@ def resolve_config(raw: Mapping[str, Any], file: str | None = None, base_dir: st
     resolved_components = {}
     for name, table in comps.items():
         where = f"components.{name}"
-        if not name.isidentifier():
-            raise ConfigError("component names must be identifiers (letters, digits, _)",
-                              file=file, key=where)
+        if not name.isidentifier() or len(name) > 100:
+            raise ConfigError("component names must be identifiers (letters, digits, _) of at most 100 "
+                              "characters", file=file, key=where[:120])
         if not isinstance(table, dict) or "type" not in table:
             raise ConfigError("a component table needs a 'type' key", file=file, key=where)
         cls = component_class(table["type"], where, file)
         body = {k: v for k, v in table.items() if k != "type"}
         resolved = validate_table(body, cls.config_schema, where, file)
         if hasattr(cls, "check_config"):
-            cls.check_config(name, resolved, file, base_dir)
+            try:
+                cls.check_config(name, resolved, file, base_dir)
+            except (ArithmeticError, ValueError, TypeError) as exc:  # numpy's LinAlgError is a ValueError
+                raise ConfigError(f"its values cannot be used ({type(exc).__name__}: {exc}); allowed: values "
+                                  f"within the ranges its documentation gives", file=file, key=where) from None
         resolved_components[name] = {"type": table["type"], **resolved}
     wiring = validate_table(raw.get("wiring", {}), WIRING_SCHEMA, "wiring", file)
     config = {"scenario": scenario, "components": resolved_components, "wiring": wiring,
@@ -127,9 +136,21 @@ def build_system(config: Mapping[str, Any]) -> System:
                 if exc.file is not None:
                     raise
                 raise ConfigError(exc.detail, file=context.file, key=exc.key or where) from None
+            except (ArithmeticError, ValueError, TypeError) as exc:  # numpy's LinAlgError is a ValueError
+                raise ConfigError(f"its values cannot be used ({type(exc).__name__}: {exc}); allowed: values "
+                                  f"within the ranges its documentation gives", file=context.file,
+                                  key=where) from None
         sc = config["scenario"]
-        return System(components, _connections(config), sc["start_time"], sc["stop_time"], sc["step"],
-                      sc.get("output_interval"), sc.get("record"))
+        try:
+            return System(components, _connections(config), sc["start_time"], sc["stop_time"], sc["step"],
+                          sc.get("output_interval"), sc.get("record"))
+        except HfcosimError as exc:  # the wiring checks know ports, not the file
+            if getattr(exc, "file", None) is not None or context.file is None:
+                raise
+            detail = getattr(exc, "detail", str(exc))
+            key = getattr(exc, "key", None) or ("scenario" if isinstance(exc, ConfigError) else "wiring")
+            raise type(exc)(f"{context.file}: {key}: {detail}") if not isinstance(exc, ConfigError) \
+                else ConfigError(detail, file=context.file, key=key) from None
     except BaseException:
         for c in components:
             c.close()

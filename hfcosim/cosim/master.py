@@ -27,7 +27,12 @@ import numpy as np
 from ..errors import ConfigError, HfcosimError, SimulationError, WiringError
 from .component import Component
 
-__all__ = ["Connection", "System", "RunResult", "parse_connection"]
+__all__ = ["Connection", "System", "RunResult", "parse_connection", "MAX_STEPS", "MAX_RECORDED_VALUES"]
+
+#: Most communication steps of one run: 10^9 steps take hours at the master's few us per step.
+MAX_STEPS: int = 10**9
+#: Most recorded values (rows x signals) of one run: 2.5 * 10^8 float64 values are 2 GB in memory.
+MAX_RECORDED_VALUES: int = 250_000_000
 
 
 @dataclass(frozen=True)
@@ -79,8 +84,8 @@ def parse_connection(item: str | dict[str, Any], where: str = "connections") -> 
         if delay not in (0, 1) or isinstance(delay, bool):
             raise ConfigError(f"delay must be 0 or 1 (steps), got {delay!r}", key=f"{where}.delay")
         initial = item.get("initial", 0.0)
-        if isinstance(initial, bool) or not isinstance(initial, (int, float)):
-            raise ConfigError(f"initial must be a number, got {initial!r}", key=f"{where}.initial")
+        if isinstance(initial, bool) or not isinstance(initial, (int, float)) or not math.isfinite(initial):
+            raise ConfigError(f"initial must be a finite number, got {initial!r}", key=f"{where}.initial")
         return Connection(_split_port(item["from"], where), _split_port(item["to"], where),
                           int(delay), float(initial))
     raise ConfigError(f"a connection is a string 'a.x -> b.y' or a table, got {item!r}", key=where)
@@ -167,9 +172,13 @@ class System:
         self.connections = list(connections)
         self.start_time = float(start_time)
         self.step = float(step)
-        if not self.step > 0:
-            raise ConfigError(f"step must be > 0, got {step}")
-        self.n_steps = int(round((float(stop_time) - self.start_time) / self.step))
+        if not self.step > 0 or not math.isfinite(self.step):
+            raise ConfigError(f"step must be a finite number > 0, got {step}")
+        steps = (float(stop_time) - self.start_time) / self.step
+        if not steps <= MAX_STEPS:
+            raise ConfigError(f"(stop_time - start_time) / step = {steps:g} steps; allowed: at most "
+                              f"{MAX_STEPS:g} steps (a longer step or a shorter run)")
+        self.n_steps = int(round(steps))
         if self.n_steps < 1:
             raise ConfigError(f"stop_time {stop_time} must be at least one step after "
                               f"start_time {start_time}")
@@ -188,6 +197,11 @@ class System:
         self._layout()
         self._check_and_order()
         self._record_plan(record)
+        values = (self.n_steps // self.record_every + 1) * max(len(self._record_idx), 1)
+        if values > MAX_RECORDED_VALUES:
+            raise ConfigError(f"the run would record {values:g} values; allowed: at most "
+                              f"{MAX_RECORDED_VALUES:g} (a longer output_interval, fewer signals in record "
+                              f"or a shorter run)")
 
     def __getitem__(self, name: str) -> Component:
         return self._by_name[name]
@@ -368,7 +382,11 @@ class System:
         except HfcosimError as exc:
             status, error = "failed", str(exc)
         except (ArithmeticError, np.linalg.LinAlgError) as exc:
-            status, error = "failed", f"numerical failure at t = {t0 + k * h:g} s: {exc}"
+            status, error = "failed", f"numerical failure{_culprit(exc)} at t = {t0 + k * h:g} s: {exc}"
+        except Exception as exc:  # any component error keeps the data recorded so far
+            status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
+                                       f"{exc}")
+        j, status, error = self._finite_rows(rec, times, j, status, error)
         wall = time.perf_counter() - wall0
         metrics = {}
         for c in self.components:
@@ -380,6 +398,17 @@ class System:
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
+
+    def _finite_rows(self, rec, times, j, status, error):
+        """Keep only the recorded rows before the first non-finite value (named in the error)."""
+        ok = np.isfinite(rec[:j]).all(axis=1)
+        if ok.all():
+            return j, status, error
+        first = int(np.argmin(ok))
+        col = int(np.argmin(np.isfinite(rec[first])))
+        what = (f"non-finite value {rec[first, col]!r} of {self.record_names[col]} at t = {times[first]:g} s; "
+                f"the rows from there on are not written")
+        return first, "failed", f"{error}; {what}" if error else what
 
     def _check_finite(self, t):
         signals = self.signals
@@ -399,6 +428,17 @@ class System:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _culprit(exc):
+    """`` in component 'NAME'`` for the innermost component method in ``exc``'s traceback."""
+    tb, name = exc.__traceback__, None
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if isinstance(owner, Component):
+            name = owner.name
+        tb = tb.tb_next
+    return f" in component {name!r}" if name else ""
 
 
 def _find_cycle(edges):

@@ -184,10 +184,10 @@ class Registry:
             Unknown name (the message lists the names), an import that fails, or an
             object that does not pass the registry's check.
         """
-        if name in self._loaded:
-            return self._loaded[name]
         if not isinstance(name, str):
             raise ConfigError(f"{name!r} is not a {self.what} name; {self._listing()}", file=file, key=key)
+        if name in self._loaded:
+            return self._loaded[name]
         self._read_entry_points()
         entry = self._entries.get(name)
         if entry is None and is_import_path(name):

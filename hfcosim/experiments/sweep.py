@@ -39,22 +39,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
-from ..config import Field, set_key, validate_table
+from ..config import Field, check_name, read_toml, set_key, validate_table
 from ..cosim.builder import resolve_config
 from ..errors import ConfigError, HfcosimError
 
 __all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint"]
 
+#: Most points of one sweep: each point is a run folder; 10^5 folders is already a large file system load.
+MAX_POINTS = 100_000
+
 SWEEP_SCHEMA = {
     "name": Field(str, doc="sweep name, used for the output folder"),
     "base": Field(str, doc="base scenario TOML, relative to the sweep file"),
     "mode": Field(str, "grid", choices=("grid", "random")),
-    "samples": Field(int, 10, ge=1, doc="number of points in random mode"),
+    "samples": Field(int, 10, ge=1, le=MAX_POINTS, doc="number of points in random mode"),
     "seed": Field(int, 0, ge=0, doc="seed of the random sampling and of per-point seeds"),
     "seed_keys": Field("strings", [], doc="config keys set to a per-point seed"),
     "metrics": Field("strings", [], doc="metrics plotted against each parameter"),
@@ -82,18 +80,19 @@ def load_sweep(path: str | Path) -> tuple[dict[str, Any], dict[str, Any], Path]:
     """Read and check a sweep file; returns (sweep table, raw base config, base path)."""
     path = Path(path)
     file = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("sweep file not found", file=file) from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read sweep file: {exc}", file=file) from None
+    raw = read_toml(path)
     if set(raw) != {"sweep"}:
         raise ConfigError("a sweep file has exactly one table, [sweep]", file=file,
                           key=next(iter(set(raw) - {"sweep"}), "sweep"))
     sweep = validate_table(raw["sweep"], SWEEP_SCHEMA, "sweep", file)
     if not sweep["parameters"]:
         raise ConfigError("name at least one config key to vary", file=file, key="sweep.parameters")
+    check_name(sweep["name"], file, "sweep.name")
+    if sweep["mode"] == "grid":
+        count = math.prod(len(v) if isinstance(v, list) else 1 for v in sweep["parameters"].values())
+        if count > MAX_POINTS:
+            raise ConfigError(f"the grid has {count} points; allowed: at most {MAX_POINTS}", file=file,
+                              key="sweep.parameters")
     for key, spec in sweep["parameters"].items():
         where = f"sweep.parameters.{key}"
         if sweep["mode"] == "grid":
@@ -114,13 +113,29 @@ def load_sweep(path: str | Path) -> tuple[dict[str, Any], dict[str, Any], Path]:
     base = Path(sweep["base"])
     base = base if base.is_absolute() else path.resolve().parent / base
     try:
-        base_raw = tomllib.loads(base.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"base scenario {base} not found", file=file, key="sweep.base") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read base scenario {base}: {exc}", file=file,
-                          key="sweep.base") from None
+        base_raw = read_toml(base)
+    except ConfigError as exc:
+        raise ConfigError(f"base scenario: {exc}", file=file, key="sweep.base") from None
+    for key in list(sweep["parameters"]) + sweep["seed_keys"]:
+        _check_key_path(base_raw, key, file)
     return sweep, base_raw, base
+
+
+def _check_key_path(raw, dotted, file):
+    """A swept key must name a value of the base config, not replace one of its tables."""
+    where = f"sweep.parameters.{dotted}"
+    node = raw
+    parts = dotted.split(".")
+    if not all(parts) or len(parts) > 16:
+        raise ConfigError(f"{dotted!r} is not a dotted config key", file=file, key=where)
+    for part in parts[:-1]:
+        node = node.get(part, {}) if isinstance(node, dict) else None
+        if not isinstance(node, dict):
+            raise ConfigError(f"{part!r} of {dotted!r} is a value of the base scenario, not a table; "
+                              f"allowed: keys that name a value", file=file, key=where)
+    if isinstance(node.get(parts[-1]), dict):
+        raise ConfigError(f"{dotted!r} is a table of the base scenario; allowed: keys that name a value",
+                          file=file, key=where)
 
 
 def plan_points(sweep: Mapping[str, Any]) -> list[SweepPoint]:

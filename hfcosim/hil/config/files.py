@@ -18,8 +18,13 @@ __all__ = ["read_toml_file", "merge_tables", "resolve_extends", "load_hil_config
 def read_toml_file(path: str | Path, key: str | None = None,
                    referrer: str | Path | None = None) -> dict[str, Any]:
     """The TOML document of ``path``; a missing file is reported for ``key`` of ``referrer``."""
-    if referrer is not None and not Path(path).is_file():
-        raise HILConfigError(f"file {path} not found", file=referrer, key=key)
+    try:
+        found = Path(path).is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte
+        found = False
+    if referrer is not None and not found:
+        shown = str(path) if len(str(path)) <= 200 else str(path)[:200] + "..."
+        raise HILConfigError(f"file {shown} not found", file=referrer, key=key)
     try:
         return read_toml(path)
     except ConfigError as exc:

@@ -19,9 +19,9 @@ from hal.devices import SystemConfig, parse_system_config
 from hal.faults import FaultInjector
 from hal.registry import device_type, device_type_names
 
-from ...config import validate_table
+from ...config import check_name, validate_table
 from ...cosim.builder import load_config
-from ...cosim.master import parse_connection
+from ...cosim.master import MAX_STEPS, parse_connection
 from ...errors import ConfigError
 from ..errors import HILConfigError, hal_errors
 from .model import BRIDGE_NAMES, DeviceMap, HILConfig, Read, Sample, Write
@@ -69,9 +69,14 @@ def _parse_scenario(raw: dict[str, Any], file: str | None, base_dir: Path) -> tu
     if not isinstance(scen, str):
         raise HILConfigError("needs scenario = \"path/to/direct_scenario.toml\" (relative to this "
                              "file)", file=file, key="scenario")
-    scenario_file = (base_dir / scen).resolve()
-    if not scenario_file.is_file():
-        raise HILConfigError(f"scenario file {scen!r} not found (looked at {scenario_file})",
+    try:
+        scenario_file = (base_dir / scen).resolve()
+        found = scenario_file.is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte
+        scenario_file, found = base_dir / "?", False
+    if not found:
+        shown = scen if len(scen) <= 200 else scen[:200] + "..."
+        raise HILConfigError(f"scenario file {shown!r} not found (a regular file relative to this file)",
                              file=file, key="scenario")
     scenario = load_config(scenario_file)
     taken = [b for b in BRIDGE_NAMES if b in scenario["components"]]
@@ -86,9 +91,18 @@ def _parse_run(raw: dict[str, Any], file: str | None, scenario: dict[str, Any],
                stop_time: float | None) -> dict[str, Any]:
     run = validate_table(raw.get("hil", {}), HIL_SCHEMA, "hil", file)
     if stop_time is not None:
+        if isinstance(stop_time, bool) or not isinstance(stop_time, (int, float)) or not math.isfinite(stop_time):
+            raise HILConfigError(f"--stop-time {stop_time!r} is not a finite number of seconds", file=file,
+                                 key="hil.stop_time")
         run["stop_time"] = float(stop_time)
+    if run.get("name") is not None:
+        check_name(run["name"], file, "hil.name")
     sc = scenario["scenario"]
     if run.get("stop_time") is not None:
+        steps = (run["stop_time"] - sc["start_time"]) / sc["step"]
+        if not steps <= MAX_STEPS:
+            raise HILConfigError(f"stop_time {run['stop_time']} makes {steps:g} steps; allowed: at most "
+                                 f"{MAX_STEPS:g}", file=file, key="hil.stop_time")
         if not run["stop_time"] >= sc["start_time"] + sc["step"] * (1 - 1e-9):
             raise HILConfigError(f"stop_time {run['stop_time']} must be at least one step "
                                  f"({sc['step']} s) after the start time {sc['start_time']} s",
