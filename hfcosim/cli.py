@@ -213,9 +213,12 @@ def _parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hfcosim`` command; returns the exit status."""
-    args = _parser().parse_args(argv)
     try:
-        return args.func(args)
+        from .cosim.interrupts import termination_as_interrupt
+
+        with termination_as_interrupt():  # SIGTERM and SIGHUP stop a run like Ctrl-C
+            args = _parser().parse_args(argv)  # inside: Ctrl-C while importing is no traceback
+            return args.func(args)
     except HfcosimError as exc:
         print(f"hfcosim: error: {exc}", file=sys.stderr)
         return 2

@@ -377,8 +377,8 @@ class System:
                             progress(k / n, t + h)
                             next_report = now + progress_every
             self._check_finite(t)
-        except KeyboardInterrupt:
-            status = "interrupted"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP as hfcosim.cosim.interrupts.Terminated
+            status, error = "interrupted", str(exc)
         except HfcosimError as exc:
             status, error = "failed", str(exc)
         except (ArithmeticError, np.linalg.LinAlgError) as exc:

@@ -23,8 +23,10 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from ..config import dump_toml
 from ..cosim.builder import build_system
+from ..cosim.interrupts import RunLock, deferred_interrupts, interrupt_for
 from ..cosim.recorder import write_metrics, write_results_csv, write_text_atomic
 from ..cosim.plugins import Registry
+from ..errors import ConfigError
 
 if TYPE_CHECKING:
     from types import ModuleType
@@ -126,7 +128,18 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
     RunOutcome
     """
     outdir = Path(outdir) if outdir is not None else default_run_dir(config)
-    outdir.mkdir(parents=True, exist_ok=True)
+    if outdir.exists() and not outdir.is_dir():
+        raise ConfigError(f"{outdir} exists and is not a folder; allowed: a new or existing folder",
+                          key="--output")
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create run folder {outdir}: {exc.strerror}", key="--output") from None
+    with RunLock(outdir):
+        return _run_in(config, outdir, progress, plots)
+
+
+def _run_in(config, outdir, progress, plots):
     saved = {k: v for k, v in config.items() if not k.startswith("_")}
     write_text_atomic(outdir / "config.toml", dump_toml(saved))
     name = config["scenario"]["name"]
@@ -139,12 +152,14 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
     with system:
         write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
         result = system.run(progress=progress)
-        write_results_csv(outdir / "results.csv", result)
+        with deferred_interrupts(reraise=False) as caught:  # an interrupt waits for a complete file
+            write_results_csv(outdir / "results.csv", result)
         metrics = {
             "scenario": config["scenario"]["name"],
             "status": result.status,
             "partial": result.partial,
             "steps": result.steps,
+            "recorded_rows": len(result.time),
             "simulated_time_s": result.simulated_time_s,
             "wall_time_s": result.wall_time_s,
             "realtime_factor": result.realtime_factor,
@@ -153,6 +168,11 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
         }
         if result.error:
             metrics["error"] = result.error
+        if caught:
+            stop = interrupt_for(caught[0])
+            write_metrics(outdir / "metrics.json", {**metrics, "status": "interrupted", "partial": True,
+                                                    "error": str(stop) or "interrupted after the results"})
+            raise stop
         if len(result.time):
             try:
                 metrics.update(kind.metrics(config, system, result))

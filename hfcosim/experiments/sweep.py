@@ -222,9 +222,22 @@ def _resumable(point_dir, point):
         return None
     if info.get("values") != point.values or info.get("seed") != point.seed:
         return None
-    if metrics.get("status") != "complete":
+    if metrics.get("status") != "complete" or not _results_complete(point_dir / "results.csv", metrics):
         return None
     return metrics
+
+
+def _results_complete(path, metrics):
+    """results.csv is readable, ends with a full line and has the rows metrics.json counts."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return False
+    if not data.startswith(b"time") or not data.endswith(b"\n"):
+        return False
+    rows = data.count(b"\n") - 1
+    return rows == metrics.get("recorded_rows", rows) and rows > 0
 
 
 class _Bar:
