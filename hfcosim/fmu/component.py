@@ -12,14 +12,14 @@ import ctypes
 import functools
 import shutil
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import numpy as np
 
-from ..errors import ConfigError, FMUError
 from ..cosim.component import Component
+from ..errors import ConfigError, FMUError
+from .files import check_fmu_file, extract_fmu, kept_cwd
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
@@ -47,11 +47,7 @@ def read_model_description_once(path: str | Path) -> ModelDescription:
 
 
 def _read_model_description(path):
-    path = Path(path)
-    if not path.is_file():
-        raise FMUError(f"{path}: FMU file not found")
-    if not zipfile.is_zipfile(path):
-        raise FMUError(f"{path}: not an FMU (not a zip archive)")
+    path = check_fmu_file(path, trusted=True)  # regular .fmu file, bounded size and members
     try:
         md = read_model_description_once(path)
     except Exception as exc:  # fmpy raises bare Exception / lxml errors
@@ -130,11 +126,11 @@ class FMUComponent(Component):
         md = self.model_description
         self._unzipdir = tempfile.mkdtemp(prefix=f"hfcosim-{self.name}-")
         try:
-            with zipfile.ZipFile(self.path) as zf:
-                zf.extractall(self._unzipdir)
-            fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
-                            modelIdentifier=md.coSimulation.modelIdentifier,
-                            instanceName=self.name)
+            extract_fmu(self.path, self._unzipdir)
+            with kept_cwd():
+                fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                                modelIdentifier=md.coSimulation.modelIdentifier,
+                                instanceName=self.name)
         except Exception as exc:  # missing binary, wrong platform, bad zip member
             self.close()
             raise FMUError(f"{self.path}: cannot load the FMU binary: {exc}") from None

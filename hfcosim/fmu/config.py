@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
-from ..errors import ConfigError
+from ..errors import ConfigError, FMUError
+from .files import check_fmu_file
 from .component import FMUComponent, _read_model_description, read_model_description_once
 
 if TYPE_CHECKING:
@@ -40,6 +41,7 @@ class ConfiguredFMU(FMUComponent):
         "model": Field(str, None, doc="model name from `hfcosim fmus list`"),
         "path": Field(str, None, doc="path of an .fmu file, relative to the config file"),
         "parameters": Field("table", {}, doc="start values of FMU parameters by name"),
+        "trusted": Field(bool, False, doc="load a path FMU even from a world-writable place (its code runs)"),
     }
 
     @classmethod
@@ -58,6 +60,10 @@ class ConfiguredFMU(FMUComponent):
         else:
             source = Path(cfg["path"])
             source = source if source.is_absolute() else Path(base_dir) / source
+            try:
+                check_fmu_file(source, trusted=cfg["trusted"])
+            except FMUError as exc:
+                raise ConfigError(str(exc), file=file, key=f"{where}.path") from None
         md = _read_model_description(source) if source.suffix == ".fmu" else _read_source_md(source)
         params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
         for key, value in cfg["parameters"].items():
