@@ -14,10 +14,11 @@ Supported interfaces
     hardware); ``fd = true`` opens a CAN FD socket (the interface needs MTU 72).
     ``scripts/setup-vcan.sh`` creates ``vcan0``.
 ``remote``
-    python-can-remote (a CAN-over-WebSocket bridge), for two processes on a
-    machine whose kernel has no vcan: run ``python -m can_remote
-    --interface=virtual --channel=0`` and use ``channel = "ws://localhost:54701/"``.
-    Needs ``pip install python-can-remote``; imported only when used.
+    a CAN-over-WebSocket bridge, for two processes on a machine whose kernel has
+    no vcan: run ``python -m hal.bridge`` (127.0.0.1 only; see :mod:`hal.bridge`
+    for tokens, TLS and origins) and use ``channel = "ws://127.0.0.1:54701/"``;
+    ``token``, ``token_file`` (or ``$HAL_BRIDGE_TOKEN``) and ``ca_file`` (for
+    ``wss://``) authenticate the client.  Needs ``pip install python-can-remote``.
 any other python-can interface
     By name (``pcan``, ``kvaser``, ``vector``, ``slcan``, ...); extra keys are
     passed to :class:`can.Bus` unchanged.
@@ -46,7 +47,7 @@ from .schema import Field
 __all__ = ["DEFAULT_CHANNELS", "BUS_SCHEMA", "bus_options", "open_bus", "vcan_available", "open_log"]
 
 #: Channel used when the configuration gives none.
-DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://127.0.0.1:54701/"}
 
 interfaces.register()
 
@@ -152,19 +153,13 @@ def open_bus(config: Mapping[str, Any] | None = None, **overrides: Any) -> can.B
         except Exception as exc:  # pragma: no cover - the virtual bus does not fail
             raise HalBusError(f"cannot open {where}: {exc}") from exc
     if interface == "remote":
-        try:
-            import can_remote  # type: ignore[import-not-found]  # noqa: PLC0415 - optional, lazy
-        except ImportError:
-            raise HalConfigError(
-                "interface 'remote' needs the python-can-remote package, which is not installed",
-                key="bus.interface", allowed="pip install python-can-remote, or interface virtual/socketcan",
-            ) from None
+        from .bridge import open_remote_bus, read_token  # noqa: PLC0415 - optional, lazy
+
+        token = read_token(kwargs.pop("token", None), kwargs.pop("token_file", None))
+        ca_file = kwargs.pop("ca_file", None)
         if opts["bitrate"] is not None:
             kwargs["bitrate"] = opts["bitrate"]
-        try:
-            return can_remote.RemoteBus(channel, **kwargs)
-        except Exception as exc:
-            raise HalBusError(f"cannot connect to {where}: {exc}") from exc
+        return open_remote_bus(str(channel), token=token, ca_file=ca_file, **kwargs)
     if interface == "socketcan":
         ok, reason = vcan_available(str(channel), fd)
         if not ok:

@@ -113,11 +113,12 @@ def _check_same_as_in_process(in_process, emu_dir, ctl_dir):
     assert {r["kind"] for r in me["faults"] if r["injected"]} == {"drop", "delay"}
 
 
-def test_emulate_and_control_over_remote_reproduce_the_in_process_run(in_process, tmp_path):
+def test_emulate_and_control_over_remote_reproduce_the_in_process_run(in_process, tmp_path, monkeypatch):
     pytest.importorskip("can_remote", reason="python-can-remote is not installed")
     port = _free_port()
-    server = subprocess.Popen([sys.executable, "-m", "can_remote", "--interface=virtual", "--channel=0",
-                               "--host", "127.0.0.1", "--port", str(port)],
+    monkeypatch.setenv("HAL_BRIDGE_TOKEN", "rehearsal-token-0123456789")  # the bridge and both sides
+    server = subprocess.Popen([sys.executable, "-m", "hal.bridge", "--interface=virtual", "--channel=0",
+                               "--port", str(port)], env=_env(),
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 15
@@ -127,7 +128,7 @@ def test_emulate_and_control_over_remote_reproduce_the_in_process_run(in_process
                 break
             except OSError:
                 if time.monotonic() > deadline or server.poll() is not None:
-                    pytest.fail("the python-can-remote server did not start")
+                    pytest.fail("the bridge did not start")
                 time.sleep(0.1)
         emu_dir, ctl_dir = _split_run(tmp_path, "remote", f"ws://127.0.0.1:{port}/")
     finally:

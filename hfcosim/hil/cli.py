@@ -169,7 +169,7 @@ def add_parsers(subparsers: Any) -> tuple[argparse.ArgumentParser, ...]:
         "emulate", help="run the plant side of a HIL config: FMUs behind emulated devices on a shared bus",
         description="The plant process of a two-process HIL run: the plant FMUs behind the hal device "
                     "emulators, stepped once per SYNC of the host. Start it before `hfcosim control` on the "
-                    "same socketcan or remote bus (python -m can_remote --interface=virtual --channel=0).")
+                    "same socketcan or remote bus (python -m hal.bridge, 127.0.0.1 only).")
     _common(emu)
     emu.set_defaults(func=_cmd_emulate)
 

@@ -149,8 +149,8 @@ def _check_two_process_bus(cfg: HILConfig) -> None:
     interface = cfg.system.bus.get("interface") or "virtual"
     if interface == "virtual":
         raise HILConfigError("interface 'virtual' connects buses inside one process only; for two processes "
-                             "use socketcan (channel vcan0 or can0) or remote (run `python -m can_remote "
-                             "--interface=virtual --channel=0` and use channel ws://localhost:54701/), "
+                             "use socketcan (channel vcan0 or can0) or remote (run `python -m hal.bridge`, which "
+                             "listens on 127.0.0.1 only, and use channel ws://127.0.0.1:54701/), "
                              "e.g. with --interface remote", file=cfg.file, key="hal.bus.interface")
 
 
