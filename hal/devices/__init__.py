@@ -38,7 +38,7 @@ register_device_type(DeviceType(
     name="motor_driver", config_class=MotorDriverConfig, schema=MOTOR_DRIVER_SCHEMA,
     finish=finish_motor_driver,
     layout=motor_driver_layout, driver=MotorDriver, emulator="hal.emulators.motor_driver:MotorDriverEmulator",
-    doc="joint torque or cable winch driver"), replace=True)
+    stuck_cycles=25, doc="joint torque or cable winch driver"), replace=True)
 
 __all__ = [
     "Device",

@@ -250,6 +250,10 @@ class Device:
     def _check_cycle(self, cycle: int) -> None:
         """End-of-cycle device checks (hook)."""
 
+    def _frozen_suspicious(self) -> bool:
+        """Whether identical samples mean a frozen measurement now (hook; a sensor's noise: always)."""
+        return True
+
     # ---------------------------------------------------------------- helpers
     def _event(self, cycle: int, kind: str, detail: str, can_id: int | None = None) -> None:
         self._pending.append(HalEvent(cycle, self.name, can_id, kind, detail))
@@ -294,7 +298,7 @@ class Device:
             measure = bytes(data[track.span[0]:track.span[1]])
             if measure == track.last_measure:
                 track.repeats += 1
-                if track.repeats + 1 >= self.config.stuck_cycles and not track.stuck:
+                if track.repeats + 1 >= self.config.stuck_cycles and not track.stuck and self._frozen_suspicious():
                     track.stuck = True
                     self._event(cycle, "stuck",
                                 f"{name} measurement identical for {track.repeats + 1} samples "

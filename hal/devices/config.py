@@ -66,6 +66,9 @@ FAULT_EVENT_KINDS = (
     "stuck",          # identical raw measurement for stuck_cycles samples
     "nmt_state",      # heartbeat reports a node that is not operational while active
     "bus_error",      # sending failed
+    "heartbeat_timeout",  # no heartbeat of a driver for heartbeat_timeout_cycles cycles
+    "foreign_frame",  # a frame on one of the host's own command ids (or SYNC) that the host did not send
+    "foreign_nmt",    # an NMT command that the host did not send
 )
 #: All event kinds (faults plus informational ones).
 EVENT_KINDS = FAULT_EVENT_KINDS + ("error_frame", "unknown_frame", "recovered", "safe_state")

@@ -26,6 +26,7 @@ bus makes ``read()`` raise.
 from __future__ import annotations
 
 import collections
+import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Mapping
@@ -130,6 +131,12 @@ class HardwareInterface:
         self.sensors: dict[str, Device] = {}
         self.actuators: dict[str, Any] = {}
         self._dispatch: dict[int, Device] = {}
+        self._own_ids: dict[int, str] = {}
+        self._echo = False
+        self._sent: dict[int, bytes] = {}
+        self._foreign_seen: dict[int, int] = {}
+        #: Frames received on ids that only this host sends (forged or from a second host).
+        self.foreign_frames = 0
         self._cycle = 0
         self._safe = False
         self._safe_reason: HalEvent | None = None
@@ -177,6 +184,16 @@ class HardwareInterface:
         self.sensors = {n: d for n, d in devices.items() if not d.command_interfaces}
         self.actuators = {n: d for n, d in devices.items() if d.command_interfaces}
         self._dispatch = {cid: d for d in devices.values() for cid in d.rx_ids}
+        # ids only this host sends: a received one was sent by someone else
+        self._own_ids = {d.command_id: n for n, d in self.actuators.items() if hasattr(d, "command_id")}
+        self._own_ids[NMT_ID] = "host"
+        if system.sync_producer:
+            self._own_ids[SYNC_ID] = "host"
+        self._echo = bool(system.bus.get("receive_own_messages"))
+        for drv in self.actuators.values():
+            hb = float(getattr(drv.config, "heartbeat_hz", 0.0) or 0.0)
+            if getattr(drv, "heartbeat_timeout_cycles", 0) is None and hb > 0:
+                drv.heartbeat_timeout_cycles = math.ceil(3 * system.rate_hz / hb)  # 3 heartbeat periods
         self._state = LifecycleState.INACTIVE
         return self
 
@@ -444,6 +461,10 @@ class HardwareInterface:
             if msg.is_error_frame:
                 self._record([HalEvent(cycle, "host", None, "error_frame", "error frame received")])
                 continue
+            owner = self._own_ids.get(msg.arbitration_id)
+            if owner is not None and not (self._echo and self._sent.get(msg.arbitration_id) == bytes(msg.data)):
+                self._foreign(msg, owner, cycle)
+                continue
             dev = dispatch.get(msg.arbitration_id)
             if dev is not None and not msg.is_remote_frame:
                 dev.handle_frame(msg, cycle)
@@ -451,6 +472,20 @@ class HardwareInterface:
                 self._unknown_ids.add(msg.arbitration_id)
                 self._record([HalEvent(cycle, "host", msg.arbitration_id, "unknown_frame",
                                        "frame id not used by any configured device")])
+
+    def _foreign(self, msg: can.Message, owner: str, cycle: int) -> None:
+        """A frame on an id only this host sends: counted, and one event per id and cycle."""
+        self.foreign_frames += 1
+        cid = msg.arbitration_id
+        if self._foreign_seen.get(cid) == cycle:
+            return
+        self._foreign_seen[cid] = cycle
+        if cid == NMT_ID:
+            self._record([HalEvent(cycle, "host", cid, "foreign_nmt",
+                                   f"NMT command {bytes(msg.data).hex()} that this host did not send")])
+        else:
+            what = "SYNC" if cid == SYNC_ID else f"command frame of {owner}"
+            self._record([HalEvent(cycle, owner, cid, "foreign_frame", f"{what} that this host did not send")])
 
     def _record(self, events: Iterable[HalEvent]) -> None:
         trigger = None
@@ -489,6 +524,8 @@ class HardwareInterface:
             self._bus_failure(f"sending 0x{msg.arbitration_id:03X} failed: {exc}")
             return False
         self.frames_sent += 1
+        if self._echo:
+            self._sent[msg.arbitration_id] = bytes(msg.data)
         if self._listeners:
             msg.is_rx = False
             self._notify(msg)

@@ -40,6 +40,9 @@ class MotorDriverConfig(DeviceConfig):
         Emulator raises the CommandTimeout fault after this many SYNCs without a command.
     sigma_effort : float
         Emulator noise of the measured effort.
+    heartbeat_timeout_cycles : int or None
+        Host cycles without a heartbeat before ``heartbeat_timeout`` (None: 3 heartbeat
+        periods at the system's rate, set by :class:`~hal.devices.HardwareInterface`).
     """
 
     role: str = "joint"
@@ -50,6 +53,7 @@ class MotorDriverConfig(DeviceConfig):
     time_constant: float = 0.001
     command_timeout_cycles: int | None = None
     sigma_effort: float = 0.0
+    heartbeat_timeout_cycles: int | None = None
 
     @property
     def safe_effort(self) -> float:
@@ -70,6 +74,9 @@ MOTOR_DRIVER_SCHEMA = {
     "velocity_limit": Field(float, None, gt=0.0, doc="allowed measured speed magnitude, rad/s"),
     "effort_margin": Field(float, None, ge=0.0, doc="tolerance on the measured effort beyond effort_limits"),
     "heartbeat_hz": Field(float, 10.0, ge=0.0, doc="heartbeat rate, Hz; 0: none"),
+    "heartbeat_timeout_cycles": Field(int, None, ge=1,
+                                      doc="host cycles without a heartbeat before heartbeat_timeout; default "
+                                          "3 heartbeat periods"),
     "time_constant": Field(float, 0.001, ge=0.0, doc="emulator torque/tension loop time constant, s"),
     "command_timeout_cycles": Field(int, None, ge=1,
                                     doc="emulator CommandTimeout fault after this many SYNCs"),
@@ -97,7 +104,7 @@ def finish_motor_driver(values: dict[str, Any], layout: DeviceLayout, key: str,
     e_res = feedback.signals[feedback.index("Effort")].resolution
     out = dict(values)
     out.setdefault("effort_margin", 0.05 * max(abs(lo), abs(hi)) + 2 * e_res)
-    for name in ("position_limits", "velocity_limit", "command_timeout_cycles"):
+    for name in ("position_limits", "velocity_limit", "command_timeout_cycles", "heartbeat_timeout_cycles"):
         out.setdefault(name, None)
     return out
 
@@ -195,6 +202,7 @@ class MotorDriver(Device):
 
     def __init__(self, config: MotorDriverConfig | Mapping[str, Any], fd: bool = False) -> None:
         super().__init__(self.own_config(config, fd))
+        config = self.config  # a mapping was parsed by own_config
         self.role = config.role
         self.mode = Mode.CYCLIC_SYNC_TORQUE if config.role == "joint" else Mode.CYCLIC_SYNC_TENSION
         cmd = self.layout["command"]
@@ -210,6 +218,12 @@ class MotorDriver(Device):
         self.command = config.safe_effort
         self._fault_reset_pending = False
         self._grace_until = 0
+        #: Host cycles without a heartbeat before ``heartbeat_timeout`` (None: not checked).
+        self.heartbeat_timeout_cycles: int | None = config.heartbeat_timeout_cycles
+        self._cmd_resolution = 2 * fb.signals[fb.index("Effort")].resolution
+        self._cmd_changes = 0
+        self._changes_mark = 0
+        self._last_sent = None
         self._reset_state()
 
     # --------------------------------------------------------------- commands
@@ -245,6 +259,9 @@ class MotorDriver(Device):
         """
         if enable:
             effort = self.check_command(effort)
+            if self._last_sent is None or abs(effort - self._last_sent) > self._cmd_resolution:
+                self._cmd_changes += 1
+                self._last_sent = effort
         mode = int(self.mode) if enable else int(Mode.NO_MODE)
         reset = 1 if self._fault_reset_pending else 0
         self._fault_reset_pending = False
@@ -262,6 +279,14 @@ class MotorDriver(Device):
     def reset(self, cycle: int = 0) -> None:
         super().reset(cycle)
         self._grace_until = cycle + self.config.timeout_cycles
+        self._last_heartbeat = cycle
+
+    def _frozen_suspicious(self) -> bool:
+        # a drive at rest under a constant command may repeat its feedback, and a drive answers a new
+        # command a cycle or two late: only identical samples while the command changed (by more than
+        # 2 LSB of the effort) in at least half of stuck_cycles cycles mean a frozen encoder or frame
+        needed = max(2, (self.config.stuck_cycles or 0) // 2)
+        return self._cmd_changes - self._changes_mark >= needed
 
     def _reset_state(self) -> None:
         self._position = 0.0
@@ -274,11 +299,14 @@ class MotorDriver(Device):
         self._counter: int | None = None
         self._sample_cycle = -1
         self._cycle = -1
+        self._last_heartbeat = 0
 
     def _on_frame(self, role: str, values: tuple, cycle: int, can_id: int) -> None:
         if role == "feedback":
             ip, iv, ie, ic, ien, ilim, iw, ifa = self._fb_index
             pos, vel, eff = values[ip], values[iv], values[ie]
+            if (pos, vel, eff) != (self._position, self._velocity, self._effort):
+                self._changes_mark = self._cmd_changes
             self._position, self._velocity, self._effort = pos, vel, eff
             fault = bool(values[ifa])
             self._flags = (bool(values[ien]), bool(values[ilim]), bool(values[iw]), fault)
@@ -315,6 +343,9 @@ class MotorDriver(Device):
         elif role == "heartbeat":
             state = values[0]
             self._nmt = state
+            self._last_heartbeat = cycle
+            if "heartbeat" in self._active_conditions:
+                self._condition(cycle, "heartbeat", False, "heartbeat_timeout", "", can_id)
             bad = state != NMTState.OPERATIONAL and cycle >= self._grace_until
             label = NMTState(state).name if state in NMTState._value2member_map_ else str(state)
             self._condition(cycle, "nmt", bad, "nmt_state",
@@ -322,6 +353,12 @@ class MotorDriver(Device):
 
     def _check_cycle(self, cycle: int) -> None:
         self._cycle = cycle
+        limit = self.heartbeat_timeout_cycles
+        if limit is not None and cycle - self._last_heartbeat >= limit and "heartbeat" not in self._active_conditions:
+            hb = self.layout.frames.get("heartbeat")
+            self._condition(cycle, "heartbeat", True, "heartbeat_timeout",
+                            f"no heartbeat for {cycle - self._last_heartbeat} cycles (limit {limit})",
+                            hb.can_id(self.node_id) if hb is not None else None)
 
     @property
     def state(self) -> MotorState:

@@ -85,6 +85,10 @@ class MotorDriverEmulator(Emulator):
         self._last_command_cycle = 0
         self.commands_received = 0
         self.command_counter_gaps = 0
+        #: Cycles refused because a second command arrived between two SYNCs (a forged or doubled command).
+        self.conflict_cycles = 0
+        self._cmd_cycle = -1
+        self._refused_cycle = -1
         self._last_cmd_counter: int | None = None
         fb = self.layout["feedback"]
         self._feedback = fb
@@ -113,6 +117,15 @@ class MotorDriverEmulator(Emulator):
     def _on_command(self, fdef: FrameDef, msg: can.Message) -> None:
         setpoint, mode, enable, fault_reset, counter = fdef.codec.decode(msg.data, msg.arbitration_id)
         self.commands_received += 1
+        if self._cmd_cycle == self.cycle and self.cycle > 0:
+            # a second command after one SYNC: one of them is not the host's; refuse the cycle
+            if self._refused_cycle != self.cycle:
+                self._refused_cycle = self.cycle
+                self.conflict_cycles += 1
+            self.target_effort = self.config.safe_effort
+            self.warning = True
+            return
+        self._cmd_cycle = self.cycle
         if self._last_cmd_counter is not None and (counter - self._last_cmd_counter) % 256 != 1:
             self.command_counter_gaps += 1
         self._last_cmd_counter = counter
