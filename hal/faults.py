@@ -357,13 +357,47 @@ class FaultInjector:
             self._devices[name] = DeviceFaults(name, [s for s in self.specs if s.device == name], rng)
         return self._devices[name]
 
-    def check_devices(self, names: Iterable[str]) -> None:
-        """Raise :class:`HalConfigError` if a fault names a device not in ``names``."""
+    def check_devices(self, names: Iterable[str], layouts: Mapping[str, Any] | None = None,
+                      n_cycles: int | None = None) -> None:
+        """Raise :class:`HalConfigError` if a fault does not fit the bus it is injected into.
+
+        Parameters
+        ----------
+        names : iterable of str
+            The configured devices: a fault must name one of them.
+        layouts : mapping, optional
+            Device name -> :class:`~hal.protocol.DeviceLayout`: ``frames`` must be roles or
+            DBC message names of the device, and ``n_bits`` at most the bits of its frames.
+        n_cycles : int, optional
+            Cycles of the run: ``start_cycle`` and a delay's ``cycles`` must fall within it.
+        """
         known = set(names)
         for i, spec in enumerate(self.specs):
             if spec.device not in known:
                 raise HalConfigError(f"fault for unknown device '{spec.device}'", key=f"faults[{i}].device",
                                      allowed=", ".join(sorted(known)))
+            layout = (layouts or {}).get(spec.device)
+            if layout is not None:
+                frames = {role: fdef for role, fdef in layout.frames.items()}
+                names_ = {fdef.codec.name: fdef for fdef in frames.values()}
+                for f in spec.frames or ():
+                    if f not in frames and f not in names_:
+                        raise HalConfigError(f"device '{spec.device}' has no frame {f!r}", key=f"faults[{i}].frames",
+                                             device=spec.device, allowed=", ".join(sorted(frames) + sorted(names_)))
+                hit = [frames.get(f) or names_[f] for f in spec.frames] if spec.frames else list(frames.values())
+                bits = 8 * max(fdef.codec.length for fdef in hit)
+                if spec.kind == "corrupt" and spec.n_bits > bits:
+                    raise HalConfigError(f"{spec.n_bits} bit flips in frames of {bits} bits",
+                                         key=f"faults[{i}].n_bits", device=spec.device, allowed=f"1..{bits}")
+            if n_cycles is not None:
+                if spec.start_cycle >= n_cycles:
+                    raise HalConfigError(f"start_cycle {spec.start_cycle} is after the run's {n_cycles} cycles",
+                                         key=f"faults[{i}].start_cycle", device=spec.device,
+                                         allowed=f"0..{n_cycles - 1}")
+                if spec.kind == "delay" and spec.cycles >= n_cycles:
+                    raise HalConfigError(f"a delay of {spec.cycles} cycles exceeds the run's {n_cycles} cycles",
+                                         key=f"faults[{i}].cycles", device=spec.device,
+                                         allowed=f"1..{n_cycles - 1}")
 
     @property
     def counts(self) -> dict[str, dict[str, int]]:

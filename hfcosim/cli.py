@@ -73,8 +73,9 @@ def _cmd_fmus(args):
 def _cmd_sweep(args):
     from .experiments.sweep import run_sweep
 
+    tls = {"ca_file": args.tls_ca_file, "cert": args.tls_cert, "key": args.tls_key}
     summary = run_sweep(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet)
+                        progress=not args.quiet, tls={k: v for k, v in tls.items() if v})
     print(f"sweep folder: {summary['outdir']}")
     print(f"points: {summary['points']}  run: {summary['run']}  resumed: {summary['skipped']}  "
           f"failed: {summary['failed']}  wall time: {summary['wall_time_s']:.1f} s")
@@ -170,8 +171,12 @@ def _parser():
                        help="sweep folder (default: runs/sweeps/<name>/)")
     sweep.add_argument("--workers", type=int, metavar="N",
                        help="workers of the local Dask cluster (default: number of CPUs)")
-    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="use an existing Dask scheduler instead of a local cluster")
+    sweep.add_argument("--scheduler", metavar="tls://HOST:PORT",
+                       help="use an existing Dask scheduler instead of a local cluster (tls:// with the "
+                            "--tls-* files; tcp:// is unencrypted and unauthenticated)")
+    sweep.add_argument("--tls-ca-file", metavar="PEM", help="CA of the scheduler's and workers' certificates")
+    sweep.add_argument("--tls-cert", metavar="PEM", help="this client's certificate")
+    sweep.add_argument("--tls-key", metavar="PEM", help="this client's private key")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)
 

@@ -113,3 +113,20 @@ def test_huge_sweep_is_refused_before_planning(tree):
     M.write(raw, out)
     result, msg = M.outcome(out, "sweep")
     assert result == "clean-error" and "sweep.samples" in msg, msg
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("frames", ["nonexistent"], "has no frame"),
+    ("n_bits", 1000, "1000 bit flips in frames of 64 bits"),
+    ("cycles", 10**9, "exceeds the run"),
+    ("start_cycle", 10**9, "after the run"),
+])
+def test_fault_injection_is_checked_against_the_bus(tree, key, value, expected):
+    f = tree / "hil" / "pric_case4_faults.toml"
+    raw = read_toml(f)
+    kind = "delay" if key == "cycles" else "corrupt"
+    next(x for x in raw["faults"]["inject"] if x["kind"] == kind)[key] = value
+    out = f.with_name(f"fault_{key}.toml")
+    M.write(raw, out)
+    result, msg = M.outcome(out, "hil")
+    assert result == "clean-error" and expected in msg and f".{key}" in msg, msg

@@ -16,6 +16,7 @@ stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the k
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,6 +183,9 @@ def _run_in(config, outdir, progress, plots):
                     "error": f"metrics of scenario kind {config['scenario']['kind']!r} failed: "
                              f"{exc or type(exc).__name__}"})
                 raise
+        # a metric that is not a finite number is named, never written silently
+        metrics["undefined_metrics"] = sorted(k for k, v in metrics.items()
+                                              if isinstance(v, float) and not math.isfinite(v))
         write_metrics(outdir / "metrics.json", metrics)
         written = kind.plots(config, system, result, outdir) if plots and len(result.time) else []
     return RunOutcome(outdir, metrics, result.status, result.error, written)

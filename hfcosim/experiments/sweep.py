@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -43,7 +44,7 @@ from ..config import Field, check_name, read_toml, set_key, validate_table
 from ..cosim.builder import resolve_config
 from ..errors import ConfigError, HfcosimError
 
-__all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint"]
+__all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint", "connect_scheduler", "MAX_POINTS"]
 
 #: Most points of one sweep: each point is a run folder; 10^5 folders is already a large file system load.
 MAX_POINTS = 100_000
@@ -259,8 +260,52 @@ class _Bar:
         self.stream.flush()
 
 
+def connect_scheduler(address: str, tls: Mapping[str, str] | None = None, timeout: float = 5.0,
+                      warn: Any = None) -> Any:
+    """A Dask ``Client`` of the scheduler at ``address`` (``tcp://HOST:PORT`` or ``tls://HOST:PORT``).
+
+    ``tls`` holds ``ca_file``, ``cert`` and ``key`` (PEM files) for Dask's TLS security; a
+    ``tls://`` address needs them.  A plain ``tcp://`` address is said once on ``warn``
+    (default stderr): Dask sends pickled code over it, unencrypted and unauthenticated.
+
+    Raises
+    ------
+    ConfigError
+        A malformed address, missing certificates, or a scheduler that cannot be reached.
+    """
+    from dask.distributed import Client
+    from distributed.security import Security
+
+    if not isinstance(address, str) or "://" not in address or address.split("://", 1)[0] not in ("tcp", "tls"):
+        raise ConfigError(f"{address!r} is not a scheduler address; allowed: tcp://HOST:PORT or tls://HOST:PORT",
+                          key="--scheduler")
+    tls = dict(tls or {})
+    security = None
+    if address.startswith("tls://"):
+        missing = [k for k in ("ca_file", "cert", "key") if not tls.get(k)]
+        if missing:
+            raise ConfigError(f"a tls:// scheduler needs --tls-{missing[0].replace('_', '-')}; allowed: PEM files "
+                              f"for the CA, the client certificate and its key", key="--scheduler")
+        for k in ("ca_file", "cert", "key"):
+            if not Path(tls[k]).is_file():
+                raise ConfigError(f"{tls[k]} not found", key=f"--tls-{k.replace('_', '-')}")
+        security = Security(tls_ca_file=tls["ca_file"], tls_client_cert=tls["cert"], tls_client_key=tls["key"],
+                            require_encryption=True)
+    else:
+        print(f"hfcosim: scheduler {address} is plain TCP: unencrypted and unauthenticated, and Dask sends "
+              f"pickled code over it; use tls:// with --tls-ca-file/--tls-cert/--tls-key on a shared network",
+              file=warn or sys.stderr)
+    try:
+        return Client(address, timeout=timeout, security=security)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
+                          f"({type(exc).__name__}); allowed: the address of a running scheduler",
+                          key="--scheduler") from None
+
+
 def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True) -> dict[str, Any]:
+              scheduler: str | None = None, progress: bool = True,
+              tls: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Run a sweep file on Dask and gather its table.
 
     Parameters
@@ -281,6 +326,10 @@ def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int |
         ``failed``, ``wall_time_s``, ``workers``.
     """
     from dask.distributed import Client, LocalCluster, as_completed
+
+    if scheduler:  # a bad address fails before any work
+        client = connect_scheduler(scheduler, tls)
+        client.close()
 
     sweep, base_raw, base = load_sweep(path)
     outdir = Path(outdir) if outdir is not None else Path("runs") / "sweeps" / sweep["name"]
@@ -322,7 +371,7 @@ def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int |
     start = time.perf_counter()
     if todo:
         if scheduler:
-            client, cluster = Client(scheduler), None
+            client, cluster = connect_scheduler(scheduler, tls, warn=io.StringIO()), None
         else:
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)

@@ -293,7 +293,11 @@ class AugmentedEnergyMonitor(Monitor):
             "passivity_margin_J": margin,
             "passivity_tolerance_J": tol,
             "passive": bool(margin <= tol),
-            "augmented_energy_drift_rel": self.max_dev / self.K0 if self.K0 > 0 else math.inf,
+            # relative to K_bar(0): undefined when the system starts with no augmented energy (None in
+            # metrics.json, and augmented_energy_drift_rel_undefined says so); the absolute drift is kept
+            "augmented_energy_drift_rel": self.max_dev / self.K0 if self.K0 > 0 else None,
+            "augmented_energy_drift_rel_undefined": not self.K0 > 0,
+            "augmented_energy_drift_J": self.max_dev,
             "balance_error_J": self.max_balance,
             "storage_kind": "augmented kinetic energy (4.1.12)",
         }

@@ -44,6 +44,8 @@ def predicted_force(n, c, ke, Kd, centre):
     depth = n[0] * centre[0] + n[1] * centre[1] - c
     if depth <= 0:
         return 0.0
+    if not ke > 0.0:  # a wall of zero stiffness pushes back with no force (the series spring is cut)
+        return 0.0
     return depth / (1.0 / ke + n[0] ** 2 / Kd[0] + n[1] ** 2 / Kd[1])
 
 

@@ -309,14 +309,18 @@ def _fault_key(hal_key: str) -> str:
     return "faults." + ("inject" + hal_key[len("faults"):] if hal_key.startswith("faults[") else hal_key)
 
 
-def _parse_faults(raw: dict[str, Any], file: str | None, system: SystemConfig) -> dict[str, Any] | None:
+def _parse_faults(raw: dict[str, Any], file: str | None, system: SystemConfig,
+                  scenario: dict[str, Any] | None = None) -> dict[str, Any] | None:
     table = raw.get("faults")
     if table is None:
         return None
     table = validate_table(table, FAULTS_SCHEMA, "faults", file)
     spec = {"seed": table["seed"], "faults": table["inject"]}
     with hal_errors(file, "faults", key_map=_fault_key):
-        FaultInjector(spec).check_devices(d.name for d in system.devices)
+        sc = (scenario or {}).get("scenario")
+        cycles = None if sc is None else int(math.ceil((sc["stop_time"] - sc["start_time"]) * system.rate_hz)) + 1
+        FaultInjector(spec).check_devices([d.name for d in system.devices], {d.name: d.layout for d in system.devices},
+                                          cycles)
     return spec if table["enabled"] and table["inject"] else None
 
 
@@ -355,7 +359,7 @@ def parse_hil_config(raw: dict[str, Any], file: str | None = None, base_dir: str
     devices = _parse_devices(raw, file, system)
     reads, writes = _parse_controller(raw, file, system, scenario)
     _check_commanded(devices, writes, file)
-    faults = _parse_faults(raw, file, system)
+    faults = _parse_faults(raw, file, system, scenario)
     _check_run_names(run, scenario, file)
     cfg = HILConfig(file=file, scenario_file=str(scenario_file), scenario=scenario, run=run, hal=hal_table,
                     system=system, devices=devices, reads=reads, writes=writes, faults=faults, raw=raw)
