@@ -51,7 +51,7 @@ DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "
 
 interfaces.register()
 
-_HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages"}
+_HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages", "secoc"}
 
 #: Bus keys hal checks (``interface`` and ``channel`` by name; other keys go to the interface).
 BUS_SCHEMA = {
@@ -142,6 +142,16 @@ def open_bus(config: Mapping[str, Any] | None = None, **overrides: Any) -> can.B
         The interface exists but the bus could not be opened.
     """
     opts = bus_options(config, **overrides)
+    secoc = {**(config or {}), **overrides}.get("secoc")
+    if secoc is not None:  # authenticated CAN FD frames (hal.secoc)
+        from .secoc import AuthenticatedBus, authenticator_from_config  # noqa: PLC0415
+
+        if not opts["fd"]:
+            raise HalConfigError("secoc authenticates CAN FD frames; this bus is classical CAN", key="bus.secoc",
+                                 allowed="fd = true with [bus.secoc]")
+        auth = authenticator_from_config(secoc)
+        plain = {k: v for k, v in {**(config or {}), **overrides}.items() if k != "secoc"}
+        return AuthenticatedBus(open_bus(plain), auth)
     interface, channel, fd = opts["interface"], opts["channel"], opts["fd"]
     kwargs: dict[str, Any] = dict(opts["extras"])
     kwargs["receive_own_messages"] = opts["receive_own_messages"]

@@ -38,11 +38,11 @@ def _run(cfg, n, faults=(), commands=_varying, stranger=None):
     try:
         for k in range(n):
             hw.sync()
-            if stranger is not None:
-                stranger(k)
             emus.poll()
             hw.read()
             hw.write(commands(k))
+            if stranger is not None:  # a second command after the host's, before the drive steps
+                stranger(k)
             emus.poll()
             emus.advance((k + 1) * H)
             applied.append(emus["joint"].applied_effort)
@@ -102,9 +102,9 @@ def test_forged_commands_are_never_applied_and_are_detected(fd):
     n_applied = sum(1 for k in range(START, START + 200) if applied[k] > 4.5)
     assert len(sent) == 200 and n_applied == 0, max(applied)
     assert emus["joint"].conflict_cycles == 200  # the drive refused every doubled cycle
-    assert hw.foreign_frames == 200
+    assert hw.foreign_frames == 199  # the frame of the last cycle comes after the last read
     foreign = [e for e in hw.events if e.kind == "foreign_frame"]
-    assert foreign[0].cycle == START and foreign[0].device == "joint"
+    assert foreign[0].cycle == START + 1 and foreign[0].device == "joint"  # read in the next cycle
     assert hw.safe_state and hw.safe_state_reason.kind == "foreign_frame"
     assert max(abs(a) for a in applied[START:]) < 4.5
 
@@ -124,5 +124,5 @@ def test_foreign_nmt_and_sync_are_detected():
     finally:
         bus.shutdown()
     kinds = [(e.kind, e.cycle) for e in hw.events if e.kind.startswith("foreign")]
-    assert kinds[:2] == [("foreign_nmt", START), ("foreign_frame", START + 10)], kinds
+    assert kinds[:2] == [("foreign_nmt", START + 1), ("foreign_frame", START + 11)], kinds
     assert hw.safe_state_reason.kind == "foreign_nmt"

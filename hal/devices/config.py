@@ -35,6 +35,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from ..canfd import fd_length
 from ..busload import BusLoadReport, FrameSpec, compute_bus_load
 from ..errors import HalConfigError
 from ..protocol import MAX_NODE_ID, MIN_NODE_ID, NMT_ID, SYNC_ID, DeviceLayout
@@ -361,6 +362,8 @@ def system_frames(config: Mapping[str, Any] | SystemConfig) -> list[FrameSpec]:
     """
     system = parse_system_config(config)
     frames: list[FrameSpec] = []
+    secoc = system.bus.get("secoc") if isinstance(system.bus.get("secoc"), Mapping) else None
+    added = 0 if secoc is None else 1 + int(secoc.get("freshness_bytes", 2)) + int(secoc.get("mac_bytes", 4))
     if system.sync_producer:
         frames.append(FrameSpec("SYNC", SYNC_ID, 0, system.rate_hz))
     for dev in system.devices:
@@ -375,8 +378,11 @@ def system_frames(config: Mapping[str, Any] | SystemConfig) -> list[FrameSpec]:
                 rate = system.rate_hz
             else:
                 rate = dev.frame_rate_hz(system.rate_hz)
+            length = fdef.codec.length
+            if added and fdef.codec.is_fd:  # the MAC, freshness and length bytes, padded to a CAN FD length
+                length = fd_length(length + added)
             frames.append(FrameSpec(f"{dev.name}.{fdef.codec.name}", fdef.can_id(dev.node_id),
-                                    fdef.codec.length, rate, fd=fdef.codec.is_fd))
+                                    length, rate, fd=fdef.codec.is_fd))
     return frames
 
 

@@ -117,8 +117,13 @@ class MotorDriverEmulator(Emulator):
     def _on_command(self, fdef: FrameDef, msg: can.Message) -> None:
         setpoint, mode, enable, fault_reset, counter = fdef.codec.decode(msg.data, msg.arbitration_id)
         self.commands_received += 1
+        safe_request = not enable or mode == Mode.NO_MODE or setpoint == self.config.safe_effort
         if self._cmd_cycle == self.cycle and self.cycle > 0:
-            # a second command after one SYNC: one of them is not the host's; refuse the cycle
+            # a second command after one SYNC: one of them may not be the host's; refuse the cycle (hold the
+            # safe effort), unless it asks for the safe state, as a host entering its safe state does
+            if safe_request and self._refused_cycle != self.cycle:
+                self.target_effort = self.config.safe_effort
+                return
             if self._refused_cycle != self.cycle:
                 self._refused_cycle = self.cycle
                 self.conflict_cycles += 1
