@@ -130,3 +130,45 @@ def test_fault_injection_is_checked_against_the_bus(tree, key, value, expected):
     M.write(raw, out)
     result, msg = M.outcome(out, "hil")
     assert result == "clean-error" and expected in msg and f".{key}" in msg, msg
+
+
+def test_accepted_variants_run_without_silent_non_finite_values(tree, tmp_path):
+    """Accepted mutations of the impedance scenario, run for 0.2 s: exit 0 means no NaN or inf written."""
+    import json
+
+    from hfcosim.cosim.builder import load_config
+    from hfcosim.errors import HfcosimError
+    from hfcosim.experiments.run import run_scenario
+
+    f = tree / "impedance_wall.toml"
+    rng = random.Random(7)
+    ran = 0
+    for i in range(200):
+        raw = read_toml(f)
+        desc, doc = M.mutate(raw, rng)
+        if isinstance(doc, str) or "scenario" not in doc or not isinstance(doc["scenario"], dict):
+            continue
+        doc["scenario"]["stop_time"] = 0.2
+        out = f.with_name(f"run{i}.toml")
+        M.write(doc, out)
+        try:
+            config = load_config(out)
+        except Exception:  # noqa: BLE001 - refused variants are the other test's business
+            continue
+        finally:
+            out.unlink()
+        try:
+            outcome = run_scenario(config, tmp_path / f"r{i}", plots=False)
+        except HfcosimError:  # refused when built: a clean error, counted by the other test
+            continue
+        metrics = json.loads((tmp_path / f"r{i}" / "metrics.json").read_text())
+        if outcome.status == "complete":
+            text = (tmp_path / f"r{i}" / "results.csv").read_text().lower()
+            assert "nan" not in text and "inf" not in text, desc
+            bad = [k for k, v in metrics.items()
+                   if v in ("nan", "inf", "-inf") and k not in metrics["undefined_metrics"]]
+            assert not bad, (desc, bad)
+        ran += 1
+        if ran == 5:
+            break
+    assert ran == 5
