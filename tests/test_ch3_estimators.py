@@ -80,6 +80,7 @@ def test_a_wrong_kinematic_model_is_not_exact(fmu_file):
 
 
 class Player(Component):
+    undefined_outputs = "*"  # plays NaN and inf on purpose
     stateful = False
 
     def __init__(self, name, ports, rows):

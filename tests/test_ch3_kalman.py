@@ -132,6 +132,7 @@ def test_design_rejects_bad_settings():
 
 
 class Player(Component):
+    undefined_outputs = "*"  # plays NaN and inf on purpose
     """Plays rows of (fx..mz, valid, seq)."""
 
     stateful = False

@@ -71,6 +71,7 @@ def test_rounding_clipping_saturation_and_errors():
 
 
 class Source(Component):
+    undefined_outputs = "*"  # plays NaN and inf on purpose
     """Plays a list of wrenches, one per step."""
 
     stateful = False

@@ -386,6 +386,7 @@ class System:
         except Exception as exc:  # any component error keeps the data recorded so far
             status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
                                        f"{exc}")
+        self.undefined_samples = {}
         j, status, error = self._finite_rows(rec, times, j, status, error)
         wall = time.perf_counter() - wall0
         metrics = {}
@@ -395,13 +396,28 @@ class System:
                     metrics[f"{c.name}.{key}" if key in metrics else key] = value
             except Exception as exc:  # a metric must never lose the recorded data
                 metrics[f"{c.name}.metrics_error"] = str(exc)
+        if self.undefined_samples:
+            metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
 
     def _finite_rows(self, rec, times, j, status, error):
         """Keep only the recorded rows before the first non-finite value (named in the error)."""
-        ok = np.isfinite(rec[:j]).all(axis=1)
+        finite = np.isfinite(rec[:j])
+        if finite.all():
+            return j, status, error
+        # a component may document outputs as undefined at times (undefined_outputs: port names, or "*"):
+        # their non-finite samples are counted in the metrics, not a failure
+        allowed = np.zeros(len(self.record_names), dtype=bool)
+        for i, name in enumerate(self.record_names):
+            comp, port = name.split(".", 1)
+            marks = getattr(self._by_name[comp], "undefined_outputs", ())
+            allowed[i] = marks == "*" or port in marks
+        if allowed.any():
+            counts = (~finite[:, allowed]).sum(axis=0)
+            self.undefined_samples = {n: int(c) for n, c in zip(np.array(self.record_names)[allowed], counts) if c}
+        ok = (finite | allowed).all(axis=1)
         if ok.all():
             return j, status, error
         first = int(np.argmin(ok))

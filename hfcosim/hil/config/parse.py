@@ -90,6 +90,7 @@ def _parse_scenario(raw: dict[str, Any], file: str | None, base_dir: Path) -> tu
 def _parse_run(raw: dict[str, Any], file: str | None, scenario: dict[str, Any],
                stop_time: float | None) -> dict[str, Any]:
     run = validate_table(raw.get("hil", {}), HIL_SCHEMA, "hil", file)
+    file_stop = run["stop_time"] if run.get("stop_time") is not None else scenario["scenario"]["stop_time"]
     if stop_time is not None:
         if isinstance(stop_time, bool) or not isinstance(stop_time, (int, float)) or not math.isfinite(stop_time):
             raise HILConfigError(f"--stop-time {stop_time!r} is not a finite number of seconds", file=file,
@@ -108,6 +109,7 @@ def _parse_run(raw: dict[str, Any], file: str | None, scenario: dict[str, Any],
                                  f"({sc['step']} s) after the start time {sc['start_time']} s",
                                  file=file, key="hil.stop_time")
         sc["stop_time"] = run["stop_time"]
+    sc["_file_stop_time"] = file_stop
     log = Path(run["log"])
     if log.suffix.lower() not in (".asc", ".blf") or log.name != run["log"]:
         raise HILConfigError(f"log {run['log']!r} must be a file name ending in .asc or .blf",
@@ -318,7 +320,9 @@ def _parse_faults(raw: dict[str, Any], file: str | None, system: SystemConfig,
     spec = {"seed": table["seed"], "faults": table["inject"]}
     with hal_errors(file, "faults", key_map=_fault_key):
         sc = (scenario or {}).get("scenario")
-        cycles = None if sc is None else int(math.ceil((sc["stop_time"] - sc["start_time"]) * system.rate_hz)) + 1
+        # the run as the files define it (a shorter --stop-time may end a run before its later faults)
+        stop = None if sc is None else max(sc["stop_time"], sc.get("_file_stop_time", sc["stop_time"]))
+        cycles = None if sc is None else int(math.ceil((stop - sc["start_time"]) * system.rate_hz)) + 1
         FaultInjector(spec).check_devices([d.name for d in system.devices], {d.name: d.layout for d in system.devices},
                                           cycles)
     return spec if table["enabled"] and table["inject"] else None
