@@ -39,10 +39,15 @@ import numpy as np
 from ..errors import ConfigError, HfcosimError, SimulationError, WiringError
 from .component import Component
 
-__all__ = ["Connection", "System", "RunResult", "parse_connection", "ALGORITHMS"]
+__all__ = ["Connection", "System", "RunResult", "parse_connection", "ALGORITHMS", "MAX_STEPS",
+           "MAX_RECORDED_VALUES"]
 
 #: Master algorithms: ``gauss_seidel`` (default) and ``jacobi``.
 ALGORITHMS = ("gauss_seidel", "jacobi")
+#: Most communication steps of one run: 10^9 steps take hours at the master's few us per step.
+MAX_STEPS: int = 10**9
+#: Most recorded values (rows x signals) of one run: 2.5 * 10^8 float64 values are 2 GB in memory.
+MAX_RECORDED_VALUES: int = 250_000_000
 
 
 @dataclass(frozen=True)
@@ -94,8 +99,8 @@ def parse_connection(item: str | dict[str, Any], where: str = "connections") -> 
         if delay not in (0, 1) or isinstance(delay, bool):
             raise ConfigError(f"delay must be 0 or 1 (steps), got {delay!r}", key=f"{where}.delay")
         initial = item.get("initial", 0.0)
-        if isinstance(initial, bool) or not isinstance(initial, (int, float)):
-            raise ConfigError(f"initial must be a number, got {initial!r}", key=f"{where}.initial")
+        if isinstance(initial, bool) or not isinstance(initial, (int, float)) or not math.isfinite(initial):
+            raise ConfigError(f"initial must be a finite number, got {initial!r}", key=f"{where}.initial")
         return Connection(_split_port(item["from"], where), _split_port(item["to"], where),
                           int(delay), float(initial))
     raise ConfigError(f"a connection is a string 'a.x -> b.y' or a table, got {item!r}", key=where)
@@ -194,9 +199,13 @@ class System:
         self.connections = list(connections)
         self.start_time = float(start_time)
         self.step = float(step)
-        if not self.step > 0:
-            raise ConfigError(f"step must be > 0, got {step}")
-        self.n_steps = int(round((float(stop_time) - self.start_time) / self.step))
+        if not self.step > 0 or not math.isfinite(self.step):
+            raise ConfigError(f"step must be a finite number > 0, got {step}")
+        steps = (float(stop_time) - self.start_time) / self.step
+        if not steps <= MAX_STEPS:
+            raise ConfigError(f"(stop_time - start_time) / step = {steps:g} steps; allowed: at most "
+                              f"{MAX_STEPS:g} steps (a longer step or a shorter run)")
+        self.n_steps = int(round(steps))
         if self.n_steps < 1:
             raise ConfigError(f"stop_time {stop_time} must be at least one step after "
                               f"start_time {start_time}")
@@ -215,6 +224,11 @@ class System:
         self._layout()
         self._check_and_order()
         self._record_plan(record)
+        values = (self.n_steps // self.record_every + 1) * max(len(self._record_idx), 1)
+        if values > MAX_RECORDED_VALUES:
+            raise ConfigError(f"the run would record {values:g} values; allowed: at most "
+                              f"{MAX_RECORDED_VALUES:g} (a longer output_interval, fewer signals in record "
+                              f"or a shorter run)")
 
     def __getitem__(self, name: str) -> Component:
         return self._by_name[name]
@@ -411,12 +425,17 @@ class System:
                             progress(k / n, t + h)
                             next_report = now + progress_every
             self._check_finite(t)
-        except KeyboardInterrupt:
-            status = "interrupted"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP as hfcosim.cosim.interrupts.Terminated
+            status, error = "interrupted", str(exc)
         except HfcosimError as exc:
             status, error = "failed", str(exc)
         except (ArithmeticError, np.linalg.LinAlgError) as exc:
-            status, error = "failed", f"numerical failure at t = {t0 + k * h:g} s: {exc}"
+            status, error = "failed", f"numerical failure{_culprit(exc)} at t = {t0 + k * h:g} s: {exc}"
+        except Exception as exc:  # any component error keeps the data recorded so far
+            status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
+                                       f"{exc}")
+        self.undefined_samples = {}
+        j, status, error = self._finite_rows(rec, times, j, status, error)
         wall = time.perf_counter() - wall0
         metrics = {}
         for c in self.components:
@@ -429,6 +448,8 @@ class System:
             self.write_log(log_path)
         if self.input_values:
             metrics["unconnected_inputs"] = {f"{n}.{p}": v for (n, p), v in self.input_values.items()}
+        if self.undefined_samples:
+            metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
@@ -451,6 +472,30 @@ class System:
             Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
         return bool(lines)
 
+    def _finite_rows(self, rec, times, j, status, error):
+        """Keep only the recorded rows before the first non-finite value (named in the error)."""
+        finite = np.isfinite(rec[:j])
+        if finite.all():
+            return j, status, error
+        # a component may document outputs as undefined at times (undefined_outputs: port names, or "*"):
+        # their non-finite samples are counted in the metrics, not a failure
+        allowed = np.zeros(len(self.record_names), dtype=bool)
+        for i, name in enumerate(self.record_names):
+            comp, port = name.split(".", 1)
+            marks = getattr(self._by_name[comp], "undefined_outputs", ())
+            allowed[i] = marks == "*" or port in marks
+        if allowed.any():
+            counts = (~finite[:, allowed]).sum(axis=0)
+            self.undefined_samples = {n: int(c) for n, c in zip(np.array(self.record_names)[allowed], counts) if c}
+        ok = (finite | allowed).all(axis=1)
+        if ok.all():
+            return j, status, error
+        first = int(np.argmin(ok))
+        col = int(np.argmin(np.isfinite(rec[first])))
+        what = (f"non-finite value {rec[first, col]!r} of {self.record_names[col]} at t = {times[first]:g} s; "
+                f"the rows from there on are not written")
+        return first, "failed", f"{error}; {what}" if error else what
+
     def _check_finite(self, t):
         signals = self.signals
         if not np.isfinite(signals).all():
@@ -469,6 +514,17 @@ class System:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _culprit(exc):
+    """`` in component 'NAME'`` for the innermost component method in ``exc``'s traceback."""
+    tb, name = exc.__traceback__, None
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if isinstance(owner, Component):
+            name = owner.name
+        tb = tb.tb_next
+    return f" in component {name!r}" if name else ""
 
 
 def _find_cycle(edges):

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -39,22 +40,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
-from ..config import Field, set_key, validate_table
+from ..config import Field, check_name, read_toml, set_key, validate_table
 from ..cosim.builder import resolve_config
 from ..errors import ConfigError, HfcosimError
 
-__all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint"]
+__all__ = ["load_sweep", "plan_points", "run_sweep", "SweepPoint", "connect_scheduler", "MAX_POINTS"]
+
+#: Most points of one sweep: each point is a run folder; 10^5 folders is already a large file system load.
+MAX_POINTS = 100_000
 
 SWEEP_SCHEMA = {
     "name": Field(str, doc="sweep name, used for the output folder"),
     "base": Field(str, doc="base scenario TOML, relative to the sweep file"),
     "mode": Field(str, "grid", choices=("grid", "random")),
-    "samples": Field(int, 10, ge=1, doc="number of points in random mode"),
+    "samples": Field(int, 10, ge=1, le=MAX_POINTS, doc="number of points in random mode"),
     "seed": Field(int, 0, ge=0, doc="seed of the random sampling and of per-point seeds"),
     "seed_keys": Field("strings", [], doc="config keys set to a per-point seed"),
     "metrics": Field("strings", [], doc="metrics plotted against each parameter"),
@@ -82,18 +81,19 @@ def load_sweep(path: str | Path) -> tuple[dict[str, Any], dict[str, Any], Path]:
     """Read and check a sweep file; returns (sweep table, raw base config, base path)."""
     path = Path(path)
     file = str(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("sweep file not found", file=file) from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read sweep file: {exc}", file=file) from None
+    raw = read_toml(path)
     if set(raw) != {"sweep"}:
         raise ConfigError("a sweep file has exactly one table, [sweep]", file=file,
                           key=next(iter(set(raw) - {"sweep"}), "sweep"))
     sweep = validate_table(raw["sweep"], SWEEP_SCHEMA, "sweep", file)
     if not sweep["parameters"]:
         raise ConfigError("name at least one config key to vary", file=file, key="sweep.parameters")
+    check_name(sweep["name"], file, "sweep.name")
+    if sweep["mode"] == "grid":
+        count = math.prod(len(v) if isinstance(v, list) else 1 for v in sweep["parameters"].values())
+        if count > MAX_POINTS:
+            raise ConfigError(f"the grid has {count} points; allowed: at most {MAX_POINTS}", file=file,
+                              key="sweep.parameters")
     for key, spec in sweep["parameters"].items():
         where = f"sweep.parameters.{key}"
         if sweep["mode"] == "grid":
@@ -114,13 +114,29 @@ def load_sweep(path: str | Path) -> tuple[dict[str, Any], dict[str, Any], Path]:
     base = Path(sweep["base"])
     base = base if base.is_absolute() else path.resolve().parent / base
     try:
-        base_raw = tomllib.loads(base.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"base scenario {base} not found", file=file, key="sweep.base") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"cannot read base scenario {base}: {exc}", file=file,
-                          key="sweep.base") from None
+        base_raw = read_toml(base)
+    except ConfigError as exc:
+        raise ConfigError(f"base scenario: {exc}", file=file, key="sweep.base") from None
+    for key in list(sweep["parameters"]) + sweep["seed_keys"]:
+        _check_key_path(base_raw, key, file)
     return sweep, base_raw, base
+
+
+def _check_key_path(raw, dotted, file):
+    """A swept key must name a value of the base config, not replace one of its tables."""
+    where = f"sweep.parameters.{dotted}"
+    node = raw
+    parts = dotted.split(".")
+    if not all(parts) or len(parts) > 16:
+        raise ConfigError(f"{dotted!r} is not a dotted config key", file=file, key=where)
+    for part in parts[:-1]:
+        node = node.get(part, {}) if isinstance(node, dict) else None
+        if not isinstance(node, dict):
+            raise ConfigError(f"{part!r} of {dotted!r} is a value of the base scenario, not a table; "
+                              f"allowed: keys that name a value", file=file, key=where)
+    if isinstance(node.get(parts[-1]), dict):
+        raise ConfigError(f"{dotted!r} is a table of the base scenario; allowed: keys that name a value",
+                          file=file, key=where)
 
 
 def plan_points(sweep: Mapping[str, Any]) -> list[SweepPoint]:
@@ -207,9 +223,22 @@ def _resumable(point_dir, point):
         return None
     if info.get("values") != point.values or info.get("seed") != point.seed:
         return None
-    if metrics.get("status") != "complete":
+    if metrics.get("status") != "complete" or not _results_complete(point_dir / "results.csv", metrics):
         return None
     return metrics
+
+
+def _results_complete(path, metrics):
+    """results.csv is readable, ends with a full line and has the rows metrics.json counts."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return False
+    if not data.startswith(b"time") or not data.endswith(b"\n"):
+        return False
+    rows = data.count(b"\n") - 1
+    return rows == metrics.get("recorded_rows", rows) and rows > 0
 
 
 class _Bar:
@@ -231,8 +260,52 @@ class _Bar:
         self.stream.flush()
 
 
+def connect_scheduler(address: str, tls: Mapping[str, str] | None = None, timeout: float = 5.0,
+                      warn: Any = None) -> Any:
+    """A Dask ``Client`` of the scheduler at ``address`` (``tcp://HOST:PORT`` or ``tls://HOST:PORT``).
+
+    ``tls`` holds ``ca_file``, ``cert`` and ``key`` (PEM files) for Dask's TLS security; a
+    ``tls://`` address needs them.  A plain ``tcp://`` address is said once on ``warn``
+    (default stderr): Dask sends pickled code over it, unencrypted and unauthenticated.
+
+    Raises
+    ------
+    ConfigError
+        A malformed address, missing certificates, or a scheduler that cannot be reached.
+    """
+    from dask.distributed import Client
+    from distributed.security import Security
+
+    if not isinstance(address, str) or "://" not in address or address.split("://", 1)[0] not in ("tcp", "tls"):
+        raise ConfigError(f"{address!r} is not a scheduler address; allowed: tcp://HOST:PORT or tls://HOST:PORT",
+                          key="--scheduler")
+    tls = dict(tls or {})
+    security = None
+    if address.startswith("tls://"):
+        missing = [k for k in ("ca_file", "cert", "key") if not tls.get(k)]
+        if missing:
+            raise ConfigError(f"a tls:// scheduler needs --tls-{missing[0].replace('_', '-')}; allowed: PEM files "
+                              f"for the CA, the client certificate and its key", key="--scheduler")
+        for k in ("ca_file", "cert", "key"):
+            if not Path(tls[k]).is_file():
+                raise ConfigError(f"{tls[k]} not found", key=f"--tls-{k.replace('_', '-')}")
+        security = Security(tls_ca_file=tls["ca_file"], tls_client_cert=tls["cert"], tls_client_key=tls["key"],
+                            require_encryption=True)
+    else:
+        print(f"hfcosim: scheduler {address} is plain TCP: unencrypted and unauthenticated, and Dask sends "
+              f"pickled code over it; use tls:// with --tls-ca-file/--tls-cert/--tls-key on a shared network",
+              file=warn or sys.stderr)
+    try:
+        return Client(address, timeout=timeout, security=security)
+    except (OSError, TimeoutError) as exc:
+        raise ConfigError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s "
+                          f"({type(exc).__name__}); allowed: the address of a running scheduler",
+                          key="--scheduler") from None
+
+
 def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True) -> dict[str, Any]:
+              scheduler: str | None = None, progress: bool = True,
+              tls: Mapping[str, str] | None = None) -> dict[str, Any]:
     """Run a sweep file on Dask and gather its table.
 
     Parameters
@@ -253,6 +326,10 @@ def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int |
         ``failed``, ``wall_time_s``, ``workers``.
     """
     from dask.distributed import Client, LocalCluster, as_completed
+
+    if scheduler:  # a bad address fails before any work
+        client = connect_scheduler(scheduler, tls)
+        client.close()
 
     sweep, base_raw, base = load_sweep(path)
     outdir = Path(outdir) if outdir is not None else Path("runs") / "sweeps" / sweep["name"]
@@ -294,7 +371,7 @@ def run_sweep(path: str | Path, outdir: str | Path | None = None, workers: int |
     start = time.perf_counter()
     if todo:
         if scheduler:
-            client, cluster = Client(scheduler), None
+            client, cluster = connect_scheduler(scheduler, tls, warn=io.StringIO()), None
         else:
             cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)

@@ -33,7 +33,6 @@ import math
 import shutil
 import tempfile
 import weakref
-import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
@@ -42,6 +41,7 @@ import numpy as np
 from ..errors import ConfigError, FMUError
 from ..cosim.builder import port_type_class
 from ..cosim.component import Component
+from .files import check_fmu_file, extract_fmu, kept_cwd
 
 if TYPE_CHECKING:
     from fmpy.model_description import ModelDescription
@@ -101,11 +101,7 @@ def read_model_description_once(path: str | Path) -> ModelDescription:
 
 
 def _read_model_description(path):
-    path = Path(path)
-    if not path.is_file():
-        raise FMUError(f"{path}: FMU file not found")
-    if not zipfile.is_zipfile(path):
-        raise FMUError(f"{path}: not an FMU (not a zip archive)")
+    path = check_fmu_file(path, trusted=True)  # regular .fmu file, bounded size and members
     try:
         md = read_model_description_once(path)
     except Exception as exc:  # fmpy raises bare Exception / lxml errors
@@ -403,9 +399,9 @@ class FMUComponent(Component):
     def setup(self, t0: float, h: float) -> None:
         self._unzipdir = tempfile.mkdtemp(prefix=f"hfcosim-{self.name}-")
         try:
-            with zipfile.ZipFile(self.path) as zf:
-                zf.extractall(self._unzipdir)
-            fmu, instantiate = self._instantiate()
+            extract_fmu(self.path, self._unzipdir)
+            with kept_cwd():
+                fmu, instantiate = self._instantiate()
         except Exception as exc:  # missing binary, wrong platform, bad zip member
             self.close()
             raise FMUError(f"{self.path}: cannot load the FMU binary: {exc}") from None

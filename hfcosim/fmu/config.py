@@ -7,10 +7,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
-from ..errors import ConfigError
-from ..errors import FMUError
+from ..errors import ConfigError, FMUError
 from .component import (INTERFACES, SOLVERS, FMUComponent, _read_model_description, choose_interface,
                         read_model_description_once, type_class)
+from .files import check_fmu_file
 
 if TYPE_CHECKING:
     from ..cosim.registry import BuildContext
@@ -57,6 +57,7 @@ class ConfiguredFMU(FMUComponent):
                              doc="model exchange: largest integrator step, s (default: the step)"),
         "tolerance": Field(float, None, gt=0.0, le=0.1,
                            doc="model exchange with cvode: relative tolerance (default 1e-6)"),
+        "trusted": Field(bool, False, doc="load a path FMU even from a world-writable place (its code runs)"),
     }
 
     @classmethod
@@ -78,6 +79,10 @@ class ConfiguredFMU(FMUComponent):
         else:
             source = Path(cfg["path"])
             source = source if source.is_absolute() else Path(base_dir) / source
+            try:
+                check_fmu_file(source, trusted=cfg["trusted"])
+            except FMUError as exc:
+                raise ConfigError(str(exc), file=file, key=f"{where}.path") from None
         md = _read_model_description(source) if source.suffix == ".fmu" else _read_source_md(source)
         try:
             choose_interface(md, cfg.get("interface"), source)
