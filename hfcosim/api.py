@@ -37,6 +37,7 @@ import numpy as np
 from .config import dump_toml, read_toml, set_key
 from .cosim.builder import load_config, resolve_config
 from .cosim.component import Component
+from .cosim.recorder import undefined_metrics
 from .cosim.registry import COMPONENTS
 from .errors import ConfigError, SimulationError
 
@@ -204,6 +205,7 @@ class Scenario:
                 metrics["error"] = raw.error
             if len(raw.time):
                 metrics.update(kind.metrics(config, system, raw))
+        metrics["undefined_metrics"] = undefined_metrics(metrics)   # as run_scenario names them
         return Result(list(raw.names), np.asarray(raw.time), np.asarray(raw.data), metrics)
 
 

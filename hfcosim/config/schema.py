@@ -26,7 +26,7 @@ MAX_NAME_LENGTH = 100
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*\Z")
 
 
-def check_name(name, file=None, key=None):
+def check_name(name: Any, file: str | None = None, key: str | None = None) -> str:
     """``name`` if it is a safe folder name (letters, digits, ``_ . -``, not starting with a dot,
     at most :data:`MAX_NAME_LENGTH` characters), else a ConfigError naming ``file`` and ``key``.
 

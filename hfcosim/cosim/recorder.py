@@ -10,14 +10,14 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Mapping, TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:
     from .master import RunResult
 
-__all__ = ["write_text_atomic", "write_results_csv", "write_metrics"]
+__all__ = ["write_text_atomic", "write_results_csv", "write_metrics", "undefined_metrics"]
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
@@ -57,3 +57,19 @@ def _jsonable(value):
 def write_metrics(path: str | Path, metrics: dict[str, Any]) -> None:
     """metrics.json, keys sorted; non-finite numbers are written as strings."""
     write_text_atomic(path, json.dumps(_jsonable(metrics), indent=2, sort_keys=True) + "\n")
+
+
+def undefined_metrics(metrics: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Dotted keys of the metrics that are not finite numbers (nested tables included).
+
+    metrics.json writes them as strings (``"nan"``); this list names them, so a reader is
+    told rather than left to find them.
+    """
+    found = []
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            found += undefined_metrics(value, f"{name}.")
+        elif isinstance(value, (float, np.floating)) and not math.isfinite(value):
+            found.append(name)
+    return sorted(found)

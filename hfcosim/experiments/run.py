@@ -16,7 +16,6 @@ stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the k
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping
 from ..config import dump_toml
 from ..cosim.builder import build_system
 from ..cosim.interrupts import RunLock, deferred_interrupts, interrupt_for
-from ..cosim.recorder import write_metrics, write_results_csv, write_text_atomic
+from ..cosim.recorder import undefined_metrics, write_metrics, write_results_csv, write_text_atomic
 from ..cosim.plugins import Registry
 from ..errors import ConfigError
 
@@ -184,8 +183,7 @@ def _run_in(config, outdir, progress, plots):
                              f"{exc or type(exc).__name__}"})
                 raise
         # a metric that is not a finite number is named, never written silently
-        metrics["undefined_metrics"] = sorted(k for k, v in metrics.items()
-                                              if isinstance(v, float) and not math.isfinite(v))
+        metrics["undefined_metrics"] = undefined_metrics(metrics)
         write_metrics(outdir / "metrics.json", metrics)
         written = kind.plots(config, system, result, outdir) if plots and len(result.time) else []
     return RunOutcome(outdir, metrics, result.status, result.error, written)
