@@ -121,3 +121,21 @@ def test_output_naming_a_file_is_one_line(tmp_path):
                          timeout=120)
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.count("\n") == 1 and "not a folder" in run.stderr
+
+
+def test_two_real_runs_into_one_folder_one_refused_one_complete(tmp_path, fmu_paths):
+    config = _long_config(tmp_path, 3000.0)
+    config.write_text(config.read_text().replace("output_interval = 1e-3", "output_interval = 1e-2"))
+    out = tmp_path / "shared"
+    first, _ = _start(tmp_path, config, out)
+    try:
+        assert _wait_for(lambda: _status(out) == "running", first), "the first run did not start"
+        second, _ = _start(tmp_path, config, out)
+        _, err = second.communicate(timeout=120)
+        assert second.returncode == 2, err
+        assert err.count("\n") == 1 and "Traceback" not in err and str(out) in err
+        assert _status(out) == "running", "the refused run touched the first run's folder"
+    finally:
+        first.send_signal(signal.SIGINT)
+    metrics = _assert_survived(first, out, tmp_path / "tmp")
+    assert metrics["steps"] > 0
