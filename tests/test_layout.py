@@ -97,6 +97,23 @@ def test_layers_only_look_down():
     assert not upward, "\n".join(upward)
 
 
+def test_every_import_of_the_packages_names_a_module_that_exists():
+    """A relative or absolute import into hfcosim/hal resolves to a module or a package's name."""
+    import importlib.util
+    missing = []
+    for module, (path, is_pkg) in MODULES.items():
+        for node in _runtime_nodes(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            base = module.split(".") if is_pkg else module.split(".")[:-1]
+            if node.level > 1:
+                base = base[: len(base) - (node.level - 1)]
+            target = ".".join(base + ([node.module] if node.module else [])) if node.level else node.module
+            if target.split(".")[0] in ("hfcosim", "hal") and importlib.util.find_spec(target) is None:
+                missing.append(f"{module}: {target}")
+    assert not missing, missing
+
+
 def test_hal_never_imports_hfcosim():
     bad = [(m, t) for m in MODULES if m.split(".")[0] == "hal" for t in _imports(m) if t.startswith("hfcosim")]
     assert not bad

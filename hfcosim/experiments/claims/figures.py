@@ -32,7 +32,7 @@ def _force_since_contact(run_dir):
 
 
 def _draw_pic_force(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     bound = metrics["ch4/pic_exact"]["force_passivity_bound_N"]
     fig, ax = plt.subplots(figsize=(7.5, 4))
     for name, label in (("ch4/pic_exact", "fast approach (shipped: 4 s path)"),
@@ -56,7 +56,7 @@ def _draw_pic_force(runs, metrics, path):
 
 
 def _draw_after_impact(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     fig, ax = plt.subplots(figsize=(7.5, 4))
     for name, label in (("ch4/pic_mass18", "m_hat = 1.8 m"), ("ch4/pic_exact", "exact model")):
         t, f = _force_since_contact(runs / name)
@@ -77,7 +77,7 @@ def _draw_after_impact(runs, metrics, path):
 
 
 def _draw_path_study(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     names = [_path_name(d) for d in PATH_DIRECTIONS_DEG]
     excess = np.array([1e3 * metrics[n]["passivity_margin_J"] for n in names])
     lost = np.array([not metrics[n]["passive"] for n in names])
@@ -105,7 +105,7 @@ def _draw_path_study(runs, metrics, path):
 
 
 def _draw_noise_sweep(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for base, limit, colour in (("ch3/single_u010", 0.2, "tab:blue"), ("ch3/dual", 0.3,
                                                                       "tab:orange")):
@@ -134,7 +134,7 @@ def _draw_noise_sweep(runs, metrics, path):
 
 
 def _draw_mass(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     viol = []
     for mass in LINK_MASSES_KG:
         viol.append(metrics[_mass_name(mass)]["max_tension_violation_N"])
@@ -157,7 +157,7 @@ def _draw_mass(runs, metrics, path):
 
 
 def _draw_rms(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     names = ("ch4/case2_pic_errors", "ch4/case3_rpic_errors", "ch4/case4_pric_errors")
     rms = [1e3 * metrics[n]["rms_error_to_reference_m"] for n in names]
     fig, ax = plt.subplots(figsize=(6.5, 4))
@@ -172,7 +172,7 @@ def _draw_rms(runs, metrics, path):
 
 
 def _draw_u(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     vals = [1e3 * metrics[n]["contact_rms_error_raw_m"] for n in ("ch3/single_u010",
                                                                   "ch3/single_u025")]
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -186,7 +186,7 @@ def _draw_u(runs, metrics, path):
 
 
 def _draw_noise_free(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     names = ("ch3/single_u010", "ch3/single_u025", "ch3/dual")
     vals = [max(1e3 * metrics[n]["cog_max_error_noise_free_m"], 1e-16) for n in names]
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -202,7 +202,7 @@ def _draw_noise_free(runs, metrics, path):
 
 
 def _draw_faults(runs, metrics, path):
-    from ..plotting import plt, save
+    from ...plotting import plt, save
     faults = metrics["hil/pric_case4_faults"].get("faults", [])
     kinds = [f"{f['kind']} ({f['device']})" for f in faults]
     lat = [f.get("detection_latency_cycles", np.nan) for f in faults]
