@@ -139,3 +139,24 @@ def test_two_real_runs_into_one_folder_one_refused_one_complete(tmp_path, fmu_pa
         first.send_signal(signal.SIGINT)
     metrics = _assert_survived(first, out, tmp_path / "tmp")
     assert metrics["steps"] > 0
+
+
+def test_ctrl_c_while_a_command_imports_its_modules_is_one_line(tmp_path, monkeypatch, capsys):
+    """A KeyboardInterrupt raised inside an import that the command does is exit 130, no traceback."""
+    import builtins
+
+    import hfcosim.cli as cli
+
+    real_import = builtins.__import__
+
+    def interrupted(name, *args, **kwargs):
+        if "experiments.run" in name or name == "run":
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "hfcosim.experiments.run", raising=False)   # restored afterwards
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+    status = cli.main(["run", str(ROOT / "configs" / "impedance_wall.toml"), "-o", str(tmp_path / "out"), "-q"])
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    err = capsys.readouterr().err
+    assert status == 130 and err == "hfcosim: interrupted\n"
