@@ -160,3 +160,21 @@ def test_ctrl_c_while_a_command_imports_its_modules_is_one_line(tmp_path, monkey
     monkeypatch.setattr(builtins, "__import__", real_import)
     err = capsys.readouterr().err
     assert status == 130 and err == "hfcosim: interrupted\n"
+
+
+def test_the_lock_of_a_killed_process_not_yet_reaped_is_stale(tmp_path):
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (tmp_path / LOCK_NAME).write_text(f"{child.pid}\n")
+        child.kill()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:       # SIGKILL delivered: the child is a zombie now
+            state = open(f"/proc/{child.pid}/stat").read().rsplit(")", 1)[1].split()[0]
+            if state == "Z":
+                break
+            time.sleep(0.01)
+        assert state == "Z"
+        with RunLock(tmp_path) as lock:          # taken over although the zombie's pid exists
+            assert lock.path.read_text().strip() == str(os.getpid())
+    finally:
+        child.wait()

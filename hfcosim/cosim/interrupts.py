@@ -92,13 +92,18 @@ def interrupt_for(signum: int) -> KeyboardInterrupt:
 
 
 def _alive(pid: int) -> bool:
+    """True if process ``pid`` exists and has not ended (a zombie, not yet reaped, has ended)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
-    return True
+    try:  # Linux: a killed process stays a zombie until its parent reaps it
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 class RunLock:
