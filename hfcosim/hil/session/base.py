@@ -109,6 +109,17 @@ class Session:
     def finish(self) -> None:
         pass
 
+    def _finish_paced(self, host: Any = None) -> None:
+        """Finish a paced side once: stop the cycle timer, restore the scheduling, finish ``host``."""
+        if self._finished:
+            return
+        self._finished = True
+        self.wall_end = time.perf_counter()
+        self.timer.stop()
+        self.scheduling.restore()
+        if host is not None:
+            host.finish()
+
     def metrics(self) -> dict[str, Any]:
         return {}
 

@@ -101,13 +101,7 @@ class ControlSession(Session):
         return rows_array(self._sent_rows, len(self.driver_names))
 
     def finish(self) -> None:
-        if self._finished:
-            return
-        self._finished = True
-        self.wall_end = time.perf_counter()
-        self.timer.stop()
-        self.scheduling.restore()
-        self.host.finish()
+        self._finish_paced(self.host)
 
     def _close_resources(self) -> None:
         self.host.hw.shutdown()

@@ -14,7 +14,6 @@ Imports hal and the session's sides, base and outputs.
 from __future__ import annotations
 
 import dataclasses
-import time
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
@@ -165,14 +164,7 @@ class InProcessSession(Session):
         return rows_array(self._applied_rows, len(self.driver_names))
 
     def finish(self) -> None:
-        if self._finished:
-            return
-        self._finished = True
-        self.wall_end = time.perf_counter()
-        self.timer.stop()
-        self.scheduling.restore()
-        if self.host is not None:
-            self.host.finish()
+        self._finish_paced(self.host)
 
     def _close_resources(self) -> None:
         if self.device is not None:
