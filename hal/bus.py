@@ -14,10 +14,11 @@ Supported interfaces
     hardware); ``fd = true`` opens a CAN FD socket (the interface needs MTU 72).
     ``scripts/setup-vcan.sh`` creates ``vcan0``.
 ``remote``
-    python-can-remote (a CAN-over-WebSocket bridge), for two processes on a
-    machine whose kernel has no vcan: run ``python -m can_remote
-    --interface=virtual --channel=0`` and use ``channel = "ws://localhost:54701/"``.
-    Needs ``pip install python-can-remote``; imported only when used.
+    a CAN-over-WebSocket bridge, for two processes on a machine whose kernel has
+    no vcan: run ``python -m hal.bridge`` (127.0.0.1 only; see :mod:`hal.bridge`
+    for tokens, TLS and origins) and use ``channel = "ws://127.0.0.1:54701/"``;
+    ``token``, ``token_file`` (or ``$HAL_BRIDGE_TOKEN``) and ``ca_file`` (for
+    ``wss://``) authenticate the client.  Needs ``pip install python-can-remote``.
 any other python-can interface
     By name (``pcan``, ``kvaser``, ``vector``, ``slcan``, ...); extra keys are
     passed to :class:`can.Bus` unchanged.
@@ -46,11 +47,11 @@ from .schema import Field
 __all__ = ["DEFAULT_CHANNELS", "BUS_SCHEMA", "bus_options", "open_bus", "vcan_available", "open_log"]
 
 #: Channel used when the configuration gives none.
-DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://localhost:54701/"}
+DEFAULT_CHANNELS = {"virtual": "hal", "loopback": "hal", "socketcan": "vcan0", "remote": "ws://127.0.0.1:54701/"}
 
 interfaces.register()
 
-_HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages"}
+_HAL_KEYS = {"interface", "channel", "fd", "bitrate", "data_bitrate", "receive_own_messages", "secoc"}
 
 #: Bus keys hal checks (``interface`` and ``channel`` by name; other keys go to the interface).
 BUS_SCHEMA = {
@@ -141,6 +142,16 @@ def open_bus(config: Mapping[str, Any] | None = None, **overrides: Any) -> can.B
         The interface exists but the bus could not be opened.
     """
     opts = bus_options(config, **overrides)
+    secoc = {**(config or {}), **overrides}.get("secoc")
+    if secoc is not None:  # authenticated CAN FD frames (hal.secoc)
+        from .secoc import AuthenticatedBus, authenticator_from_config  # noqa: PLC0415
+
+        if not opts["fd"]:
+            raise HalConfigError("secoc authenticates CAN FD frames; this bus is classical CAN", key="bus.secoc",
+                                 allowed="fd = true with [bus.secoc]")
+        auth = authenticator_from_config(secoc)
+        plain = {k: v for k, v in {**(config or {}), **overrides}.items() if k != "secoc"}
+        return AuthenticatedBus(open_bus(plain), auth)
     interface, channel, fd = opts["interface"], opts["channel"], opts["fd"]
     kwargs: dict[str, Any] = dict(opts["extras"])
     kwargs["receive_own_messages"] = opts["receive_own_messages"]
@@ -152,19 +163,13 @@ def open_bus(config: Mapping[str, Any] | None = None, **overrides: Any) -> can.B
         except Exception as exc:  # pragma: no cover - the virtual bus does not fail
             raise HalBusError(f"cannot open {where}: {exc}") from exc
     if interface == "remote":
-        try:
-            import can_remote  # type: ignore[import-not-found]  # noqa: PLC0415 - optional, lazy
-        except ImportError:
-            raise HalConfigError(
-                "interface 'remote' needs the python-can-remote package, which is not installed",
-                key="bus.interface", allowed="pip install python-can-remote, or interface virtual/socketcan",
-            ) from None
+        from .bridge import open_remote_bus, read_token  # noqa: PLC0415 - optional, lazy
+
+        token = read_token(kwargs.pop("token", None), kwargs.pop("token_file", None))
+        ca_file = kwargs.pop("ca_file", None)
         if opts["bitrate"] is not None:
             kwargs["bitrate"] = opts["bitrate"]
-        try:
-            return can_remote.RemoteBus(channel, **kwargs)
-        except Exception as exc:
-            raise HalBusError(f"cannot connect to {where}: {exc}") from exc
+        return open_remote_bus(str(channel), token=token, ca_file=ca_file, **kwargs)
     if interface == "socketcan":
         ok, reason = vcan_available(str(channel), fd)
         if not ok:

@@ -22,7 +22,16 @@ def _cmd_run(args):
     from .cosim.builder import load_config
     from .experiments.run import run_scenario
 
-    config = load_config(args.config)
+    if args.config.endswith((".ssp", ".ssd")):
+        from .fmu.ssp import load_ssp
+        config = load_ssp(args.config, step=args.step, stop_time=args.stop_time, algorithm=args.algorithm)
+        for note in config.get("_ssp_notes", []):
+            print(f"note: {note}", file=sys.stderr)
+    else:
+        if args.step is not None or args.stop_time is not None or args.algorithm is not None:
+            raise HfcosimError("--step, --stop-time and --algorithm are for SSP systems; a config "
+                               "sets them in [scenario]")
+        config = load_config(args.config)
     progress = None if args.quiet else Progress(config["scenario"]["name"])
     outcome = run_scenario(config, args.output, progress=progress, plots=not args.no_plots)
     if progress:
@@ -53,11 +62,11 @@ def _cmd_fmus(args):
         return 0
     if args.fmus_command == "build":
         paths = fmubuild.build(args.name, force=args.force,
-                               progress=lambda msg: print(msg, file=sys.stderr))
+                               progress=lambda msg: print(msg, file=sys.stderr), fmi_version=args.fmi)
         for name, path in paths.items():
             print(f"{name}: {path}")
         return 0
-    problems = fmubuild.validate(args.name)
+    problems = fmubuild.validate(args.name, rebuild=not args.no_rebuild, fmi_version=args.fmi)
     bad = 0
     for name, found in problems.items():
         if found:
@@ -70,11 +79,23 @@ def _cmd_fmus(args):
     return 1 if bad else 0
 
 
+def _cmd_export(args):
+    from .cosim.builder import load_config
+    from .fmu.ssp import export_ssp
+
+    notes = export_ssp(load_config(args.config), args.output)
+    for note in notes:
+        print(f"note: {note}")
+    print(f"wrote {args.output}")
+    return 0
+
+
 def _cmd_sweep(args):
     from .experiments.sweep import run_sweep
 
+    tls = {"ca_file": args.tls_ca_file, "cert": args.tls_cert, "key": args.tls_key}
     summary = run_sweep(args.sweep, args.output, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet)
+                        progress=not args.quiet, tls={k: v for k, v in tls.items() if v})
     print(f"sweep folder: {summary['outdir']}")
     print(f"points: {summary['points']}  run: {summary['run']}  resumed: {summary['skipped']}  "
           f"failed: {summary['failed']}  wall time: {summary['wall_time_s']:.1f} s")
@@ -85,14 +106,18 @@ def _cmd_sweep(args):
 
 
 def _cmd_reproduce(args):
-    from .experiments.reproduce import reproduce
+    from .experiments.reproduce import exit_status, reproduce
 
     summary = reproduce(args.output, jobs=args.jobs, configs=args.configs)
-    failed = [r for r in summary["claims"] if not r["passed"]]
-    for r in failed:
-        print(f"FAILED: {r['chapter']}: {r['claim']}: {r['measured']}", file=sys.stderr)
+    for r in summary["claims"]:
+        if not r["as_expected"]:
+            print(f"differs: {r['id']}: verdict {r['verdict']!r}, expected {r['expected']!r}: "
+                  f"{r['details']}", file=sys.stderr)
+        elif args.strict and r["verdict"] not in ("reproduced",
+                                                  "reproduced under chosen conditions"):
+            print(f"strict: {r['id']}: {r['verdict']}", file=sys.stderr)
     print(f"report: {summary['report'][1]}")
-    return 1 if failed else 0
+    return exit_status(summary, strict=args.strict)
 
 
 def _ports_section(doc):
@@ -142,23 +167,46 @@ def _parser():
     run = sub.add_parser("run", help="run a scenario config and write its run folder",
                          description="Run a scenario TOML file. Writes results.csv, metrics.json, "
                                      "PNG plots and the resolved config.toml into OUTDIR.")
-    run.add_argument("config", help="scenario TOML file, e.g. configs/impedance_wall.toml")
+    run.add_argument("config", help="scenario TOML file, e.g. configs/impedance_wall.toml, or an SSP "
+                                    "system (.ssp archive or .ssd file)")
     run.add_argument("-o", "--output", metavar="OUTDIR",
                      help="run folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    run.add_argument("--step", type=float, metavar="H",
+                     help="SSP: communication step, s (default: the archive's)")
+    run.add_argument("--stop-time", type=float, metavar="T",
+                     help="SSP: stop time, s (default: the DefaultExperiment's)")
+    run.add_argument("--algorithm", choices=("gauss_seidel", "jacobi"),
+                     help="SSP: master algorithm (default: the archive's, else gauss_seidel)")
     run.set_defaults(func=_cmd_run)
+
+    export = sub.add_parser("export", help="write a scenario in another format",
+                            description="Export a scenario for other tools.")
+    esub = export.add_subparsers(dest="export_command", metavar="FORMAT", required=True)
+    ssp = esub.add_parser("ssp", help="the FMU part of a scenario as an SSP 1.0 archive",
+                          description="Write the FMUs of CONFIG, their parameters and connections as "
+                                      "an SSP archive; the ports wired to Python components become "
+                                      "system connectors (listed as notes).")
+    ssp.add_argument("config", help="scenario TOML file")
+    ssp.add_argument("-o", "--output", required=True, metavar="FILE.ssp", help="archive to write")
+    export.set_defaults(func=_cmd_export)
 
     rep = sub.add_parser("reproduce", help="run every thesis scenario and write the report",
                          description="Run every scenario the thesis' claims need and write "
-                                     "report.md and a self-contained report.html (claim | thesis "
-                                     "| measured | verdict, figures, parameters). Exits 1 if a "
-                                     "claim fails; the report is written in any case.")
+                                     "report.md, a self-contained report.html and claims.json "
+                                     "(per claim: measured value, bound, verdict, expected "
+                                     "verdict, figure). Exits 0 when every verdict equals its "
+                                     "expectation, 1 when one differs; the report is written "
+                                     "in any case.")
     rep.add_argument("-o", "--output", metavar="OUTDIR", default="runs/reproduce",
                      help="report folder (default: runs/reproduce/)")
     rep.add_argument("--jobs", type=int, metavar="N", help="parallel runs (default: CPUs)")
     rep.add_argument("--configs", metavar="DIR",
                      help="scenario config folder (default: the configs shipped with hfcosim)")
+    rep.add_argument("--strict", action="store_true",
+                     help="exit 1 unless every claim is reproduced (plainly or under chosen "
+                          "conditions)")
     rep.set_defaults(func=_cmd_reproduce)
 
     sweep = sub.add_parser("sweep", help="run a parameter sweep on Dask",
@@ -170,8 +218,12 @@ def _parser():
                        help="sweep folder (default: runs/sweeps/<name>/)")
     sweep.add_argument("--workers", type=int, metavar="N",
                        help="workers of the local Dask cluster (default: number of CPUs)")
-    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="use an existing Dask scheduler instead of a local cluster")
+    sweep.add_argument("--scheduler", metavar="tls://HOST:PORT",
+                       help="use an existing Dask scheduler instead of a local cluster (tls:// with the "
+                            "--tls-* files; tcp:// is unencrypted and unauthenticated)")
+    sweep.add_argument("--tls-ca-file", metavar="PEM", help="CA of the scheduler's and workers' certificates")
+    sweep.add_argument("--tls-cert", metavar="PEM", help="this client's certificate")
+    sweep.add_argument("--tls-key", metavar="PEM", help="this client's private key")
     sweep.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     sweep.set_defaults(func=_cmd_sweep)
 
@@ -188,9 +240,15 @@ def _parser():
                         description="Compile one model (or all) into .fmu files in the cache.")
     b.add_argument("name", nargs="?", help="model name (default: all)")
     b.add_argument("--force", action="store_true", help="rebuild even if the cache is current")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the build (default 2)")
     v = fsub.add_parser("validate", help="check the built FMUs with fmpy's validator",
-                        description="Build if needed and validate with fmpy.validation.")
+                        description="Build if needed, validate with fmpy.validation and check "
+                                    "that fmpy.build (CMake) rebuilds each FMU from the sources "
+                                    "it ships with the same results.")
     v.add_argument("name", nargs="?", help="model name (default: all)")
+    v.add_argument("--no-rebuild", action="store_true",
+                   help="skip the rebuild from the shipped sources")
+    v.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version of the builds (default 2)")
     fmus.set_defaults(func=_cmd_fmus)
 
     comps = sub.add_parser("components", help="list the component types a config can name",
@@ -213,9 +271,12 @@ def _parser():
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hfcosim`` command; returns the exit status."""
-    args = _parser().parse_args(argv)
     try:
-        return args.func(args)
+        from .cosim.interrupts import termination_as_interrupt
+
+        with termination_as_interrupt():  # SIGTERM and SIGHUP stop a run like Ctrl-C
+            args = _parser().parse_args(argv)  # inside: Ctrl-C while importing is no traceback
+            return args.func(args)
     except HfcosimError as exc:
         print(f"hfcosim: error: {exc}", file=sys.stderr)
         return 2

@@ -13,6 +13,17 @@ One macro step from ``t_k = t0 + k*h`` (time is never accumulated):
 2. record (every ``output_interval / h`` steps);
 3. copy every input again, store the delayed sources, call ``advance(t_k, h)`` on
    every stateful component.
+
+That is the Gauss-Seidel algorithm (the default): a component whose outputs depend
+directly on its inputs sees the outputs of its sources at the same instant ``t_k``.
+With ``algorithm = "jacobi"`` (what libcosim and most FMI masters do) step 1 copies
+nothing after ``t0``: every component computes its outputs at ``t_k`` from the inputs
+it was given at ``t_{k-1}``, i.e. from the outputs of the previous communication point,
+so every direct-feedthrough path in a feedback loop gains one step of delay.  At ``t0``
+both algorithms run the ordered output phase once, as an initialisation.
+
+An input that is not connected is an error unless the system is given its value
+(``input_values``), which is then held for the whole run.
 """
 
 from __future__ import annotations
@@ -20,14 +31,23 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from ..errors import ConfigError, HfcosimError, SimulationError, WiringError
 from .component import Component
 
-__all__ = ["Connection", "System", "RunResult", "parse_connection"]
+__all__ = ["Connection", "System", "RunResult", "parse_connection", "ALGORITHMS", "MAX_STEPS",
+           "MAX_RECORDED_VALUES"]
+
+#: Master algorithms: ``gauss_seidel`` (default) and ``jacobi``.
+ALGORITHMS = ("gauss_seidel", "jacobi")
+#: Most communication steps of one run: 10^9 steps take hours at the master's few us per step.
+MAX_STEPS: int = 10**9
+#: Most recorded values (rows x signals) of one run: 2.5 * 10^8 float64 values are 2 GB in memory.
+MAX_RECORDED_VALUES: int = 250_000_000
 
 
 @dataclass(frozen=True)
@@ -79,8 +99,8 @@ def parse_connection(item: str | dict[str, Any], where: str = "connections") -> 
         if delay not in (0, 1) or isinstance(delay, bool):
             raise ConfigError(f"delay must be 0 or 1 (steps), got {delay!r}", key=f"{where}.delay")
         initial = item.get("initial", 0.0)
-        if isinstance(initial, bool) or not isinstance(initial, (int, float)):
-            raise ConfigError(f"initial must be a number, got {initial!r}", key=f"{where}.initial")
+        if isinstance(initial, bool) or not isinstance(initial, (int, float)) or not math.isfinite(initial):
+            raise ConfigError(f"initial must be a finite number, got {initial!r}", key=f"{where}.initial")
         return Connection(_split_port(item["from"], where), _split_port(item["to"], where),
                           int(delay), float(initial))
     raise ConfigError(f"a connection is a string 'a.x -> b.y' or a table, got {item!r}", key=where)
@@ -152,6 +172,11 @@ class System:
         Recording interval (s), a multiple of ``h``; default ``h``.
     record : sequence of str, optional
         Signals to record (``component.port`` or ``component.*``); default every output.
+    algorithm : {"gauss_seidel", "jacobi"}, optional
+        See the module docstring; default ``"gauss_seidel"``.
+    input_values : mapping, optional
+        ``{(component, port): value}`` for inputs that are not connected: held at that
+        value for the whole run (recorded in the run's metrics as ``unconnected_inputs``).
 
     Raises
     ------
@@ -162,14 +187,25 @@ class System:
 
     def __init__(self, components: Sequence[Component], connections: Sequence[Connection],
                  start_time: float, stop_time: float, step: float,
-                 output_interval: float | None = None, record: Sequence[str] | None = None) -> None:
+                 output_interval: float | None = None, record: Sequence[str] | None = None,
+                 algorithm: str | None = None,
+                 input_values: Mapping[tuple[str, str], float] | None = None) -> None:
         self.components = list(components)
+        self.algorithm = algorithm or "gauss_seidel"
+        if self.algorithm not in ALGORITHMS:
+            raise ConfigError(f"unknown algorithm {algorithm!r}; allowed: {', '.join(ALGORITHMS)}",
+                              key="scenario.algorithm")
+        self.input_values = {tuple(k): float(v) for k, v in (input_values or {}).items()}
         self.connections = list(connections)
         self.start_time = float(start_time)
         self.step = float(step)
-        if not self.step > 0:
-            raise ConfigError(f"step must be > 0, got {step}")
-        self.n_steps = int(round((float(stop_time) - self.start_time) / self.step))
+        if not self.step > 0 or not math.isfinite(self.step):
+            raise ConfigError(f"step must be a finite number > 0, got {step}")
+        steps = (float(stop_time) - self.start_time) / self.step
+        if not steps <= MAX_STEPS:
+            raise ConfigError(f"(stop_time - start_time) / step = {steps:g} steps; allowed: at most "
+                              f"{MAX_STEPS:g} steps (a longer step or a shorter run)")
+        self.n_steps = int(round(steps))
         if self.n_steps < 1:
             raise ConfigError(f"stop_time {stop_time} must be at least one step after "
                               f"start_time {start_time}")
@@ -188,6 +224,11 @@ class System:
         self._layout()
         self._check_and_order()
         self._record_plan(record)
+        values = (self.n_steps // self.record_every + 1) * max(len(self._record_idx), 1)
+        if values > MAX_RECORDED_VALUES:
+            raise ConfigError(f"the run would record {values:g} values; allowed: at most "
+                              f"{MAX_RECORDED_VALUES:g} (a longer output_interval, fewer signals in record "
+                              f"or a shorter run)")
 
     def __getitem__(self, name: str) -> Component:
         return self._by_name[name]
@@ -223,14 +264,27 @@ class System:
                 src_idx = offset
                 offset += 1
             self._source_of[conn.target] = (conn, src_idx, dst_idx)
+        fixed = {}
+        for (name, port), value in self.input_values.items():
+            comp = self._by_name.get(name)
+            if comp is None:
+                raise WiringError(f"input value for {name}.{port}: no component {name!r}")
+            idx = self._in_slot[name] + comp.input_index(port)
+            if (name, port) in self._source_of:
+                raise WiringError(f"input {name}.{port} is connected ({self._source_of[(name, port)][0]}) "
+                                  f"and also given a value; keep one")
+            fixed[idx] = value
         unwired = [f"{c.name}.{p}" for c in self.components for p in c.inputs
-                   if (c.name, p) not in self._source_of]
+                   if (c.name, p) not in self._source_of and (c.name, p) not in self.input_values]
         if unwired:
             raise WiringError(f"unwired input(s): {', '.join(unwired)}; connect each input "
-                              f"to an output")
+                              f"to an output, or give it a value (inputs = {{port = value}}) or "
+                              f"use_start = true in its component's table")
         self.signals = np.zeros(offset)
         for slot, _, initial in delayed:
             self.signals[slot] = initial
+        for idx, value in fixed.items():
+            self.signals[idx] = value
         self._delay_dst = np.array([d[0] for d in delayed], dtype=np.intp)
         self._delay_src = np.array([d[1] for d in delayed], dtype=np.intp)
         for c in self.components:
@@ -306,7 +360,8 @@ class System:
 
     # -- running ----------------------------------------------------------------
 
-    def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5) -> RunResult:
+    def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5,
+            log_path: str | Path | None = None) -> RunResult:
         """Run from ``start_time`` to the stop time.
 
         Parameters
@@ -314,6 +369,9 @@ class System:
         progress : callable, optional
             ``progress(fraction_done, t)`` called about every ``progress_every``
             wall-clock seconds.
+        log_path : str or Path, optional
+            Where to write the components' own log messages (an FMU's logger callback,
+            one line per message: ``component [status] category: message``), if any.
 
         Returns
         -------
@@ -328,6 +386,9 @@ class System:
         status, error, k, j = "complete", "", 0, 0
         signals, rec_idx, every = self.signals, self._record_idx, self.record_every
         plan, stateful = self._output_plan, self._stateful
+        # Jacobi: after t0 every component computes its outputs from the inputs copied
+        # at the previous step; Gauss-Seidel keeps the ordered copies every step.
+        step_plan = [(c, None, None) for c, _, _ in plan] if self.algorithm == "jacobi" else plan
         all_src, all_dst = self._all_src, self._all_dst
         delay_src, delay_dst = self._delay_src, self._delay_dst
         has_delay = len(delay_src) > 0
@@ -343,6 +404,7 @@ class System:
                     if src is not None:
                         signals[dst] = signals[src]
                     c.output(t)
+                plan = step_plan
                 if k % every == 0:
                     rec[j] = signals[rec_idx]
                     times[j] = t
@@ -363,12 +425,17 @@ class System:
                             progress(k / n, t + h)
                             next_report = now + progress_every
             self._check_finite(t)
-        except KeyboardInterrupt:
-            status = "interrupted"
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP as hfcosim.cosim.interrupts.Terminated
+            status, error = "interrupted", str(exc)
         except HfcosimError as exc:
             status, error = "failed", str(exc)
         except (ArithmeticError, np.linalg.LinAlgError) as exc:
-            status, error = "failed", f"numerical failure at t = {t0 + k * h:g} s: {exc}"
+            status, error = "failed", f"numerical failure{_culprit(exc)} at t = {t0 + k * h:g} s: {exc}"
+        except Exception as exc:  # any component error keeps the data recorded so far
+            status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
+                                       f"{exc}")
+        self.undefined_samples = {}
+        j, status, error = self._finite_rows(rec, times, j, status, error)
         wall = time.perf_counter() - wall0
         metrics = {}
         for c in self.components:
@@ -377,9 +444,57 @@ class System:
                     metrics[f"{c.name}.{key}" if key in metrics else key] = value
             except Exception as exc:  # a metric must never lose the recorded data
                 metrics[f"{c.name}.metrics_error"] = str(exc)
+        if log_path is not None:
+            self.write_log(log_path)
+        if self.input_values:
+            metrics["unconnected_inputs"] = {f"{n}.{p}": v for (n, p), v in self.input_values.items()}
+        if self.undefined_samples:
+            metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
+
+    def log_lines(self) -> list[str]:
+        """The log messages the components kept (an FMU's ``log``), one line each."""
+        lines = []
+        for c in self.components:
+            dropped = getattr(c, "log_dropped", 0)
+            if dropped:
+                lines.append(f"{c.name}: {dropped} earlier messages not kept")
+            for status, category, message in getattr(c, "log", ()):
+                lines.append(f"{c.name} [{status}] {category}: {message}")
+        return lines
+
+    def write_log(self, path: str | Path) -> bool:
+        """Write :meth:`log_lines` to ``path`` if there are any; True if written."""
+        lines = self.log_lines()
+        if lines:
+            Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        return bool(lines)
+
+    def _finite_rows(self, rec, times, j, status, error):
+        """Keep only the recorded rows before the first non-finite value (named in the error)."""
+        finite = np.isfinite(rec[:j])
+        if finite.all():
+            return j, status, error
+        # a component may document outputs as undefined at times (undefined_outputs: port names, or "*"):
+        # their non-finite samples are counted in the metrics, not a failure
+        allowed = np.zeros(len(self.record_names), dtype=bool)
+        for i, name in enumerate(self.record_names):
+            comp, port = name.split(".", 1)
+            marks = getattr(self._by_name[comp], "undefined_outputs", ())
+            allowed[i] = marks == "*" or port in marks
+        if allowed.any():
+            counts = (~finite[:, allowed]).sum(axis=0)
+            self.undefined_samples = {n: int(c) for n, c in zip(np.array(self.record_names)[allowed], counts) if c}
+        ok = (finite | allowed).all(axis=1)
+        if ok.all():
+            return j, status, error
+        first = int(np.argmin(ok))
+        col = int(np.argmin(np.isfinite(rec[first])))
+        what = (f"non-finite value {rec[first, col]!r} of {self.record_names[col]} at t = {times[first]:g} s; "
+                f"the rows from there on are not written")
+        return first, "failed", f"{error}; {what}" if error else what
 
     def _check_finite(self, t):
         signals = self.signals
@@ -399,6 +514,17 @@ class System:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _culprit(exc):
+    """`` in component 'NAME'`` for the innermost component method in ``exc``'s traceback."""
+    tb, name = exc.__traceback__, None
+    while tb is not None:
+        owner = tb.tb_frame.f_locals.get("self")
+        if isinstance(owner, Component):
+            name = owner.name
+        tb = tb.tb_next
+    return f" in component {name!r}" if name else ""
 
 
 def _find_cycle(edges):
