@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 __all__ = ["HIL_CLAIM_BOUNDS", "effort_figures", "quantisation_bounds", "read_columns", "actuator_signals",
-           "run_effort", "compare_with_direct", "summary_lines"]
+           "run_effort", "compare_with_direct", "summary_lines", "plot_effort"]
 
 #: Bounds of the HIL claims.  ``peak_ratio`` (1.2) and ``chatter_rms`` (0.05 N m per cycle for a
 #: joint) and the position targets (5 mm, 5 mrad) are the targets set for the PRIC rehearsal;
@@ -250,3 +250,35 @@ def summary_lines(metrics: Mapping[str, Any]) -> list[str]:
         lines.append(f"  claim {key}: {'holds' if ok else 'FAILED'}  ({shown} {fig['unit']}, "
                      f"bound {fig['bound']})")
     return lines
+
+
+def plot_effort(cfg: Any, hil: Mapping[str, np.ndarray], direct: Mapping[str, np.ndarray],
+                path: str | Path) -> str | Path | None:
+    """effort.png: per actuator, the HIL command against the direct run's, with the driver limits.
+
+    Returns the path, or None when the run commands no actuator.
+    """
+    acts = [a for a in actuator_signals(cfg) if a["command"] in hil and a["command"] in direct]
+    if not acts:
+        return None
+    from ..plotting import plt, save  # noqa: PLC0415  (matplotlib only when plotting)
+
+    t_h, t_d = hil.get("time"), direct.get("time")
+    fig, axes = plt.subplots(len(acts), 1, sharex=True, figsize=(7, 1.7 * len(acts) + 0.7), squeeze=False)
+    for ax, a in zip(axes[:, 0], acts):
+        ax.plot(t_d, direct[a["command"]], lw=1.2, color="tab:blue", label="direct")
+        ax.plot(t_h, hil[a["command"]], lw=0.6, color="tab:orange", alpha=0.8, label="HIL")
+        both = np.concatenate([np.asarray(direct[a["command"]], float), np.asarray(hil[a["command"]], float)])
+        both = both[np.isfinite(both)]
+        lo, hi = (float(both.min()), float(both.max())) if both.size else (-1.0, 1.0)
+        pad = 0.1 * max(hi - lo, 1e-6)
+        ax.set_ylim(lo - pad, hi + pad)
+        for lim in a["limits"] or ():
+            if lo - pad <= lim <= hi + pad:   # the limits only where the commands reach them
+                ax.axhline(lim, color="grey", ls="--", lw=0.8)
+        ax.set_ylabel(f"{a['device']}\n{a['command']}", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, loc="upper right")
+    axes[0, 0].set_title("actuator commands: HIL against the direct run (dashed: driver limits)", fontsize=9)
+    axes[-1, 0].set_xlabel("time (s)")
+    return save(fig, path)

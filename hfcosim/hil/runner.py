@@ -32,7 +32,7 @@ from ..cosim.recorder import write_metrics, write_text_atomic
 from ..experiments.run import RunOutcome, default_run_dir, run_scenario
 from .config import HILConfig, check_against_system, load_hil_config
 from .canlog import write_run_database
-from .effort import compare_with_direct, read_columns
+from .effort import compare_with_direct, plot_effort, read_columns
 from .errors import HILConfigError
 from .rewire import BRIDGES, HILPlan, cycle_order, hil_system_config
 from .session import ControlSession, EmulateSession, InProcessSession, registered
@@ -147,11 +147,11 @@ def run_hil(config: str | Path | HILConfig, mode: str | None = None, outdir: str
     outcome, _ = _run(session, cfg, plan, "hil", outdir, progress, plots)
     outcome = _finish_folder(cfg, mode, session, outcome, plots)
     if cfg.run.get("compare_direct", True) and outcome.status == "complete":
-        _compare_direct(cfg, outcome)
+        _compare_direct(cfg, outcome, plots)
     return outcome
 
 
-def _compare_direct(cfg: HILConfig, outcome: RunOutcome) -> None:
+def _compare_direct(cfg: HILConfig, outcome: RunOutcome, plots: bool = False) -> None:
     """Run the direct scenario into ``direct/``; add the effort figures and the HIL claims."""
     outdir = outcome.outdir
     direct = run_scenario(cfg.scenario, outdir / "direct", plots=False)
@@ -168,6 +168,10 @@ def _compare_direct(cfg: HILConfig, outcome: RunOutcome) -> None:
                                                applied, None if passive is None else bool(passive)))
     outcome.metrics["hil_direct_run"] = "direct"
     write_metrics(outdir / "metrics.json", outcome.metrics)
+    if plots:
+        png = plot_effort(cfg, hil_cols, read_columns(direct.outdir / "results.csv"), outdir / "effort.png")
+        if png is not None:
+            outcome.plots = list(outcome.plots) + [png]
 
 
 def _check_two_process_bus(cfg: HILConfig) -> None:

@@ -10,7 +10,7 @@ from .model import CHOSEN, Claim, GAP, IMPRECISE, NOT_REPRODUCED, REPRODUCED, ve
 from .studies import LINK_MASSES_KG, PATH_DIRECTIONS_DEG, _MASS_ONLY, _mass_name, _path_name
 from .measures import (
     _after_impact, _below, _cog_filtered, _cog_raw, _gamma1_tensions, _gamma5_outside, _gamma5_violated,
-    _grows_with_u, _hil_faults, _impedance_force, _mass18_passivity, _noise_free, _noise_sweep, _passive,
+    _grows_with_u, _hil_effort, _hil_faults, _impedance_force, _mass18_passivity, _noise_free, _noise_sweep, _passive,
     _path_study, _pic_exact_force, _rms_ratio, _rpic_force, _rule_a, _violation_zero,
 )
 from .figures import (
@@ -263,6 +263,41 @@ CLAIMS = [
           _DOC_LINK_MASS, "hil/cable_gamma1_fd/tensions.png",
           "every tension inside the dashed limits",
           conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",)),
+    # -- HIL claims against the direct run (hfcosim.hil.effort.HIL_CLAIM_BOUNDS): peak
+    #    command within 1.2x, chatter <= 0.05 per cycle, positions within 5 mrad / 5 mm,
+    #    passive.  A rehearsal that breaks one is the finding, shown with its figures.
+    Claim("hil-pric-case4-effort", "HIL", "rehearsal",
+          "PRIC case (4) over classic CAN, coarse feedback layout (1e-3 rad, 1e-3 rad/s): "
+          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+          "within 5 mrad / 5 mm, passive", ("hil/pric_case4",), _hil_effort("hil/pric_case4"),
+          "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
+          "the observer turns one position count into newtons: the commands chatter at the "
+          "driver's limit", "docs/hil.md#actuator-effort-and-the-hil-claims",
+          "hil/pric_case4/effort.png", "the HIL command (orange) against the direct one (blue)"),
+    Claim("hil-pric-case4-encoder-effort", "HIL", "rehearsal",
+          "PRIC case (4) with 2^17-count encoders over CAN FD and the 20 Hz measurement filter: "
+          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+          "within 5 mrad / 5 mm, passive", ("hil/pric_case4_encoder",),
+          _hil_effort("hil/pric_case4_encoder"), "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
+          "chatter, positions and passivity hold; the filter's lag raises the peak above 1.2x",
+          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder/effort.png",
+          "the HIL command (orange) against the direct one (blue)"),
+    Claim("hil-pric-case4-faults-effort", "HIL", "rehearsal",
+          "PRIC case (4) with injected faults, coarse layout: commands within 1.2x of the "
+          "direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / 5 mm, passive",
+          ("hil/pric_case4_faults",), _hil_effort("hil/pric_case4_faults"), "HIL/direct",
+          "<= 1.2 (peak)", NOT_REPRODUCED, "as the coarse rehearsal, plus the faults",
+          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_faults/effort.png",
+          "the HIL command (orange) against the direct one (blue)"),
+    Claim("hil-cable-gamma1-effort", "HIL", "rehearsal",
+          "Cable PVFC gamma = 1 over CAN FD: tensions within 1.2x of the direct run, chatter "
+          "<= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
+          ("hil/cable_gamma1_fd",), _hil_effort("hil/cable_gamma1_fd"), "HIL/direct",
+          "<= 1.2 (peak)", CHOSEN, "the FD layouts carry the states finer than the kernel needs",
+          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/cable_gamma1_fd/effort.png",
+          "the HIL command (orange) against the direct one (blue)",
+          conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
+                      "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)")),
     Claim("hil-cog-single", "HIL", "3.2.3 over CAN",
           "CoG estimation from the CAN F/T sensors, single contact: maximum error 0.2 mm",
           ("hil/cog_single",), _cog_filtered("hil/cog_single", 0.2), "mm", "<= 0.2", CHOSEN,
