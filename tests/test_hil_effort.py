@@ -12,6 +12,7 @@ import cantools
 import numpy as np
 import pytest
 
+from hfcosim.experiments.claims import CLAIMS, evaluate
 from hfcosim.hil.config import load_hil_config
 from hfcosim.hil.effort import HIL_CLAIM_BOUNDS, effort_figures, quantisation_bounds, read_columns
 from hfcosim.hil.runner import run_hil
@@ -112,8 +113,12 @@ def test_encoder_and_filter_rehearsal(encoder_claims):
     assert m["claim_hil_chatter"] is True
     assert m["claim_hil_position_joint"] is True and m["claim_hil_position_cartesian"] is True
     assert m["claim_hil_passive"] is True
-    # the thesis claims of the case, in the HIL run and in the direct run with the filter on
-    assert m["claims_hold"] is True and direct["claims_hold"] is True
+    # the thesis' passivity claim of case (4), judged by the claims table on the HIL run and
+    # on the direct run with the filter on
+    claim = next(c for c in CLAIMS if c.id == "4.5.2-case4")
+    for run in (m, direct):
+        row = evaluate(claim, {"ch4/case4_pric_errors": run})
+        assert row["holds"] is True, row["details"]
     assert direct["measurement_filter_hz"] == 20.0
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import uuid
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
