@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 from . import __version__
 from .errors import HfcosimError
@@ -228,7 +228,7 @@ def _parser():
     sweep.set_defaults(func=_cmd_sweep)
 
     from .design.cli import add_parser as add_design_parser
-    add_design_parser(sub)
+    add_design_parser(sub, scenario_of_hil=_scenario_of_hil)
     from .hil.cli import add_parsers as add_hil_parsers
     add_hil_parsers(sub)
 
@@ -267,6 +267,12 @@ def _parser():
                     description="Print each scenario kind, its module and where it comes from.")
     kinds.set_defaults(func=_cmd_kinds)
     return parser
+
+
+def _scenario_of_hil(path: str) -> dict[str, Any]:
+    """The resolved scenario of a HIL config, with its ``[scenario_parameters]``."""
+    from .hil.config import load_hil_config
+    return load_hil_config(path).scenario
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -9,6 +9,9 @@
   the integrator handling documented there and in docs/passivity.md: the state is reset
   when the observer is activated, and with a force limit the integrator mode is frozen
   while the output saturates (conditional integration, no wind-up).
+* :class:`EncoderEstimator` estimates a joint angle from encoder counts and the drive's
+  velocity (the steady-state Kalman filter of
+  :func:`hfcosim.design.observer.encoder_estimator_gain`).
 * :class:`ImpedanceReference` is the reference model as a component, so the scenarios
   without an observer (PIC, RPIC) report the same ``x - x_r`` figure as PRIC.
 """
@@ -25,7 +28,8 @@ from .common import diagonal_gain
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["ReferenceImpedance", "AxisObserver", "MeasurementFilter", "ImpedanceReference"]
+__all__ = ["ReferenceImpedance", "AxisObserver", "MeasurementFilter", "EncoderEstimator",
+           "ImpedanceReference"]
 
 
 class ReferenceImpedance:
@@ -151,6 +155,51 @@ class MeasurementFilter:
     def advance(self) -> None:
         """Move the state one step with the input of the last :meth:`output`."""
         self.s = self.A @ self.s + self.B * self._u
+
+
+class EncoderEstimator:
+    """One joint angle from encoder counts and the measured velocity (a complementary filter).
+
+    ``q_k^- = q_hat_{k-1} + h (v_{k-1} + v_k) / 2`` (the velocity integrated over the
+    period), ``q_hat_k = q_k^- + K (y_k - q_k^-)`` (the count ``y_k`` corrects it with the
+    Kalman gain ``K`` of :func:`hfcosim.design.observer.encoder_estimator_gain`).  The
+    first sample starts the estimate at the count.
+
+    Parameters
+    ----------
+    gain : float
+        ``K``, in (0, 1].
+    h : float
+        Control period, s.
+    """
+
+    def __init__(self, gain: float, h: float) -> None:
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"the estimator gain must be in (0, 1], got {gain!r}")
+        self.gain = float(gain)
+        self.half_h = 0.5 * float(h)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the estimate: the next sample starts it at its count."""
+        self._started = False
+        self.q = self._v = 0.0
+        self._pending = (0.0, 0.0)
+
+    def output(self, y: float, v: float) -> float:
+        """The estimated angle (rad) for the count ``y`` (rad) and velocity ``v`` (rad/s) of this step."""
+        if self._started:
+            prior = self.q + self.half_h * (self._v + v)
+            q = prior + self.gain * (y - prior)
+        else:
+            q = y
+        self._pending = (q, v)
+        return q
+
+    def advance(self) -> None:
+        """Keep the estimate and the velocity of the last :meth:`output` for the next step."""
+        self.q, self._v = self._pending
+        self._started = True
 
 
 class ImpedanceReference(Component):

@@ -260,7 +260,7 @@ class PassiveImpedanceController(Component):
 
     def _compute(self, t):
         """Shared front end: measured state, centre, alpha; returns the kinematic terms."""
-        q1, q2, qd1, qd2, fx, fy = self.u.tolist()
+        q1, q2, qd1, qd2, fx, fy = self._measured()
         terms = self.model.terms(q1, q2, qd1, qd2)
         x, y = terms.x, terms.y
         J11, J12, J21, J22 = terms.J11, terms.J12, terms.J21, terms.J22
@@ -286,6 +286,10 @@ class PassiveImpedanceController(Component):
             self.alpha_min = alpha
         self._last_t = t
         return _new_step(PICStep, (q1, q2, qd1, qd2, fx, fy, terms, vx, vy, xc, yc, ex, ey))
+
+    def _measured(self) -> list[float]:
+        """The inputs ``q1, q2, qd1, qd2, fx, fy`` as the law uses them (PRIC may estimate q)."""
+        return self.u.tolist()
 
     def torque(self, q1: float, q2: float, qd1: float, qd2: float, fx: float, fy: float,
                terms: ArmTerms, vx: float, vy: float, xc: float, yc: float, ex: float, ey: float,

@@ -14,6 +14,16 @@ per axis, designed with python-control (:mod:`hfcosim.design.observer`: transfer
 function -> state space -> discretised at the control period, Tustin by default) and
 run as a discrete state-space filter (:class:`hfcosim.control.observer.AxisObserver`).
 
+Measurement path (:mod:`hfcosim.design.observer`, docs/hil.md).  With
+``encoder_counts_per_rev`` the joint angles the law uses are not the encoder counts but
+their estimate ``q_hat`` from the counts and the drive's velocity
+(:class:`hfcosim.control.observer.EncoderEstimator`, a steady-state Kalman filter,
+weighted by the count's rounding error and ``velocity_noise``): the same ``q_hat`` feeds
+the kinematics, the model and ``x_e``; the velocities are used as measured.  The
+estimate returns a position consistent with the velocity unchanged, so the observer
+loop keeps its margins; ``measurement_filter_hz`` (a low-pass on ``x_e`` inside that
+loop) is the older alternative, kept for comparison.
+
 Integrator handling (``Q`` has a pole at ``s = 0``): at activation (``observer_start``)
 the filter state is zeroed and the reference restarts at the measured state, so
 ``x_e = 0`` and ``f_c = 0`` there (no bump); ``fc_max`` clips ``|f_c|`` per axis and
@@ -30,7 +40,8 @@ import math
 from ..config import Field
 from ..errors import ConfigError
 from ..design.observer import METHODS, measurement_filter, observer_filter
-from .observer import AxisObserver, MeasurementFilter, ReferenceImpedance
+from ..design.observer import encoder_estimator_gain
+from .observer import AxisObserver, EncoderEstimator, MeasurementFilter, ReferenceImpedance
 from .pic import PIC_FIELDS, PassiveImpedanceController
 from pathlib import Path
 from typing import Any
@@ -67,6 +78,12 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         "measurement_filter_hz": Field(float, None, gt=0.0, doc="cutoff of the second-order "
                                        "Butterworth low-pass on x_e before the observer "
                                        "(f_c = -Q F x_e), Hz; default: none (the thesis' Q)"),
+        "encoder_counts_per_rev": Field(int, None, ge=1, doc="counts per revolution of the joint "
+                                        "encoders: estimate q from the counts and the measured "
+                                        "velocity (Kalman filter); default: q as measured"),
+        "velocity_noise": Field(float, None, gt=0.0, doc="standard deviation of the measured joint "
+                                "velocity, rad/s (weights the estimator; needed with "
+                                "encoder_counts_per_rev)"),
         "fc_max": Field(float, None, gt=0.0, doc="bound on |f_c| per axis, N (integrator "
                         "frozen while clipped); default: none"),
     }
@@ -75,7 +92,8 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
     def __init__(self, *args: Any, T: float, b: float, observer_method: str = "tustin",
                  observer_leak: float = 0.0,
                  observer_start: float | None = None, fc_max: float | None = None,
-                 measurement_filter_hz: float | None = None, **kwargs: Any) -> None:
+                 measurement_filter_hz: float | None = None, encoder_counts_per_rev: int | None = None,
+                 velocity_noise: float | None = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.T, self.b = float(T), float(b)
         self.observer_method = observer_method
@@ -83,6 +101,8 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.observer_start = observer_start
         self.fc_max = math.inf if fc_max is None else float(fc_max)
         self.measurement_filter_hz = None if measurement_filter_hz is None else float(measurement_filter_hz)
+        self.encoder_counts_per_rev = encoder_counts_per_rev
+        self.velocity_noise = None if velocity_noise is None else float(velocity_noise)
 
     @classmethod
     def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
@@ -92,11 +112,17 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
             raise ConfigError(f"observer_leak = {leak} coincides with the observer pole b/T = "
                               f"{pole:g} rad/s; choose a smaller leak", file=file,
                               key=f"components.{name}.observer_leak")
+        if (cfg.get("encoder_counts_per_rev") is None) != (cfg.get("velocity_noise") is None):
+            given, missing = (("encoder_counts_per_rev", "velocity_noise")
+                              if cfg.get("velocity_noise") is None else ("velocity_noise", "encoder_counts_per_rev"))
+            raise ConfigError(f"{given} needs {missing} (the encoder estimator weighs the counts against "
+                              f"the velocity)", file=file, key=f"components.{name}.{missing}")
 
     @classmethod
     def _extra_from_config(cls, name, cfg, context):
         return {k: cfg.get(k) for k in ("T", "b", "observer_method", "observer_leak",
-                                        "observer_start", "fc_max", "measurement_filter_hz")}
+                                        "observer_start", "fc_max", "measurement_filter_hz",
+                                        "encoder_counts_per_rev", "velocity_noise")}
 
     def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
@@ -120,6 +146,15 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                 raise self._config_error(f"cannot build the measurement filter: {exc}",
                                          "measurement_filter_hz") from None
             self.filters = [MeasurementFilter(*realisation) for _ in self.Md]
+        self.estimators = []
+        self.estimator_gain = None
+        if self.encoder_counts_per_rev is not None:
+            try:
+                self.estimator_gain = encoder_estimator_gain(self.encoder_counts_per_rev, self.velocity_noise, h)
+            except (TypeError, ValueError) as exc:
+                raise self._config_error(f"cannot build the encoder estimator: {exc}",
+                                         "encoder_counts_per_rev") from None
+            self.estimators = [EncoderEstimator(self.estimator_gain, h) for _ in range(2)]
         self.ref = ReferenceImpedance(self.Md, self.Dd, self.Kd, h)
         self._t_on = t0 if self.observer_start is None else float(self.observer_start)
         self._active = False
@@ -130,6 +165,13 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.max_fc = 0.0
         self.saturated_steps = 0
         self._fc = (0.0, 0.0)
+
+    def _measured(self) -> list[float]:
+        u = self.u.tolist()
+        if self.estimators:
+            e1, e2 = self.estimators
+            u[0], u[1] = e1.output(u[0], u[2]), e2.output(u[1], u[3])
+        return u
 
     def output(self, t: float) -> None:
         args = self._compute(t)
@@ -176,6 +218,8 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
     def advance(self, t: float, h: float) -> None:
         xc, yc = self._centre[0], self._centre[1]
         super().advance(t, h)
+        for est in self.estimators:
+            est.advance()
         if self._active:
             for obs in self.observers:
                 obs.advance()
@@ -194,5 +238,6 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                 "observer_saturated_steps": self.saturated_steps,
                 "observer_method": self.observer_method,
                 "measurement_filter_hz": self.measurement_filter_hz,
+                "encoder_estimator_gain": self.estimator_gain,
             })
         return out

@@ -8,7 +8,15 @@ at the scenario step (dashed), magnitude and phase:
   realisation by the controller's method (Tustin by default);
 * the closed disturbance path ``-f_c / f_m = 1 / (T s^2 + b s + 1)`` and its discrete
   counterpart, ``Q_d`` in feedback with the ZOH equivalent of ``1 / Z``;
-* the desired admittance ``1 / (Md s^2 + Dd s + Kd)`` and its ZOH equivalent.
+* the desired admittance ``1 / (Md s^2 + Dd s + Kd)`` and its ZOH equivalent;
+* the open transfer from a position measurement error (quantisation, noise) of ``x_e``
+  to ``f_c``: ``Q`` alone, ``Q F`` with the low-pass ``measurement_filter_hz``, and
+  ``Q F_e`` with the encoder estimator (``encoder_counts_per_rev``, ``velocity_noise``;
+  ``F_e = K z / (z - (1 - K))``, continuous trace: its pole mapped, ``wc / (s + wc)``);
+* the closed transfer of the same error to ``f_c``, the loop through the plant included
+  (:func:`hfcosim.design.observer.closed_noise_to_force_tf`; discrete only, the
+  continuous trace repeats it): its peak is where a toggling count sustains a limit
+  cycle.
 
 Margins are those of the observer loop ``L = Q / Z = 1 / (T s^2 + b s)`` (continuous)
 and ``Q_d P_zoh`` (discrete), from ``control.stability_margins``; bandwidths (-3 dB
@@ -37,10 +45,12 @@ class ObserverDesign:
     """The observer of one PRIC axis: parameters, systems, margins and bandwidths."""
 
     def __init__(self, label: str, Md: float, Dd: float, Kd: float, T: float, b: float, h: float,
-                 method: str = "tustin", leak: float = 0.0, cutoff_hz: float | None = None) -> None:
+                 method: str = "tustin", leak: float = 0.0, cutoff_hz: float | None = None,
+                 counts_per_rev: int | None = None, velocity_noise: float | None = None) -> None:
         import control as ct
         self.label = label
         self.cutoff_hz = cutoff_hz
+        self.counts_per_rev, self.velocity_noise = counts_per_rev, velocity_noise
         self.Md, self.Dd, self.Kd, self.T, self.b = Md, Dd, Kd, T, b
         self.h, self.method, self.leak = h, method, leak
         self.Q = obs.observer_tf(Md, Dd, Kd, T, b, leak)
@@ -57,6 +67,19 @@ class ObserverDesign:
             self.F = obs.measurement_filter_tf(cutoff_hz)
             self.NF_d = obs.noise_to_force_tf(Md, Dd, Kd, T, b, h, cutoff_hz, method, leak)
             self.LF_d = self.NF_d * self.Y_d
+            Fd = ct.sample_system(self.F, h, method=method)
+            self.CF_d = obs.closed_noise_to_force_tf(Md, Dd, Kd, T, b, h, Fd, Fd, method, leak)
+        self.C_d = obs.closed_noise_to_force_tf(Md, Dd, Kd, T, b, h, 1.0, 1.0, method, leak)
+        self.estimator_gain = None
+        if counts_per_rev is not None:
+            self.estimator_gain = K = obs.encoder_estimator_gain(counts_per_rev, velocity_noise, h)
+            self.E_d, _ = obs.encoder_estimator_tf(K, h)
+            wc = -math.log(1.0 - K) / h if K < 1 else math.inf
+            self.estimator_bandwidth = wc
+            self.NE = self.Q * ct.tf([wc], [1.0, wc])
+            self.NE_d = self.Q_d * self.E_d
+            # the estimator returns the true position: the loop sees no filter
+            self.CE_d = obs.closed_noise_to_force_tf(Md, Dd, Kd, T, b, h, self.E_d, 1.0, method, leak)
 
     def systems(self) -> dict[str, tuple[Any, Any, str]]:
         """``{name: (continuous, discrete, title)}``."""
@@ -69,6 +92,19 @@ class ObserverDesign:
                                             f"measurement error of x_e (m) -> f_c (N), "
                                             f"filter {self.cutoff_hz:g} Hz")}
                if self.cutoff_hz is not None else {}),
+            "closed_noise_to_force": (self.C_d, self.C_d, "closed: measurement error (m) -> f_c (N), "
+                                      "loop included, no filter (discrete)"),
+            **({"closed_noise_to_force_filtered": (self.CF_d, self.CF_d,
+                                                   f"closed: measurement error (m) -> f_c (N), filter "
+                                                   f"{self.cutoff_hz:g} Hz in the loop (discrete)")}
+               if self.cutoff_hz is not None else {}),
+            **({"noise_to_force_estimator": (self.NE, self.NE_d,
+                                             f"count error (m) -> f_c (N), encoder estimator K = "
+                                             f"{self.estimator_gain:.4g}"),
+                "closed_noise_to_force_estimator": (self.CE_d, self.CE_d,
+                                                    f"closed: count error (m) -> f_c (N), encoder "
+                                                    f"estimator K = {self.estimator_gain:.4g} (discrete)")}
+               if self.estimator_gain is not None else {}),
         }
 
     def frequencies(self, n: int = 500) -> np.ndarray:
@@ -112,10 +148,31 @@ class ObserverDesign:
             out["phase_margin_deg_discrete_filtered"] = float(pm)
             out["gain_margin_dB_discrete_filtered"] = (20 * math.log10(gm) if np.isfinite(gm) and gm > 0
                                                        else math.inf)
+        peak = _peak(self.C_d, w)
+        out["closed_noise_gain_peak_N_per_m"], out["closed_noise_gain_peak_rad_s"] = peak
+        if self.cutoff_hz is not None:
+            peak = _peak(self.CF_d, w)
+            out["closed_noise_gain_peak_N_per_m_filtered"], out["closed_noise_gain_peak_rad_s_filtered"] = peak
+        out["encoder_counts_per_rev"] = self.counts_per_rev
+        out["velocity_noise_rad_s"] = self.velocity_noise
+        out["encoder_estimator_gain"] = self.estimator_gain
+        if self.estimator_gain is not None:
+            out["encoder_estimator_bandwidth_rad_s"] = self.estimator_bandwidth
+            out["noise_gain_nyquist_N_per_m_estimator"] = float(abs(ct.frequency_response(self.NE_d,
+                                                                                          nyq).complex[0]))
+            peak = _peak(self.CE_d, w)
+            out["closed_noise_gain_peak_N_per_m_estimator"], out["closed_noise_gain_peak_rad_s_estimator"] = peak
         dev = obs.compare_methods(self.Md, self.Dd, self.Kd, self.T, self.b, self.h, self.leak)
         for method, value in dev.items():
             out[f"max_deviation_disturbance_path_{method}"] = value
         return out
+
+
+def _peak(sys, w):
+    import control as ct
+    mag = np.abs(ct.frequency_response(sys, w).complex)
+    i = int(np.argmax(mag))
+    return float(mag[i]), float(w[i])
 
 
 def _bandwidth_from_response(sys, w):
@@ -150,7 +207,8 @@ def designs_from_config(config: dict[str, Any]) -> list[ObserverDesign]:
             try:
                 designs.append(ObserverDesign(f"{name}.{axis}", Md, Dd, Kd, cfg["T"], cfg["b"], h,
                                               cfg["observer_method"], cfg["observer_leak"],
-                                              cfg.get("measurement_filter_hz")))
+                                              cfg.get("measurement_filter_hz"),
+                                              cfg.get("encoder_counts_per_rev"), cfg.get("velocity_noise")))
             except ValueError as exc:
                 raise ConfigError(str(exc), file=file, key=f"components.{name}") from None
     if not designs:
@@ -223,6 +281,21 @@ def bode_report(config: dict[str, Any], outdir: str | Path, log: Callable[[str],
             f"(continuous), {m['bandwidth_rad_s_disturbance_path_discrete']:.2f} rad/s (discrete)")
         log(f"  bandwidth of the admittance: {m['bandwidth_rad_s_admittance_continuous']:.4f} rad/s "
             f"(continuous), {m['bandwidth_rad_s_admittance_discrete']:.4f} rad/s (discrete)")
+        line = (f"  measurement error -> f_c, closed loop: peak {m['closed_noise_gain_peak_N_per_m']:.0f} N/m "
+                f"at {m['closed_noise_gain_peak_rad_s']:.0f} rad/s (no filter)")
+        if design.cutoff_hz is not None:
+            line += (f", {m['closed_noise_gain_peak_N_per_m_filtered']:.0f} N/m at "
+                     f"{m['closed_noise_gain_peak_rad_s_filtered']:.0f} rad/s ({design.cutoff_hz:g} Hz filter, "
+                     f"phase margin {m['phase_margin_deg_discrete_filtered']:.1f} deg, gain margin "
+                     f"{m['gain_margin_dB_discrete_filtered']:.1f} dB)")
+        log(line)
+        if design.estimator_gain is not None:
+            log(f"  encoder estimator ({design.counts_per_rev} counts/rev, velocity noise "
+                f"{design.velocity_noise:g} rad/s): K = {design.estimator_gain:.4g}, bandwidth "
+                f"{m['encoder_estimator_bandwidth_rad_s']:.2f} rad/s; count error -> f_c: "
+                f"{m['noise_gain_nyquist_N_per_m_estimator']:.1f} N/m at Nyquist, closed peak "
+                f"{m['closed_noise_gain_peak_N_per_m_estimator']:.0f} N/m at "
+                f"{m['closed_noise_gain_peak_rad_s_estimator']:.0f} rad/s (loop margins unchanged)")
         log("  max |discrete - continuous| of -f_c/f_m up to Nyquist: " + ", ".join(
             f"{k}: {m['max_deviation_disturbance_path_' + k]:.4f}" for k in obs.METHODS))
     path = outdir / "margins.csv"

@@ -3,7 +3,10 @@
 ``hfcosim design bode CONFIG [-o OUTDIR]`` writes Bode plots (PNG) and CSV tables of
 the PRIC disturbance observer, its closed disturbance path and the desired admittance,
 continuous and discretised, and prints margins and bandwidths
-(:mod:`hfcosim.design.bode`).
+(:mod:`hfcosim.design.bode`).  CONFIG may also be a HIL config (``configs/hil/*.toml``):
+the design is then that of its scenario with its ``[scenario_parameters]`` (the
+measurement path of the rehearsal); the main CLI passes the HIL loader in, since this
+layer does not import :mod:`hfcosim.hil`.
 
 The main CLI adds the command with :func:`add_parser`; ``python -m hfcosim.design.cli``
 runs it stand-alone.  Exit status as for ``hfcosim``: 0 success, 2 bad input.
@@ -15,16 +18,31 @@ import argparse
 import sys
 
 from ..errors import HfcosimError
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 __all__ = ["add_parser", "main"]
+
+
+def _is_hil_config(path: str) -> bool:
+    import tomllib
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False                 # load_config reports the file's problem
+    return "hil" in raw or "extends" in raw
 
 
 def _cmd_bode(args):
     from ..cosim.builder import load_config
     from .bode import bode_report
 
-    config = load_config(args.config)
+    scenario_of_hil = getattr(args, "scenario_of_hil", None)
+    if scenario_of_hil is not None and _is_hil_config(args.config):
+        config = scenario_of_hil(args.config)
+    else:
+        config = load_config(args.config)
     outdir = args.output or f"runs/design-{config['scenario']['name']}"
     written = bode_report(config, outdir)
     print(f"wrote {len(written)} files to {outdir}")
@@ -35,8 +53,13 @@ def _cmd_design(args):
     return args.design_func(args)
 
 
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``design`` (with the ``bode`` action) to the ``hfcosim`` sub-command parsers."""
+def add_parser(subparsers: argparse._SubParsersAction,
+               scenario_of_hil: Callable[[str], dict[str, Any]] | None = None) -> argparse.ArgumentParser:
+    """Add ``design`` (with the ``bode`` action) to the ``hfcosim`` sub-command parsers.
+
+    ``scenario_of_hil(path)`` returns the resolved scenario of a HIL config (with its
+    ``[scenario_parameters]``); without it CONFIG must be a scenario config.
+    """
     design = subparsers.add_parser("design", help="control design: Bode plots, margins",
                                    description="Control-design reports computed with "
                                                "python-control from a scenario config.")
@@ -48,10 +71,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                                        "continuous and discretised at the scenario step, and "
                                        "CSV tables; print margins and bandwidths.")
     bode.add_argument("config", help="scenario TOML with a 'pric' controller, e.g. "
-                                     "configs/ch4/case4_pric_errors.toml")
+                                     "configs/ch4/case4_pric_errors.toml, or a HIL config "
+                                     "(its scenario with its scenario_parameters)")
     bode.add_argument("-o", "--output", metavar="OUTDIR",
                       help="output folder (default: runs/design-<scenario>)")
-    bode.set_defaults(design_func=_cmd_bode)
+    bode.set_defaults(design_func=_cmd_bode, scenario_of_hil=scenario_of_hil)
     design.set_defaults(func=_cmd_design)
     return design
 

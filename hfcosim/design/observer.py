@@ -22,6 +22,22 @@ integration); ZOH would assume a staircase input.  ``compare_methods`` quantifie
 with the thesis values the discrete closed disturbance path (``Q_d`` in a loop with the
 ZOH-sampled ``1/Z``) deviates from the continuous one by at most 2.9 % (Tustin), 3.0 %
 (FOH) and 7.2 % (ZOH) up to the Nyquist frequency; ``hfcosim design bode`` prints it.
+
+The measurement path (docs/hil.md, "The PRIC rehearsal, measured").  An encoder
+position enters ``x_e`` and reaches ``f_c`` through ``Q``, whose gain rises to
+``Md / T`` (1e4 N/m) above ``b / T``.  Two designs are offered:
+
+* :func:`measurement_filter`: a Butterworth low-pass ``F`` on ``x_e``.  It sits inside
+  the observer loop (``L F``): its phase lag creates a phase crossover (89 rad/s for
+  20 Hz and the thesis values, gain margin 6.7 dB) where the closed path from a
+  measurement error to ``f_c``, ``Q F / (1 + L F)``, peaks (7.3e3 N/m at 76 rad/s).
+  An encoder count that toggles while the arm rests is a relay in this loop and
+  sustains a limit cycle there.
+* :func:`encoder_estimator_gain`: a steady-state Kalman filter of each joint angle from
+  the encoder counts with the drive's velocity as the input of its model
+  (a complementary filter).  For a velocity consistent with the position it returns
+  the position itself (the observer loop keeps its margins); only the count error
+  is filtered, by ``K z / (z - (1 - K))``, outside the loop.
 """
 
 from __future__ import annotations
@@ -32,6 +48,7 @@ import numpy as np
 from typing import Any
 
 __all__ = ["METHODS", "measurement_filter_tf", "measurement_filter", "noise_to_force_tf",
+           "encoder_estimator_gain", "encoder_estimator_tf", "closed_noise_to_force_tf",
            "observer_tf", "loop_tf", "disturbance_path_tf", "admittance_tf",
            "observer_filter", "discrete_disturbance_path", "compare_methods",
            "check_observer_parameters"]
@@ -199,3 +216,68 @@ def noise_to_force_tf(Md: float, Dd: float, Kd: float, T: float, b: float, h: fl
     if cutoff_hz is None:
         return Qd
     return Qd * ct.sample_system(measurement_filter_tf(cutoff_hz), h, method=method)
+
+
+def encoder_estimator_gain(counts_per_rev: int, velocity_noise: float, h: float) -> float:
+    """Steady-state Kalman gain ``K`` of a joint angle from encoder counts and a measured velocity.
+
+    Model, per joint, with the drive's velocity ``v`` (rad/s) as the input (trapezoidal
+    integration over the control period ``h``)::
+
+        q_k = q_{k-1} + h (v_{k-1} + v_k) / 2 + w_k,   w ~ N(0, (h sigma_v)^2)
+        y_k = q_k + n_k,                                n ~ N(0, delta^2 / 12)
+
+    ``delta = 2 pi / counts_per_rev`` (rad): the rounding error of a count, uniform over
+    one count; ``sigma_v = velocity_noise`` (rad/s): the white error of the velocity
+    sample.  ``control.dlqe`` solves the Riccati equation; with ``A = C = 1`` its
+    predictor gain equals the filter gain ``K = P / (P + R)``.  The estimate is
+    ``q_hat_k = q_k^- + K (y_k - q_k^-)`` with ``q_k^- = q_hat_{k-1} + h (v_{k-1} + v_k) / 2``.
+
+    Raises
+    ------
+    ValueError
+        A count, noise or period that is not > 0.
+    """
+    if not (isinstance(counts_per_rev, int) and counts_per_rev >= 1):
+        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
+    if not (math.isfinite(velocity_noise) and velocity_noise > 0):
+        raise ValueError(f"velocity_noise must be > 0 rad/s, got {velocity_noise!r}")
+    if not h > 0:
+        raise ValueError(f"the control period must be > 0, got {h!r}")
+    delta = 2.0 * math.pi / counts_per_rev
+    one = np.ones((1, 1))
+    L, P, _ = _ct().dlqe(one, one, one, one * (h * velocity_noise) ** 2, one * delta * delta / 12.0)
+    P = float(np.asarray(P).reshape(-1)[0])
+    return P / (P + delta * delta / 12.0)
+
+
+def encoder_estimator_tf(gain: float, h: float) -> tuple[Any, Any]:
+    """Discrete transfers of the encoder estimator: ``(count error -> q_hat, velocity -> q_hat)``.
+
+    ``q_hat = K z / (z - (1 - K)) y + (1 - K) (h / 2) (z + 1) / (z - (1 - K)) v``.  For a
+    velocity that is the Tustin derivative of the position, ``(h/2)(z + 1) v = (z - 1) q``,
+    the two add up to ``q_hat = q``: the estimator is complementary and adds no lag to
+    the loop; the count error ``n`` reaches ``q_hat`` through the first transfer only.
+    """
+    if not 0 < gain <= 1:
+        raise ValueError(f"the estimator gain must be in (0, 1], got {gain!r}")
+    ct = _ct()
+    a = 1.0 - gain
+    return (ct.tf([gain, 0.0], [1.0, -a], h), ct.tf([a * h / 2.0, a * h / 2.0], [1.0, -a], h))
+
+
+def closed_noise_to_force_tf(Md: float, Dd: float, Kd: float, T: float, b: float, h: float,
+                             noise_path: Any = 1.0, loop_path: Any = 1.0, method: str = "tustin",
+                             leak: float = 0.0) -> Any:
+    """Closed transfer from a position measurement error (m) to ``f_c`` (N), the loop included.
+
+    ``Q_d N / (1 + Q_d P_zoh F_loop)``: ``N`` is the measurement path's transfer of the
+    error (1, the filter ``F_d``, or the estimator's count transfer) and ``F_loop`` what
+    the loop through the plant sees of the path (``F_d`` for the filter on ``x_e``; 1
+    for the complementary estimator, which returns the true position).  Its peak is
+    where a toggling count sustains a limit cycle.
+    """
+    ct = _ct()
+    Qd = ct.sample_system(observer_tf(Md, Dd, Kd, T, b, leak), h, method=method)
+    Pd = ct.sample_system(admittance_tf(Md, Dd, Kd), h, method="zoh")
+    return ct.minreal(Qd * noise_path / (1 + Qd * Pd * loop_path), verbose=False)
