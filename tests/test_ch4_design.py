@@ -101,3 +101,87 @@ def test_add_parser_plugs_into_the_main_cli():
     design_cli.add_parser(sub)
     args = parser.parse_args(["design", "bode", "x.toml", "-o", "out"])
     assert args.config == "x.toml" and args.output == "out" and callable(args.func)
+
+
+# -- the measurement path: the encoder estimator and the filter on x_e -------------------------
+
+H = 1e-3
+COUNT = 2 * math.pi / 2**17
+
+
+def test_encoder_estimator_gain_is_the_scalar_riccati_solution():
+    """``encoder_estimator_gain`` (control.dlqe) against the closed-form scalar DARE."""
+    from hfcosim.design.observer import encoder_estimator_gain
+
+    for sigma_v in (1e-5, 1e-4, 1e-3, 1e-2):
+        W, R = (H * sigma_v) ** 2, COUNT ** 2 / 12
+        P = (W + math.sqrt(W * W + 4 * W * R)) / 2        # P = P - P^2 / (P + R) + W
+        assert encoder_estimator_gain(2**17, sigma_v, H) == pytest.approx(P / (P + R), rel=1e-9)
+    # more trust in the velocity: a smaller gain
+    assert encoder_estimator_gain(2**17, 1e-4, H) < encoder_estimator_gain(2**17, 1e-3, H)
+    for bad in ((0, 1e-4, H), (2**17, 0.0, H), (2**17, math.nan, H), (2**17, 1e-4, 0.0)):
+        with pytest.raises(ValueError):
+            encoder_estimator_gain(*bad)
+
+
+def test_run_time_estimator_is_its_designed_transfer_and_complementary():
+    """EncoderEstimator = encoder_estimator_tf; a position consistent with the velocity comes back unchanged."""
+    import control as ct
+
+    from hfcosim.control.observer import EncoderEstimator
+    from hfcosim.design.observer import encoder_estimator_gain, encoder_estimator_tf
+
+    K = encoder_estimator_gain(2**17, 1e-4, H)
+    rng = np.random.default_rng(5)
+    n = 600
+    v = np.cumsum(rng.normal(scale=0.05, size=n))              # a velocity, rad/s
+    q = np.concatenate([[0.3], 0.3 + np.cumsum(H / 2 * (v[1:] + v[:-1]))])   # its Tustin integral
+    counts = np.round(q / COUNT) * COUNT
+    est = EncoderEstimator(K, H)
+    out = []
+    for y, w in zip(counts, v):
+        out.append(est.output(float(y), float(w)))
+        est.advance()
+    out = np.array(out)
+    Fy, Fv = encoder_estimator_tf(K, H)
+    # linear from the first sample on: q_hat - q is the count error through Fy, started at the count
+    err = counts - q
+    ref = np.ravel(ct.forced_response(Fy, U=err[1:], X0=0.0).outputs) + err[0] * (1 - K) ** np.arange(1, n)
+    np.testing.assert_allclose(out[1:] - q[1:], ref, atol=1e-12)
+    # the two transfers add up to the identity for a velocity that is the Tustin derivative
+    z = np.exp(1j * np.linspace(0.01, 3.1, 50))
+    tustin = 2 / H * (z - 1) / (z + 1)
+    np.testing.assert_allclose(Fy(z) + Fv(z) * tustin, 1.0, atol=1e-9)
+    # the count error is filtered: RMS of q_hat - q well below that of the counts after the start
+    assert np.std(out[300:] - q[300:]) < 0.2 * np.std(err[300:])
+
+
+def test_estimator_cuts_the_closed_noise_gain_and_the_filter_in_the_loop_peaks():
+    """Closed gain from a measurement error to f_c: the filter on x_e resonates, the estimator does not."""
+    from hfcosim.design.bode import ObserverDesign
+
+    plain = ObserverDesign("x", MD, DD, KD, T, B, H).margins()
+    filt = ObserverDesign("x", MD, DD, KD, T, B, H, cutoff_hz=20.0).margins()
+    est = ObserverDesign("x", MD, DD, KD, T, B, H, counts_per_rev=2**17, velocity_noise=1e-4).margins()
+    assert plain["closed_noise_gain_peak_N_per_m"] == pytest.approx(MD / T, rel=0.01)   # Md / T at Nyquist
+    # the 20 Hz filter: a phase crossover below 100 rad/s, a small gain margin, a resonant peak there
+    assert filt["gain_margin_dB_discrete_filtered"] < 10.0
+    assert filt["closed_noise_gain_peak_rad_s_filtered"] < 100.0
+    assert filt["closed_noise_gain_peak_N_per_m_filtered"] > 0.5 * MD / T
+    # the estimator: the loop is untouched (its margins are the plain ones), the gain a twentieth
+    assert est["phase_margin_deg_discrete"] == plain["phase_margin_deg_discrete"]
+    assert est["closed_noise_gain_peak_N_per_m_estimator"] < 0.05 * plain["closed_noise_gain_peak_N_per_m"]
+    assert est["closed_noise_gain_peak_N_per_m_estimator"] < 0.1 * filt["closed_noise_gain_peak_N_per_m_filtered"]
+    assert est["encoder_estimator_bandwidth_rad_s"] < 0.2 * est["gain_crossover_rad_s_discrete"]
+
+
+def test_bode_of_a_hil_config_shows_its_estimator(tmp_path, capsys):
+    """``hfcosim design bode`` on the rehearsal: the scenario with its scenario_parameters."""
+    from hfcosim.cli import main
+
+    hil = Path(__file__).resolve().parent.parent / "configs" / "hil" / "pric_case4_encoder.toml"
+    assert main(["design", "bode", str(hil), "-o", str(tmp_path)]) == 0
+    assert "encoder estimator (131072 counts/rev" in capsys.readouterr().out
+    assert (tmp_path / "bode_ctrl_xy_closed_noise_to_force_estimator.csv").is_file()
+    rows = read_csv(tmp_path / "margins.csv")
+    assert float(rows[0]["encoder_estimator_gain"]) == pytest.approx(0.0072, rel=0.01)

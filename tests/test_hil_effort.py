@@ -107,19 +107,44 @@ def encoder_claims(tmp_path_factory):
     return outcome.metrics, json.loads((out / "direct" / "metrics.json").read_text())
 
 
-def test_encoder_and_filter_rehearsal(encoder_claims):
-    """2**17 counts and the 20 Hz filter: chatter and positions within the targets."""
+def test_encoder_and_estimator_rehearsal(encoder_claims):
+    """2**17 counts and the encoder estimator: every HIL claim holds, and case (4)'s thesis claim."""
     m, direct = encoder_claims
-    assert m["claim_hil_chatter"] is True
-    assert m["claim_hil_position_joint"] is True and m["claim_hil_position_cartesian"] is True
-    assert m["claim_hil_passive"] is True
+    assert m["hil_claims_hold"] is True, m["hil_claim_figures"]
+    # the 20 Hz filter on x_e failed here with 1.27 (a limit cycle at rest, docs/hil.md); the estimator
+    # keeps the command within a few per cent of the direct run's
+    assert m["hil_direct_ratio"]["joint1"]["peak"] < 1.05
+    assert m["hil_effort"]["joint1"]["chatter_rms"] < 0.2 * HIL_CLAIM_BOUNDS["chatter_rms"]
     # the thesis' passivity claim of case (4), judged by the claims table on the HIL run and
-    # on the direct run with the filter on
+    # on the direct run with the estimator on
     claim = next(c for c in CLAIMS if c.id == "4.5.2-case4")
     for run in (m, direct):
         row = evaluate(claim, {"ch4/case4_pric_errors": run})
         assert row["holds"] is True, row["details"]
-    assert direct["measurement_filter_hz"] == 20.0
+    assert direct["encoder_estimator_gain"] == pytest.approx(0.0072, rel=0.01)
+
+
+def test_estimator_with_one_cycle_of_delay(tmp_path, encoder_claims):
+    """One cycle of measurement delay (to 16 s: the motion and the rest in contact): the claims hold."""
+    out = run_hil(ENCODER.with_name("pric_case4_encoder_delay.toml"), mode="lockstep", outdir=tmp_path,
+                  plots=False, stop_time=16.0)
+    m = out.metrics
+    assert m["hil_claims_hold"] is True, m["hil_claim_figures"]
+    # the delay shows: the joints lag the direct run more than without it
+    assert m["hil_position_deviation"]["arm.q2"] > \
+        2 * encoder_claims[0]["hil_position_deviation"]["arm.q2"]
+
+
+def test_ft_noise_rehearsal_fails_the_chatter_bound(tmp_path, encoder_claims):
+    """F/T noise (0.05 N) reaches the command through the force feedback: chatter FAILED, positions hold."""
+    out = run_hil(ENCODER.with_name("pric_case4_encoder_ftnoise.toml"), mode="lockstep", outdir=tmp_path,
+                  plots=False, stop_time=3.0)
+    m = out.metrics
+    assert m["claim_hil_chatter"] is False
+    assert m["hil_claim_figures"]["chatter"]["figure"] > 2 * HIL_CLAIM_BOUNDS["chatter_rms"]
+    assert m["claim_hil_position_joint"] is True and m["claim_hil_passive"] is True
+    # the noise-free rehearsal, same devices and estimator, does not chatter
+    assert encoder_claims[0]["hil_effort"]["joint1"]["chatter_rms"] < 0.2 * HIL_CLAIM_BOUNDS["chatter_rms"]
 
 
 def test_measurement_delay_shows_the_previous_cycle():

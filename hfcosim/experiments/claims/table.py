@@ -275,12 +275,32 @@ CLAIMS = [
           "driver's limit", "docs/hil.md#actuator-effort-and-the-hil-claims",
           "hil/pric_case4/effort.png", "the HIL command (orange) against the direct one (blue)"),
     Claim("hil-pric-case4-encoder-effort", "HIL", "rehearsal",
-          "PRIC case (4) with 2^17-count encoders over CAN FD and the 20 Hz measurement filter: "
+          "PRIC case (4) with 2^17-count encoders over CAN FD and the encoder estimator: "
           "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
           "within 5 mrad / 5 mm, passive", ("hil/pric_case4_encoder",),
-          _hil_effort("hil/pric_case4_encoder"), "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
-          "chatter, positions and passivity hold; the filter's lag raises the peak above 1.2x",
+          _hil_effort("hil/pric_case4_encoder"), "HIL/direct", "<= 1.2 (peak)", CHOSEN,
+          "the estimator takes the position from the velocity and only low-frequency "
+          "corrections from the counts, outside the observer loop",
           "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder/effort.png",
+          "the HIL command (orange) against the direct one (blue)",
+          conditions=("2^17 counts per revolution", "estimator velocity_noise 1e-4 rad/s")),
+    Claim("hil-pric-case4-encoder-delay-effort", "HIL", "rehearsal",
+          "PRIC case (4), 2^17-count encoders, estimator, one cycle of measurement delay: "
+          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+          "within 5 mrad / 5 mm, passive", ("hil/pric_case4_encoder_delay",),
+          _hil_effort("hil/pric_case4_encoder_delay"), "HIL/direct", "<= 1.2 (peak)", CHOSEN,
+          "1 ms costs the observer loop 3 degrees of phase at its crossover",
+          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder_delay/effort.png",
+          "the HIL command (orange) against the direct one (blue)",
+          conditions=("2^17 counts per revolution", "estimator velocity_noise 1e-4 rad/s")),
+    Claim("hil-pric-case4-encoder-ftnoise-effort", "HIL", "rehearsal",
+          "PRIC case (4), 2^17-count encoders, estimator, F/T noise 0.05 N: commands within "
+          "1.2x of the direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / "
+          "5 mm, passive", ("hil/pric_case4_encoder_ftnoise",),
+          _hil_effort("hil/pric_case4_encoder_ftnoise"), "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
+          "the measured force enters the command unfiltered (impedance bracket and -J^T f_e): "
+          "chatter and peak fail, positions and passivity hold",
+          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder_ftnoise/effort.png",
           "the HIL command (orange) against the direct one (blue)"),
     Claim("hil-pric-case4-faults-effort", "HIL", "rehearsal",
           "PRIC case (4) with injected faults, coarse layout: commands within 1.2x of the "
