@@ -117,3 +117,23 @@ def test_invalid_toml_names_the_file(tmp_path):
 def test_missing_file_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="config file not found"):
         load_config(tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize("given, missing", [({"encoder_counts_per_rev": 131072}, "velocity_noise"),
+                                            ({"velocity_noise": 1e-4}, "encoder_counts_per_rev")])
+def test_pric_encoder_estimator_needs_both_keys(tmp_path, given, missing):
+    data = tomllib.loads((ROOT / "configs" / "ch4" / "case4_pric_errors.toml").read_text())
+    data["components"]["ctrl"].update(given)
+    path = write(tmp_path, data)
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.key == f"components.ctrl.{missing}"
+    assert "estimator" in str(info.value)
+
+
+def test_pric_encoder_estimator_rejects_a_bad_count(tmp_path):
+    data = tomllib.loads((ROOT / "configs" / "ch4" / "case4_pric_errors.toml").read_text())
+    data["components"]["ctrl"].update({"encoder_counts_per_rev": 0, "velocity_noise": 1e-4})
+    with pytest.raises(ConfigError) as info:
+        load_config(write(tmp_path, data))
+    assert info.value.key == "components.ctrl.encoder_counts_per_rev"

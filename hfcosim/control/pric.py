@@ -148,6 +148,10 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
             self.filters = [MeasurementFilter(*realisation) for _ in self.Md]
         self.estimators = []
         self.estimator_gain = None
+        if (self.encoder_counts_per_rev is None) != (self.velocity_noise is None):
+            missing = "velocity_noise" if self.velocity_noise is None else "encoder_counts_per_rev"
+            raise self._config_error("the encoder estimator needs both encoder_counts_per_rev and "
+                                     f"velocity_noise; {missing} is missing", missing)
         if self.encoder_counts_per_rev is not None:
             try:
                 self.estimator_gain = encoder_estimator_gain(self.encoder_counts_per_rev, self.velocity_noise, h)
