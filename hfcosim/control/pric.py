@@ -39,8 +39,7 @@ import math
 
 from ..config import Field
 from ..errors import ConfigError
-from ..design.observer import METHODS, measurement_filter, observer_filter
-from ..design.observer import encoder_estimator_gain
+from ..design.observer import METHODS, encoder_estimator_gain, measurement_filter, observer_filter
 from .observer import AxisObserver, EncoderEstimator, MeasurementFilter, ReferenceImpedance
 from .pic import PIC_FIELDS, PassiveImpedanceController
 from pathlib import Path
