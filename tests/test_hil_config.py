@@ -148,6 +148,13 @@ def test_log_must_be_asc_or_blf():
     _check(_set(["hil", "log"], "can.trc"), "hil.log", ".asc or .blf")
 
 
+def test_read_timeout_must_be_below_the_command_timeout():
+    """A host that waits longer for a lost frame than the plant waits for its commands splits the run."""
+    def mutate(raw):
+        raw.setdefault("hil", {}).update(read_timeout_s=2.0, command_timeout_s=1.0)
+    _check(mutate, "hil.read_timeout_s", "command_timeout_s")
+
+
 def test_bridge_names_are_reserved(tmp_path):
     direct = (ROOT / "configs" / "impedance_wall.toml").read_text().replace("[components.contact]",
                                                                             "[components.hil_in]")

@@ -110,6 +110,12 @@ def _parse_run(raw: dict[str, Any], file: str | None, scenario: dict[str, Any],
                                  file=file, key="hil.stop_time")
         sc["stop_time"] = run["stop_time"]
     sc["_file_stop_time"] = file_stop
+    read_timeout = run.get("read_timeout_s")
+    if read_timeout is not None and read_timeout >= run["command_timeout_s"]:
+        raise HILConfigError(f"read_timeout_s = {read_timeout:g} s is not below command_timeout_s = "
+                             f"{run['command_timeout_s']:g} s: a lost feedback frame would make the plant "
+                             "step with the held commands while the host still waits", file=file,
+                             key="hil.read_timeout_s")
     log = Path(run["log"])
     if log.suffix.lower() not in (".asc", ".blf") or log.name != run["log"]:
         raise HILConfigError(f"log {run['log']!r} must be a file name ending in .asc or .blf",

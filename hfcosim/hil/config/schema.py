@@ -31,13 +31,16 @@ HIL_SCHEMA = {
                        "collector during the run"),
     "read_timeout_s": Field(float, None, gt=0.0, doc="separate processes: how long the host "
                             "waits for a cycle's frames; default half the period in realtime, "
-                            "0.05 s in lockstep"),
+                            "1 s in lockstep (a loaded machine may deschedule the other process "
+                            "for tens of ms; only a lost frame costs the wait)"),
     "startup_timeout_s": Field(float, 10.0, gt=0.0, doc="separate processes: how long the host "
                                "waits for every device to answer, s"),
     "sync_timeout_s": Field(float, 10.0, gt=0.0, doc="emulate: the run stops when no SYNC "
                             "arrives for this long, s"),
-    "command_timeout_s": Field(float, 0.5, gt=0.0, doc="emulate: how long the plant waits for "
-                               "a cycle's command frames before stepping with the held ones, s"),
+    "command_timeout_s": Field(float, 5.0, gt=0.0, doc="emulate: how long the plant waits for "
+                               "a cycle's command frames before stepping with the held ones, s (the "
+                               "next SYNC ends the wait earlier; keep it above the control side's "
+                               "read_timeout_s, which a lost feedback frame makes it wait)"),
     "seed": Field(int, None, ge=0, doc="noise seed of emulated devices without their own seed"),
     "compare_direct": Field(bool, True, doc="hfcosim hil: also run the direct co-simulation of the "
                             "scenario (run folder direct/) and report the effort ratios HIL/direct "

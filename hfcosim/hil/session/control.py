@@ -49,7 +49,7 @@ class ControlSession(Session):
             raise
         self.timer = make_timer(cfg, self.h, self.n_cycles, mode)
         rt = cfg.run.get("read_timeout_s")
-        self.read_timeout = rt if rt is not None else (0.5 * self.h if mode == "realtime" else 0.05)
+        self.read_timeout = rt if rt is not None else (0.5 * self.h if mode == "realtime" else 1.0)
         self.safe_flags = np.zeros(self.n_cycles, dtype=bool)
         self._sent_rows = []
         self.driver_names = list(self.host.actuators)
