@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
+
+import numpy as np
 from typing import TYPE_CHECKING, Any, Mapping
 
 from ..config import Field
+from ..control._arm_kernel import KERNEL_FIELD, CompiledStep, Contact, fill_stats, stats_recent
 from ..cosim.monitor import Monitor
 
 if TYPE_CHECKING:
@@ -15,7 +18,7 @@ if TYPE_CHECKING:
 __all__ = ["ContactMonitor"]
 
 
-class ContactMonitor(Monitor):
+class ContactMonitor(CompiledStep, Monitor):
     """Contact force, penetration and energy exchanged with the environment.
 
     Ports
@@ -29,21 +32,29 @@ class ContactMonitor(Monitor):
     -------
     steady_contact_force_N : mean |f| over the last ``settle_window`` seconds.
     max_contact_force_N, max_penetration_m, energy_to_environment_J.
+
+    ``kernel`` ("auto", "c", "python"): the step in compiled C
+    (:mod:`hfcosim.control._arm_kernel`, same values) or in Python.
     """
 
     config_schema = {
         "settle_window": Field(float, 0.5, gt=0.0, doc="window at the end of the run over "
                                                        "which the steady force is averaged, s"),
+        "kernel": KERNEL_FIELD,
     }
+    _c_struct = Contact
 
-    def __init__(self, name: str, settle_window: float = 0.5) -> None:
+    def __init__(self, name: str, settle_window: float = 0.5, kernel: str = "auto",
+                 file: str | None = None) -> None:
         super().__init__(name, ["fx", "fy", "vx", "vy", "penetration"],
                          ["energy_to_environment"], feedthrough=True)
         self.settle_window = float(settle_window)
+        self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> ContactMonitor:
-        return cls(name, cfg["settle_window"])
+        return cls(name, cfg["settle_window"], kernel=cfg.get("kernel", "auto"), file=context.file)
 
     def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
@@ -52,6 +63,27 @@ class ContactMonitor(Monitor):
         self.max_force = 0.0
         self.max_penetration = 0.0
         self._recent = deque(maxlen=max(1, int(round(self.settle_window / h))))
+        self._attach()
+
+    def _c_fill(self, s: Contact) -> np.ndarray:
+        s.max_penetration = self.max_penetration
+        return fill_stats(s.stats, self, self.h, self._recent.maxlen, hypot_force=True)
+
+    def _c_sync(self, s: Contact) -> None:
+        st = s.stats
+        self.energy = st.energy
+        self._power = st.power if st.has_power else None
+        self.max_force = st.max_force
+        self.max_penetration = s.max_penetration
+        self._recent = stats_recent(st, self._c_keep)
+
+    def output(self, t: float) -> None:
+        if self._ck is not None:
+            self._c_out(self._c_ref, t)
+            self._k += 1
+            return
+        self.observe(t, self._k)
+        self._k += 1
 
     def observe(self, t: float, k: int) -> None:
         fx, fy, vx, vy, pen = self.u.tolist()
@@ -66,7 +98,8 @@ class ContactMonitor(Monitor):
         self.y[0] = self.energy
 
     def metrics(self) -> dict[str, float]:
-        if not self._recent:
+        self._sync()
+        if not getattr(self, "_recent", None):
             return {}
         return {
             "steady_contact_force_N": sum(self._recent) / len(self._recent),
@@ -74,3 +107,6 @@ class ContactMonitor(Monitor):
             "max_penetration_m": self.max_penetration,
             "energy_to_environment_J": self.energy,
         }
+
+
+ContactMonitor._c_classes = (ContactMonitor,)
