@@ -14,6 +14,7 @@
  *   hf_pvfc     hfcosim.control.pvfc.PassiveVelocityFieldController
  *   hf_passive  hfcosim.monitors.energy.PassivityMonitor
  *   hf_augm     hfcosim.monitors.energy.AugmentedEnergyMonitor
+ *   hf_impref   hfcosim.control.observer.ImpedanceReference
  *
  * Every expression is evaluated in the order the Python reference evaluates it, so the
  * results agree to rounding (libm: sin, cos, exp, expm1 is not used, pow, sqrt, hypot).
@@ -98,6 +99,10 @@
     X(double, K_max, ) X(double, max_dev, ) X(double, max_balance, ) \
     X(const double *, u, ) X(double *, y, )
 
+#define HF_IMPREF_MEMBERS(X) \
+    X(double, ref_step, [2][8]) X(double, ref, [4]) X(int, started, ) X(double, sum_sq, ) \
+    X(long, n, ) X(double, max_e2, ) X(const double *, u, ) X(double *, y, )
+
 #define HF_DECLARE(type, name, dims) type name dims;
 
 typedef struct { HF_ARM_MEMBERS(HF_DECLARE) } hf_arm;
@@ -109,6 +114,7 @@ typedef struct { HF_PIC_MEMBERS(HF_DECLARE) } hf_pic;
 typedef struct { HF_PVFC_MEMBERS(HF_DECLARE) } hf_pvfc;
 typedef struct { HF_PASSIVE_MEMBERS(HF_DECLARE) } hf_passive;
 typedef struct { HF_AUGM_MEMBERS(HF_DECLARE) } hf_augm;
+typedef struct { HF_IMPREF_MEMBERS(HF_DECLARE) } hf_impref;
 
 /* ------------------------------------------------------------------ layout tables */
 
@@ -132,6 +138,7 @@ typedef struct {
 #define HF_ROW_hf_pvfc(type, name, dims) HF_ROW(hf_pvfc, name)
 #define HF_ROW_hf_passive(type, name, dims) HF_ROW(hf_passive, name)
 #define HF_ROW_hf_augm(type, name, dims) HF_ROW(hf_augm, name)
+#define HF_ROW_hf_impref(type, name, dims) HF_ROW(hf_impref, name)
 
 HF_TABLE(hf_arm, HF_ARM_MEMBERS)
 HF_TABLE(hf_stats, HF_STATS_MEMBERS)
@@ -142,20 +149,21 @@ HF_TABLE(hf_pic, HF_PIC_MEMBERS)
 HF_TABLE(hf_pvfc, HF_PVFC_MEMBERS)
 HF_TABLE(hf_passive, HF_PASSIVE_MEMBERS)
 HF_TABLE(hf_augm, HF_AUGM_MEMBERS)
+HF_TABLE(hf_impref, HF_IMPREF_MEMBERS)
 
 static const hf_field *const hf_tables[] = {
     hf_arm_fields, hf_stats_fields, hf_imp_fields, hf_ramp_fields, hf_contact_fields,
-    hf_pic_fields, hf_pvfc_fields, hf_passive_fields, hf_augm_fields,
+    hf_pic_fields, hf_pvfc_fields, hf_passive_fields, hf_augm_fields, hf_impref_fields,
 };
 static const int hf_sizes[] = {
     (int)sizeof(hf_arm), (int)sizeof(hf_stats), (int)sizeof(hf_imp), (int)sizeof(hf_ramp),
     (int)sizeof(hf_contact), (int)sizeof(hf_pic), (int)sizeof(hf_pvfc),
-    (int)sizeof(hf_passive), (int)sizeof(hf_augm),
+    (int)sizeof(hf_passive), (int)sizeof(hf_augm), (int)sizeof(hf_impref),
 };
 #define HF_N_STRUCTS ((int)(sizeof hf_sizes / sizeof hf_sizes[0]))
 
 /* Number of structs, in the order hf_arm, hf_stats, hf_imp, hf_ramp, hf_contact, hf_pic,
- * hf_pvfc, hf_passive, hf_augm. */
+ * hf_pvfc, hf_passive, hf_augm, hf_impref. */
 int hf_arm_structs(void) { return HF_N_STRUCTS; }
 
 /* Size in bytes of struct `which` (-1 if there is none). */
@@ -468,6 +476,17 @@ int hf_pic_output(hf_pic *s, double t)
     return HF_OK;
 }
 
+/* ReferenceImpedance.step of both axes: state ref = (x, y, vx, vy), centre c, force fe */
+static void ref_step(const double (*k)[8], double *ref, const double *c, const double *fe)
+{
+    int i;
+    for (i = 0; i < 2; ++i) {
+        const double x = ref[i], v = ref[2 + i];
+        ref[i] = k[i][0] * x + k[i][1] * v + k[i][2] * c[i] + k[i][3] * fe[i];
+        ref[2 + i] = k[i][4] * x + k[i][5] * v + k[i][6] * c[i] + k[i][7] * fe[i];
+    }
+}
+
 int hf_pic_advance(hf_pic *s, double t, double h)
 {
     const double xc = s->centre[0], yc = s->centre[1];
@@ -488,12 +507,7 @@ int hf_pic_advance(hf_pic *s, double t, double h)
                 s->obs_s2[i] = s->obs_a2[i] * s->obs_s2[i] + s->obs_b2[i] * xe;
             }
         }
-        for (i = 0; i < 2; ++i) {  /* ReferenceImpedance.step */
-            const double *k = s->ref_step[i];
-            const double x = s->ref[i], v = s->ref[2 + i];
-            s->ref[i] = k[0] * x + k[1] * v + k[2] * c[i] + k[3] * fe[i];
-            s->ref[2 + i] = k[4] * x + k[5] * v + k[6] * c[i] + k[7] * fe[i];
-        }
+        ref_step((const double (*)[8])s->ref_step, s->ref, c, fe);
     }
     return HF_OK;
 }
@@ -696,5 +710,42 @@ int hf_augm_output(hf_augm *s, double t)
     if (bal > s->max_balance) s->max_balance = bal;
     s->y[0] = K;
     s->y[1] = env;
+    return HF_OK;
+}
+
+/* ------------------------------------------------------------------ ImpedanceReference */
+
+int hf_impref_output(hf_impref *s, double t)
+{
+    const double *u = s->u;
+    double ex, ey, e2;
+    (void)t;
+    if (!s->started) {
+        s->ref[0] = u[0];
+        s->ref[1] = u[1];
+        s->ref[2] = u[2];
+        s->ref[3] = u[3];
+        s->started = 1;
+    }
+    ex = u[0] - s->ref[0];
+    ey = u[1] - s->ref[1];
+    e2 = ex * ex + ey * ey;
+    s->sum_sq += e2;
+    s->n += 1;
+    if (e2 > s->max_e2) s->max_e2 = e2;
+    s->y[0] = s->ref[0];
+    s->y[1] = s->ref[1];
+    s->y[2] = ex;
+    s->y[3] = ey;
+    return HF_OK;
+}
+
+int hf_impref_advance(hf_impref *s, double t, double h)
+{
+    const double fe[2] = {s->u[4], s->u[5]};
+    const double c[2] = {s->u[6], s->u[7]};
+    (void)t;
+    (void)h;
+    ref_step((const double (*)[8])s->ref_step, s->ref, c, fe);
     return HF_OK;
 }

@@ -13,6 +13,7 @@ component                                          C struct and functions
 ``monitors.contact.ContactMonitor``                ``hf_contact`` output
 ``monitors.energy.PassivityMonitor``               ``hf_passive`` output
 ``monitors.energy.AugmentedEnergyMonitor``         ``hf_augm`` output
+``control.observer.ImpedanceReference``            ``hf_impref`` output, advance
 =================================================  =========================
 
 :func:`load` compiles ``_arm_kernel.c`` once with :func:`hfcosim.fmu.compiler.cached_library`
@@ -57,7 +58,7 @@ from ..fmu import compiler
 
 __all__ = ["SOURCE", "KERNELS", "KERNEL_FIELD", "ENV_VAR", "STRUCTS", "load", "compile_library",
            "layout_mismatches", "c_layout", "CompiledStep", "Arm", "Stats", "Impedance", "Ramp",
-           "Contact", "PIC", "PVFC", "Passive", "Augmented"]
+           "Contact", "PIC", "PVFC", "Passive", "Augmented", "ImpedanceRef"]
 
 SOURCE = Path(__file__).with_name("_arm_kernel.c")
 
@@ -154,13 +155,20 @@ class Augmented(ctypes.Structure):
                 ("max_dev", _D), ("max_balance", _D), ("u", _P), ("y", _P)]
 
 
+class ImpedanceRef(ctypes.Structure):
+    """Mirror of ``hf_impref`` (ImpedanceReference)."""
+
+    _fields_ = [("ref_step", (_D * 8) * 2), ("ref", _D * 4), ("started", _I), ("sum_sq", _D),
+                ("n", _L), ("max_e2", _D), ("u", _P), ("y", _P)]
+
+
 #: The mirrors in the order of the C tables (``hf_arm_field(which, ...)``).
-STRUCTS = (Arm, Stats, Impedance, Ramp, Contact, PIC, PVFC, Passive, Augmented)
+STRUCTS = (Arm, Stats, Impedance, Ramp, Contact, PIC, PVFC, Passive, Augmented, ImpedanceRef)
 
 #: C function prefix of each component struct.
 PREFIX = {Impedance: "hf_imp", Ramp: "hf_ramp", Contact: "hf_contact", PIC: "hf_pic",
-          PVFC: "hf_pvfc", Passive: "hf_passive", Augmented: "hf_augm"}
-_ADVANCE = (PIC, PVFC)
+          PVFC: "hf_pvfc", Passive: "hf_passive", Augmented: "hf_augm", ImpedanceRef: "hf_impref"}
+_ADVANCE = (PIC, PVFC, ImpedanceRef)
 
 
 def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:

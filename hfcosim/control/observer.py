@@ -21,6 +21,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..cosim.component import Component
+from ._arm_kernel import KERNEL_FIELD, CompiledStep, ImpedanceRef
 from .common import diagonal_gain
 from collections.abc import Sequence
 from typing import Any
@@ -153,7 +154,7 @@ class MeasurementFilter:
         self.s = self.A @ self.s + self.B * self._u
 
 
-class ImpedanceReference(Component):
+class ImpedanceReference(CompiledStep, Component):
     """The ideal impedance response to the measured force, and the deviation from it.
 
     Ports
@@ -168,23 +169,32 @@ class ImpedanceReference(Component):
     -------
     rms_error_to_reference_m : RMS over the run of ``|x - x_r|``, m.
     max_error_to_reference_m : its maximum, m.
+
+    ``kernel`` ("auto", "c", "python"): the step in compiled C
+    (:mod:`hfcosim.control._arm_kernel`, same values) or in Python.
     """
 
     config_schema = {
         "Md": diagonal_gain("target inertia Md, kg"),
         "Dd": diagonal_gain("target damping Dd, N s/m"),
         "Kd": diagonal_gain("target stiffness Kd, N/m"),
+        "kernel": KERNEL_FIELD,
     }
+    _c_struct = ImpedanceRef
 
-    def __init__(self, name: str, Md: Sequence[float], Dd: Sequence[float], Kd: Sequence[float]) -> None:
+    def __init__(self, name: str, Md: Sequence[float], Dd: Sequence[float], Kd: Sequence[float],
+                 kernel: str = "auto", file: str | None = None) -> None:
         inputs = ["x", "y", "vx", "vy", "fx", "fy", "xc", "yc"]
         super().__init__(name, inputs, ["xr", "yr", "xe", "ye"],
                          feedthrough={"xe": ["x"], "ye": ["y"]})
         self.Md, self.Dd, self.Kd = Md, Dd, Kd
+        self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ImpedanceReference:
-        return cls(name, *[tuple(float(v) for v in cfg[k]) for k in ("Md", "Dd", "Kd")])
+        return cls(name, *[tuple(float(v) for v in cfg[k]) for k in ("Md", "Dd", "Kd")],
+                   kernel=cfg.get("kernel", "auto"), file=context.file)
 
     def setup(self, t0: float, h: float) -> None:
         self.ref = ReferenceImpedance(self.Md, self.Dd, self.Kd, h)
@@ -192,8 +202,25 @@ class ImpedanceReference(Component):
         self._sum_sq = 0.0
         self._n = 0
         self._max = 0.0
+        self._attach()
+
+    def _c_fill(self, s: ImpedanceRef) -> None:
+        for i, k in enumerate(self.ref._steps):
+            s.ref_step[i][:] = k
+        ref = self.ref
+        s.ref[:] = (ref.x, ref.y, ref.vx, ref.vy)
+        s.started = 1 if self._started else 0
+        s.sum_sq, s.n, s.max_e2 = self._sum_sq, self._n, self._max
+
+    def _c_sync(self, s: ImpedanceRef) -> None:
+        self.ref.reset(*s.ref)
+        self._started = bool(s.started)
+        self._sum_sq, self._n, self._max = s.sum_sq, s.n, s.max_e2
 
     def output(self, t: float) -> None:
+        if self._ck is not None:
+            self._c_out(self._c_ref, t)
+            return
         x, y, vx, vy, _, _, _, _ = self.u.tolist()
         ref = self.ref
         if not self._started:
@@ -212,11 +239,18 @@ class ImpedanceReference(Component):
         out[3] = ey
 
     def advance(self, t: float, h: float) -> None:
+        if self._ck is not None:
+            self._c_adv(self._c_ref, t, h)
+            return
         _, _, _, _, fx, fy, xc, yc = self.u.tolist()
         self.ref.step(xc, yc, fx, fy)
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if not getattr(self, "_n", 0):
             return {}
         return {"rms_error_to_reference_m": math.sqrt(self._sum_sq / self._n),
                 "max_error_to_reference_m": math.sqrt(self._max)}
+
+
+ImpedanceReference._c_classes = (ImpedanceReference,)

@@ -42,6 +42,7 @@ from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
 from ..models.twolink import ArmTerms
+from ._arm_kernel import KERNEL_FIELD, PIC, CompiledStep, set_arm
 from .common import MODEL_FIELDS, diagonal_gain, impedance_torque, model_from_config
 from collections.abc import Sequence
 from pathlib import Path
@@ -157,10 +158,11 @@ PIC_FIELDS = {
                         doc="how alpha meets its bound, see hfcosim.control.pic"),
     "alpha_sharpness": Field(float, 4.0, gt=1.0, doc="exponent p of the smooth alpha rule"),
     **MODEL_FIELDS,
+    "kernel": KERNEL_FIELD,
 }
 
 
-class PassiveImpedanceController(Component):
+class PassiveImpedanceController(CompiledStep, Component):
     """PIC: model-based impedance control with a passivity-preserving moving centre.
 
     Ports
@@ -184,6 +186,9 @@ class PassiveImpedanceController(Component):
         Decay bound of eq. 4.2.5, 1/s.
     alpha_rule : {"smooth", "clip"}
     alpha_sharpness : float
+    kernel : {"auto", "c", "python"}
+        Step in compiled C (:mod:`hfcosim.control._arm_kernel`, same values; parameters
+        read at setup, state copied back for the metrics) or in Python.
 
     Metrics
     -------
@@ -194,11 +199,14 @@ class PassiveImpedanceController(Component):
     config_schema = PIC_FIELDS
     #: Output ports added by subclasses after the common ones.
     extra_outputs = ()
+    _c_struct = PIC
+    #: ``variant`` of the C step (0 PIC, 1 RPIC, 2 PRIC).
+    _c_variant = 0
 
     def __init__(self, name: str, model: TwoLinkArm, Md: Sequence[float], Dd: Sequence[float],
                  Kd: Sequence[float], path: CentrePath, S0: float, gamma_S: float = 1.0,
                  alpha_rule: str = "smooth", alpha_sharpness: float = 4.0,
-                 file: str | None = None) -> None:
+                 file: str | None = None, kernel: str = "auto") -> None:
         outputs = ["tau1", "tau2", "xc", "yc", "alpha", "S", *self.extra_outputs]
         joint = ["q1", "q2", "qd1", "qd2"]
         inputs = joint + ["fx", "fy"]
@@ -213,6 +221,7 @@ class PassiveImpedanceController(Component):
         self.alpha_rule = alpha_rule
         self.alpha_sharpness = float(alpha_sharpness)
         self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
@@ -227,7 +236,7 @@ class PassiveImpedanceController(Component):
         return cls(name, model_from_config(cfg, where, context.file), *gains, path=path,
                    S0=cfg["S0"], gamma_S=cfg["gamma_S"], alpha_rule=cfg["alpha_rule"],
                    alpha_sharpness=cfg["alpha_sharpness"], file=context.file,
-                   **cls._extra_from_config(name, cfg, context))
+                   kernel=cfg.get("kernel", "auto"), **cls._extra_from_config(name, cfg, context))
 
     @classmethod
     def _extra_from_config(cls, name, cfg, context):
@@ -257,6 +266,41 @@ class PassiveImpedanceController(Component):
         self.alpha_min = 1.0
         self.S_min = self.S0
         self._last_t = t0
+        if type(self) is PassiveImpedanceController:
+            self._attach()
+
+    # -- the compiled step: parameters and state to and from the C struct ------------
+
+    def _c_fill(self, s: PIC) -> None:
+        set_arm(s.arm, self.model)
+        for name in ("Md", "Dd", "Kd"):
+            getattr(s, name)[:] = [float(v) for v in getattr(self, name)]
+        s.variant = self._c_variant
+        s.force_feedback = 1 if getattr(self, "force_feedback", "derived") != "derived" else 0
+        s.clip = 1 if self.alpha_rule == "clip" else 0
+        s.sharpness = self.alpha_sharpness
+        s.gamma_h = self._gamma_h
+        s.started = 1 if self._started else 0
+        if self.path.start is not None:
+            s.path_start[:] = self.path.start
+        s.path_end[:] = self.path.end
+        s.t_start, s.duration = self.path.t_start, self.path.duration
+        s.tau, s.S = self.tau, self.S
+        if self._centre is not None:
+            s.centre[:] = self._centre
+        s.alpha, s.Sdot = self._alpha, self._Sdot
+        s.alpha_min, s.S_min, s.last_t = self.alpha_min, self.S_min, self._last_t
+        s.h = self.h
+
+    def _c_sync(self, s: PIC) -> None:
+        self.tau, self.S = s.tau, s.S
+        if s.started and not self._started:
+            self.path.set_start(s.path_start[0], s.path_start[1])
+        self._started = bool(s.started)
+        if s.started:
+            self._centre = tuple(s.centre)
+        self._alpha, self._Sdot = s.alpha, s.Sdot
+        self.alpha_min, self.S_min, self._last_t = s.alpha_min, s.S_min, s.last_t
 
     def _compute(self, t):
         """Shared front end: measured state, centre, alpha; returns the kinematic terms."""
@@ -295,6 +339,11 @@ class PassiveImpedanceController(Component):
                                 self.Md, self.Dd, fcx, fcy)
 
     def output(self, t: float) -> None:
+        if self._ck is not None:
+            status = self._c_out(self._c_ref, t)
+            if status:
+                self._c_fail(status, t)
+            return
         args = self._compute(t)
         tau1, tau2 = self.torque(*args)
         self._write(t, tau1, tau2, args)
@@ -311,6 +360,9 @@ class PassiveImpedanceController(Component):
         y[5] = self.S
 
     def advance(self, t: float, h: float) -> None:
+        if self._ck is not None:
+            self._c_adv(self._c_ref, t, h)
+            return
         S = self.S + h * self._Sdot
         self.S = S
         if S < self.S_min:
@@ -319,6 +371,7 @@ class PassiveImpedanceController(Component):
         self._centre = self.path.at(self.tau)
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if not hasattr(self, "S"):
             return {}
         return {
@@ -327,3 +380,6 @@ class PassiveImpedanceController(Component):
             "S_final_J": self.S,
             "centre_lag_s": self._last_t - self.tau,
         }
+
+
+PassiveImpedanceController._c_classes = (PassiveImpedanceController,)

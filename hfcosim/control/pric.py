@@ -71,6 +71,7 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                         "frozen while clipped); default: none"),
     }
     extra_outputs = ("xr", "yr", "fcx", "fcy")
+    _c_variant = 2
 
     def __init__(self, *args: Any, T: float, b: float, observer_method: str = "tustin",
                  observer_leak: float = 0.0,
@@ -130,8 +131,50 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.max_fc = 0.0
         self.saturated_steps = 0
         self._fc = (0.0, 0.0)
+        if type(self) is ObserverPassiveImpedanceController:
+            self._attach()
+
+    # -- the compiled step ----------------------------------------------------------------
+    # The C step (hf_pic, variant 2) covers the reference impedance and the observer
+    # f_c = -Q x_e.  Every option of the measurement path it does not implement must make
+    # _c_supported() false, so that such a configuration runs the Python step.
+
+    def _c_supported(self) -> bool:
+        return self.measurement_filter_hz is None and not self.filters
+
+    def _c_fill(self, s: Any) -> None:
+        super()._c_fill(s)
+        for i, k in enumerate(self.ref._steps):
+            s.ref_step[i][:] = k
+        ref = self.ref
+        s.ref[:] = (ref.x, ref.y, ref.vx, ref.vy)
+        s.ref_started = 1 if self._ref_started else 0
+        for i, obs in enumerate(self.observers):
+            for name in ("a1", "a2", "b1", "b2", "c1", "c2", "s1", "s2"):
+                getattr(s, f"obs_{name}")[i] = getattr(obs, name)
+            s.obs_d[i], s.obs_limit[i] = obs.d, obs.limit
+            s.obs_xe[i], s.obs_frozen[i] = obs._xe, 1 if obs._frozen else 0
+        s.t_on, s.active = self._t_on, 1 if self._active else 0
+        s.sum_sq, s.n, s.max_e2 = self._sum_sq, self._n, self._max_e2
+        s.max_fc, s.saturated_steps = self.max_fc, self.saturated_steps
+
+    def _c_sync(self, s: Any) -> None:
+        super()._c_sync(s)
+        self.ref.reset(*s.ref)
+        self._ref_started = bool(s.ref_started)
+        for i, obs in enumerate(self.observers):
+            obs.s1, obs.s2 = s.obs_s1[i], s.obs_s2[i]
+            obs._xe, obs._frozen = s.obs_xe[i], bool(s.obs_frozen[i])
+        self._active = bool(s.active)
+        self._sum_sq, self._n, self._max_e2 = s.sum_sq, s.n, s.max_e2
+        self.max_fc, self.saturated_steps = s.max_fc, s.saturated_steps
 
     def output(self, t: float) -> None:
+        if self._ck is not None:
+            status = self._c_out(self._c_ref, t)
+            if status:
+                self._c_fail(status, t)
+            return
         args = self._compute(t)
         x, y, vx, vy = args.terms.x, args.terms.y, args.vx, args.vy
         ref = self.ref
@@ -174,6 +217,9 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         out[9] = fcy
 
     def advance(self, t: float, h: float) -> None:
+        if self._ck is not None:
+            self._c_adv(self._c_ref, t, h)
+            return
         xc, yc = self._centre[0], self._centre[1]
         super().advance(t, h)
         if self._active:
@@ -196,3 +242,6 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
                 "measurement_filter_hz": self.measurement_filter_hz,
             })
         return out
+
+
+ObserverPassiveImpedanceController._c_classes = (ObserverPassiveImpedanceController,)

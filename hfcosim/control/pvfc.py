@@ -40,6 +40,7 @@ import math
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
+from ._arm_kernel import KERNEL_FIELD, PVFC, CompiledStep, set_arm
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .velocity_field import CircleField
 from pathlib import Path
@@ -50,7 +51,7 @@ from ..models import TwoLinkArm
 __all__ = ["PassiveVelocityFieldController"]
 
 
-class PassiveVelocityFieldController(Component):
+class PassiveVelocityFieldController(CompiledStep, Component):
     """PVFC of the two-link arm on the circle field of thesis 2.2.
 
     Ports
@@ -77,6 +78,9 @@ class PassiveVelocityFieldController(Component):
         Initial ``qd_3``, rad/s; default ``sqrt(2 E_bar / M_F)`` (the augmented system
         starts with the energy of the field).
     sampling_correction : {"midpoint", "none"}
+    kernel : {"auto", "c", "python"}
+        Step in compiled C (:mod:`hfcosim.control._arm_kernel`, same values; parameters
+        read at setup, state copied back for the metrics) or in Python.
 
     Metrics
     -------
@@ -99,11 +103,14 @@ class PassiveVelocityFieldController(Component):
         "sampling_correction": Field(str, "midpoint", choices=("midpoint", "none"),
                                      doc="apply the law at the predicted mid-step velocity"),
         **MODEL_FIELDS,
+        "kernel": KERNEL_FIELD,
     }
+    _c_struct = PVFC
 
     def __init__(self, name: str, model: TwoLinkArm, field: CircleField, flywheel_inertia: float,
                  E_bar: float, gamma: float = 1.0, flywheel_speed0: float | None = None,
-                 sampling_correction: str = "midpoint", file: str | None = None) -> None:
+                 sampling_correction: str = "midpoint", file: str | None = None,
+                 kernel: str = "auto") -> None:
         inputs = ["q1", "q2", "qd1", "qd2"]
         super().__init__(name, inputs, ["tau1", "tau2", "flywheel_speed", "flywheel_energy",
                                         "contour_error"],
@@ -117,6 +124,7 @@ class PassiveVelocityFieldController(Component):
         self.flywheel_speed0 = flywheel_speed0
         self.sampling_correction = sampling_correction
         self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def check_config(cls, name: str, cfg: dict[str, Any], file: str | None, base_dir: Path) -> None:
@@ -129,7 +137,7 @@ class PassiveVelocityFieldController(Component):
                             cfg["normal_gain"], cfg["direction"])
         return cls(name, model_from_config(cfg, where, context.file), field, cfg["flywheel_inertia"],
                    cfg["E_bar"], cfg["gamma"], cfg.get("flywheel_speed0"),
-                   cfg["sampling_correction"], file=context.file)
+                   cfg["sampling_correction"], file=context.file, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
         self.h = h
@@ -137,6 +145,21 @@ class PassiveVelocityFieldController(Component):
         self.qd3 = math.sqrt(2.0 * self.E_bar / self.MF) if w0 is None else float(w0)
         self._tau3 = 0.0
         self.min_margin = math.inf
+        self._attach()
+
+    def _c_fill(self, s: PVFC) -> None:
+        set_arm(s.arm, self.model)
+        f = self.field
+        s.centre[:] = f.centre
+        s.radius, s.sigma, s.speed, s.normal_gain = f.radius, f.sigma, f.speed, f.normal_gain
+        s.direction = f.direction
+        s.MF, s.E_bar, s.gamma = self.MF, self.E_bar, self.gamma
+        s.midpoint = 1 if self.sampling_correction == "midpoint" else 0
+        s.h = self.h
+        s.qd3, s.tau3, s.min_margin = self.qd3, self._tau3, self.min_margin
+
+    def _c_sync(self, s: PVFC) -> None:
+        self.qd3, self._tau3, self.min_margin = s.qd3, s.tau3, s.min_margin
 
     # -- the control law -----------------------------------------------------------
 
@@ -198,6 +221,11 @@ class PassiveVelocityFieldController(Component):
         return t1 + g1, t2 + g2, t3, d
 
     def output(self, t: float) -> None:
+        if self._ck is not None:
+            status = self._c_out(self._c_ref, t)
+            if status:
+                self._c_fail(status, t)
+            return
         q1, q2, qd1, qd2 = self.u.tolist()
         tau1, tau2, tau3, d = self._law(q1, q2, qd1, qd2, self.qd3)
         if not (math.isfinite(tau1) and math.isfinite(tau2) and math.isfinite(tau3)):
@@ -212,11 +240,18 @@ class PassiveVelocityFieldController(Component):
         y[4] = d
 
     def advance(self, t: float, h: float) -> None:
+        if self._ck is not None:
+            self._c_adv(self._c_ref, t, h)
+            return
         # the virtual flywheel under the held tau3: exact for a free inertia
         self.qd3 += h * self._tau3 / self.MF
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if not hasattr(self, "qd3"):
             return {}
         return {"min_field_energy_margin_J": self.min_margin,
                 "flywheel_speed_final": self.qd3}
+
+
+PassiveVelocityFieldController._c_classes = (PassiveVelocityFieldController,)

@@ -64,6 +64,7 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
                                     "(comparison only, not passive)"),
     }
     extra_outputs = ("eig_M_minus_Mhat",)
+    _c_variant = 1
 
     def __init__(self, *args: Any, force_feedback: str = "derived", **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -77,6 +78,16 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
         super().setup(t0, h)
         self.min_eig = math.inf
         self._eig = math.inf
+        if type(self) is RobustPassiveImpedanceController:
+            self._attach()
+
+    def _c_fill(self, s: Any) -> None:
+        super()._c_fill(s)
+        s.eig, s.min_eig = self._eig, self.min_eig
+
+    def _c_sync(self, s: Any) -> None:
+        super()._c_sync(s)
+        self._eig, self.min_eig = s.eig, s.min_eig
 
     def torque(self, q1: float, q2: float, qd1: float, qd2: float, fx: float, fy: float,
                terms: ArmTerms, vx: float, vy: float, xc: float, yc: float, ex: float, ey: float,
@@ -112,3 +123,6 @@ class RobustPassiveImpedanceController(PassiveImpedanceController):
             out["min_eig_M_minus_Mhat_model"] = self.min_eig
             out["premise_holds_by_model"] = bool(self.min_eig > 0.0)
         return out
+
+
+RobustPassiveImpedanceController._c_classes = (RobustPassiveImpedanceController,)

@@ -37,7 +37,11 @@ import math
 from collections import deque
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
+import numpy as np
+
 from ..config import Field
+from ..control._arm_kernel import (KERNEL_FIELD, Augmented, CompiledStep, Passive, fill_stats,
+                                   stats_recent)
 from ..cosim.monitor import Monitor
 
 if TYPE_CHECKING:
@@ -52,7 +56,19 @@ _TOLERANCE_FIELDS = {
                                                   "(overrides tolerance_rel)"),
     "settle_window": Field(float, 0.5, gt=0.0, doc="window at the end of the run over which "
                                                    "the steady contact force is averaged, s"),
+    "kernel": KERNEL_FIELD,
 }
+
+
+def _stats_to_c(contact: _ContactStats, st: Any) -> np.ndarray:
+    return fill_stats(st, contact, contact.h, contact.recent.maxlen, hypot_force=False)
+
+
+def _stats_from_c(contact: _ContactStats, st: Any, buf: np.ndarray) -> None:
+    contact.energy = st.energy
+    contact._power = st.power if st.has_power else None
+    contact.max_force = st.max_force
+    contact.recent = stats_recent(st, buf)
 
 
 class _ContactStats:
@@ -81,7 +97,7 @@ class _ContactStats:
                 "max_contact_force_N": self.max_force}
 
 
-class PassivityMonitor(Monitor):
+class PassivityMonitor(CompiledStep, Monitor):
     """E, S and E + S of an impedance controller, and the passivity verdict.
 
     Ports
@@ -99,6 +115,9 @@ class PassivityMonitor(Monitor):
     max_storage_J, final_storage_J, min_S_J, energy_to_environment_J, model_error_work_J,
     max_model_error_work_J, steady_contact_force_N, max_contact_force_N, and with
     ``kinetic = "plant"`` min_E_m_J (min of ``K_plant - 1/2 x_dot^T Md x_dot``).
+
+    ``kernel`` ("auto", "c", "python"): the step in compiled C
+    (:mod:`hfcosim.control._arm_kernel`, same values) or in Python.
     """
 
     config_schema = {
@@ -112,9 +131,11 @@ class PassivityMonitor(Monitor):
         **_TOLERANCE_FIELDS,
     }
 
+    _c_struct = Passive
+
     def __init__(self, name: str, Md: Sequence[float], Kd: Sequence[float], kinetic: str = "impedance",
                  tolerance_rel: float = 0.01, tolerance_J: float | None = None,
-                 settle_window: float = 0.5) -> None:
+                 settle_window: float = 0.5, kernel: str = "auto", file: str | None = None) -> None:
         inputs = ["x", "y", "vx", "vy", "xc", "yc", "S", "fx", "fy"]
         if kinetic == "plant":
             inputs.append("kinetic_energy")
@@ -125,11 +146,14 @@ class PassivityMonitor(Monitor):
         self.tolerance_rel = float(tolerance_rel)
         self.tolerance_J = tolerance_J
         self.settle_window = float(settle_window)
+        self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> PassivityMonitor:
         return cls(name, cfg["Md"], cfg["Kd"], cfg["kinetic"],
-                   cfg["tolerance_rel"], cfg.get("tolerance_J"), cfg["settle_window"])
+                   cfg["tolerance_rel"], cfg.get("tolerance_J"), cfg["settle_window"],
+                   kernel=cfg.get("kernel", "auto"), file=context.file)
 
     def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
@@ -141,6 +165,29 @@ class PassivityMonitor(Monitor):
         self.min_Em = math.inf
         self.work_m = 0.0
         self.max_work_m = -math.inf
+        self._attach()
+
+    def _c_fill(self, s: Passive) -> np.ndarray:
+        s.Md[:], s.Kd[:] = [float(v) for v in self.Md], [float(v) for v in self.Kd]
+        s.plant = 1 if self.kinetic == "plant" else 0
+        s.has_E0, s.E0, s.S0 = 0, 0.0, 0.0
+        s.max_storage, s.storage, s.min_S = self.max_storage, self.storage, self.min_S
+        s.min_Em, s.work_m, s.max_work_m = self.min_Em, self.work_m, self.max_work_m
+        return _stats_to_c(self.contact, s.stats)
+
+    def _c_sync(self, s: Passive) -> None:
+        if s.has_E0:
+            self.E0, self.S0 = s.E0, s.S0
+        self.max_storage, self.storage, self.min_S = s.max_storage, s.storage, s.min_S
+        self.min_Em, self.work_m, self.max_work_m = s.min_Em, s.work_m, s.max_work_m
+        _stats_from_c(self.contact, s.stats, self._c_keep)
+
+    def output(self, t: float) -> None:
+        if self._ck is not None:
+            self._c_out(self._c_ref, t)
+        else:
+            self.observe(t, self._k)
+        self._k += 1
 
     def observe(self, t: float, k: int) -> None:
         u = self.u.tolist()
@@ -183,6 +230,7 @@ class PassivityMonitor(Monitor):
         return self.tolerance_rel * (self.E0 + self.S0)
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if getattr(self, "E0", None) is None:
             return {}
         initial = self.E0 + self.S0
@@ -208,7 +256,7 @@ class PassivityMonitor(Monitor):
         return out
 
 
-class AugmentedEnergyMonitor(Monitor):
+class AugmentedEnergyMonitor(CompiledStep, Monitor):
     """Augmented kinetic energy of PVFC (arm plus virtual flywheel) and its verdict.
 
     Ports
@@ -224,6 +272,9 @@ class AugmentedEnergyMonitor(Monitor):
     passivity_tolerance_J, passive, augmented_energy_drift_rel (max |K_bar/K_bar(0) - 1|),
     balance_error_J (max |K_bar - K_bar(0) + energy_to_environment|); with contact also
     energy_to_environment_J, steady_contact_force_N, max_contact_force_N.
+
+    ``kernel`` ("auto", "c", "python"): the step in compiled C
+    (:mod:`hfcosim.control._arm_kernel`, same values) or in Python.
     """
 
     config_schema = {
@@ -231,8 +282,11 @@ class AugmentedEnergyMonitor(Monitor):
         **_TOLERANCE_FIELDS,
     }
 
+    _c_struct = Augmented
+
     def __init__(self, name: str, contact: bool = True, tolerance_rel: float = 0.01,
-                 tolerance_J: float | None = None, settle_window: float = 0.5) -> None:
+                 tolerance_J: float | None = None, settle_window: float = 0.5,
+                 kernel: str = "auto", file: str | None = None) -> None:
         inputs = ["kinetic_energy", "flywheel_energy"]
         if contact:
             inputs += ["fx", "fy", "vx", "vy"]
@@ -242,11 +296,13 @@ class AugmentedEnergyMonitor(Monitor):
         self.tolerance_rel = float(tolerance_rel)
         self.tolerance_J = tolerance_J
         self.settle_window = float(settle_window)
+        self._file = file
+        self.kernel = self._check_kernel(kernel, file)
 
     @classmethod
     def from_config(cls, name: str, cfg: Mapping[str, Any], context: BuildContext) -> AugmentedEnergyMonitor:
         return cls(name, cfg["contact"], cfg["tolerance_rel"], cfg.get("tolerance_J"),
-                   cfg["settle_window"])
+                   cfg["settle_window"], kernel=cfg.get("kernel", "auto"), file=context.file)
 
     def setup(self, t0: float, h: float) -> None:
         super().setup(t0, h)
@@ -255,6 +311,28 @@ class AugmentedEnergyMonitor(Monitor):
         self.K_max = -math.inf
         self.max_dev = 0.0
         self.max_balance = 0.0
+        self._attach()
+
+    def _c_fill(self, s: Augmented) -> np.ndarray:
+        s.contact = 1 if self.contact is not None else 0
+        s.has_K0, s.K0 = 0, 0.0
+        s.K_max, s.max_dev, s.max_balance = self.K_max, self.max_dev, self.max_balance
+        stats = self.contact if self.contact is not None else _ContactStats(self.h, self.settle_window)
+        return _stats_to_c(stats, s.stats)
+
+    def _c_sync(self, s: Augmented) -> None:
+        if s.has_K0:
+            self.K0 = s.K0
+        self.K_max, self.max_dev, self.max_balance = s.K_max, s.max_dev, s.max_balance
+        if self.contact is not None:
+            _stats_from_c(self.contact, s.stats, self._c_keep)
+
+    def output(self, t: float) -> None:
+        if self._ck is not None:
+            self._c_out(self._c_ref, t)
+        else:
+            self.observe(t, self._k)
+        self._k += 1
 
     def observe(self, t: float, k: int) -> None:
         u = self.u.tolist()
@@ -284,6 +362,7 @@ class AugmentedEnergyMonitor(Monitor):
         return self.tolerance_rel * self.K0
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if getattr(self, "K0", None) is None:
             return {}
         margin = self.K_max - self.K0
@@ -304,3 +383,7 @@ class AugmentedEnergyMonitor(Monitor):
         if self.contact is not None:
             out.update(self.contact.metrics())
         return out
+
+
+PassivityMonitor._c_classes = (PassivityMonitor,)
+AugmentedEnergyMonitor._c_classes = (AugmentedEnergyMonitor,)
