@@ -19,6 +19,10 @@
  * Every expression is evaluated in the order the Python reference evaluates it, so the
  * results agree to rounding (libm: sin, cos, exp, expm1 is not used, pow, sqrt, hypot).
  *
+ * Every entry point takes the struct alone (hf_X_output(s), hf_X_advance(s)): a call with
+ * one pointer argument is the cheapest ctypes call.  The time of an output (Ramp2D, PIC)
+ * is the member t and the step of an advance the member step, both written by the caller.
+ *
  * Each struct is declared once by an X-macro list of its members; the same list gives the
  * table of (name, offset, size) that hf_arm_field returns, so that the ctypes mirrors in
  * hfcosim/control/_arm_kernel.py are checked member by member before use.
@@ -57,14 +61,14 @@
     X(const double *, u, ) X(double *, y, )
 
 #define HF_RAMP_MEMBERS(X) \
-    X(double, x0, ) X(double, y0, ) X(double, x1, ) X(double, y1, ) X(double, t_start, ) \
-    X(double, duration, ) X(double *, y, )
+    X(double, t, ) X(double, x0, ) X(double, y0, ) X(double, x1, ) X(double, y1, ) \
+    X(double, t_start, ) X(double, duration, ) X(double *, y, )
 
 #define HF_CONTACT_MEMBERS(X) \
     X(hf_stats, stats, ) X(double, max_penetration, ) X(const double *, u, ) X(double *, y, )
 
 #define HF_PIC_MEMBERS(X) \
-    X(hf_arm, arm, ) X(double, Md, [2]) X(double, Dd, [2]) X(double, Kd, [2]) \
+    X(double, t, ) X(double, step, ) X(hf_arm, arm, ) X(double, Md, [2]) X(double, Dd, [2]) X(double, Kd, [2]) \
     X(int, variant, ) X(int, force_feedback, ) X(int, clip, ) X(double, sharpness, ) \
     X(double, gamma_h, ) \
     X(int, started, ) X(double, path_start, [2]) X(double, path_end, [2]) \
@@ -82,7 +86,7 @@
     X(const double *, u, ) X(double *, y, )
 
 #define HF_PVFC_MEMBERS(X) \
-    X(hf_arm, arm, ) X(double, centre, [2]) X(double, radius, ) X(double, sigma, ) \
+    X(double, step, ) X(hf_arm, arm, ) X(double, centre, [2]) X(double, radius, ) X(double, sigma, ) \
     X(double, speed, ) X(double, normal_gain, ) X(int, direction, ) X(double, MF, ) \
     X(double, E_bar, ) X(double, gamma, ) X(int, midpoint, ) X(double, h, ) \
     X(double, qd3, ) X(double, tau3, ) X(double, min_margin, ) X(double, margin, ) \
@@ -244,14 +248,13 @@ static int finite2(double a, double b) { return isfinite(a) && isfinite(b); }
 
 /* ------------------------------------------------------------------ impedance (2.4.2) */
 
-int hf_imp_output(hf_imp *s, double t)
+int hf_imp_output(hf_imp *s)
 {
     const double *u = s->u;
     const double q1 = u[0], q2 = u[1], qd1 = u[2], qd2 = u[3];
     hf_terms m;
     double tau1, tau2;
     int status;
-    (void)t;
     arm_terms(&s->arm, q1, q2, qd1, qd2, &m);
     status = impedance_torque(&m, qd1, qd2, m.J11 * qd1 + m.J12 * qd2, m.J21 * qd1 + m.J22 * qd2,
                               s->Kd[0] * (m.x - u[6]), s->Kd[1] * (m.y - u[7]), u[4], u[5],
@@ -265,9 +268,9 @@ int hf_imp_output(hf_imp *s, double t)
 
 /* ------------------------------------------------------------------ Ramp2D */
 
-int hf_ramp_output(hf_ramp *s, double t)
+int hf_ramp_output(hf_ramp *s)
 {
-    double tau = (t - s->t_start) / s->duration, sv, ds;
+    double tau = (s->t - s->t_start) / s->duration, sv, ds;
     double *y = s->y;
     if (0.0 > tau) tau = 0.0;   /* max(tau, 0.0) */
     if (1.0 < tau) tau = 1.0;   /* min(tau, 1.0) */
@@ -297,10 +300,9 @@ static void stats_add(hf_stats *c, double fx, double fy, double vx, double vy)
 
 /* ------------------------------------------------------------------ ContactMonitor */
 
-int hf_contact_output(hf_contact *s, double t)
+int hf_contact_output(hf_contact *s)
 {
     const double *u = s->u;
-    (void)t;
     stats_add(&s->stats, u[0], u[1], u[2], u[3]);
     if (u[4] > s->max_penetration) s->max_penetration = u[4];
     s->y[0] = s->stats.energy;
@@ -378,8 +380,9 @@ static void ref_reset(hf_pic *s, double x, double y, double vx, double vy)
     s->ref[3] = vy;
 }
 
-int hf_pic_output(hf_pic *s, double t)
+int hf_pic_output(hf_pic *s)
 {
+    const double t = s->t;
     const double *u = s->u;
     const double q1 = u[0], q2 = u[1], qd1 = u[2], qd2 = u[3], fx = u[4], fy = u[5];
     double *y = s->y;
@@ -487,11 +490,11 @@ static void ref_step(const double (*k)[8], double *ref, const double *c, const d
     }
 }
 
-int hf_pic_advance(hf_pic *s, double t, double h)
+int hf_pic_advance(hf_pic *s)
 {
+    const double h = s->step;
     const double xc = s->centre[0], yc = s->centre[1];
     const double S = s->S + h * s->Sdot;
-    (void)t;
     s->S = S;
     if (S < s->S_min) s->S_min = S;
     s->tau += h * s->alpha;
@@ -573,7 +576,7 @@ static void law_apply(const hf_law *L, double u1, double u2, double u3, double *
     t[2] = a * L->w3 + c * L->P3 - L->gam * Pu * L->p3;
 }
 
-int hf_pvfc_output(hf_pvfc *s, double t)
+int hf_pvfc_output(hf_pvfc *s)
 {
     const double *u = s->u;
     const double q1 = u[0], q2 = u[1], qd1 = u[2], qd2 = u[3], qd3 = s->qd3;
@@ -584,7 +587,6 @@ int hf_pvfc_output(hf_pvfc *s, double t)
     double F[6], det, V1, V2, rx, ry, Vd1, Vd2, vx, vy, margin, V3, MVd1, MVd2, VMdV, Vd3;
     double tau[3], dist;
     int status;
-    (void)t;
     arm_terms(&s->arm, q1, q2, qd1, qd2, &m);
     vx = m.J11 * qd1 + m.J12 * qd2;
     vy = m.J21 * qd1 + m.J22 * qd2;
@@ -641,16 +643,15 @@ int hf_pvfc_output(hf_pvfc *s, double t)
     return HF_OK;
 }
 
-int hf_pvfc_advance(hf_pvfc *s, double t, double h)
+int hf_pvfc_advance(hf_pvfc *s)
 {
-    (void)t;
-    s->qd3 += h * s->tau3 / s->MF;
+    s->qd3 += s->step * s->tau3 / s->MF;
     return HF_OK;
 }
 
 /* ------------------------------------------------------------------ PassivityMonitor */
 
-int hf_passive_output(hf_passive *s, double t)
+int hf_passive_output(hf_passive *s)
 {
     const double *u = s->u;
     const double x = u[0], yy = u[1], vx = u[2], vy = u[3], xc = u[4], yc = u[5], S = u[6];
@@ -658,7 +659,6 @@ int hf_passive_output(hf_passive *s, double t)
     const double kin_d = 0.5 * (s->Md[0] * vx * vx + s->Md[1] * vy * vy);
     double kin, E, storage, work;
     double *y = s->y;
-    (void)t;
     if (s->plant) {
         const double Em = u[9] - kin_d;
         kin = u[9];
@@ -689,12 +689,11 @@ int hf_passive_output(hf_passive *s, double t)
 
 /* ------------------------------------------------------------------ AugmentedEnergyMonitor */
 
-int hf_augm_output(hf_augm *s, double t)
+int hf_augm_output(hf_augm *s)
 {
     const double *u = s->u;
     const double K = u[0] + u[1];
     double dev, env = 0.0, bal;
-    (void)t;
     if (!s->has_K0) {
         s->has_K0 = 1;
         s->K0 = K;
@@ -715,11 +714,10 @@ int hf_augm_output(hf_augm *s, double t)
 
 /* ------------------------------------------------------------------ ImpedanceReference */
 
-int hf_impref_output(hf_impref *s, double t)
+int hf_impref_output(hf_impref *s)
 {
     const double *u = s->u;
     double ex, ey, e2;
-    (void)t;
     if (!s->started) {
         s->ref[0] = u[0];
         s->ref[1] = u[1];
@@ -740,12 +738,10 @@ int hf_impref_output(hf_impref *s, double t)
     return HF_OK;
 }
 
-int hf_impref_advance(hf_impref *s, double t, double h)
+int hf_impref_advance(hf_impref *s)
 {
     const double fe[2] = {s->u[4], s->u[5]};
     const double c[2] = {s->u[6], s->u[7]};
-    (void)t;
-    (void)h;
     ref_step((const double (*)[8])s->ref_step, s->ref, c, fe);
     return HF_OK;
 }

@@ -103,7 +103,7 @@ class Impedance(ctypes.Structure):
 class Ramp(ctypes.Structure):
     """Mirror of ``hf_ramp`` (Ramp2D)."""
 
-    _fields_ = [(n, _D) for n in ("x0", "y0", "x1", "y1", "t_start", "duration")] + [("y", _P)]
+    _fields_ = [(n, _D) for n in ("t", "x0", "y0", "x1", "y1", "t_start", "duration")] + [("y", _P)]
 
 
 class Contact(ctypes.Structure):
@@ -115,7 +115,7 @@ class Contact(ctypes.Structure):
 class PIC(ctypes.Structure):
     """Mirror of ``hf_pic`` (PIC, RPIC and PRIC: ``variant`` 0, 1, 2)."""
 
-    _fields_ = [("arm", Arm), ("Md", _D2), ("Dd", _D2), ("Kd", _D2),
+    _fields_ = [("t", _D), ("step", _D), ("arm", Arm), ("Md", _D2), ("Dd", _D2), ("Kd", _D2),
                 ("variant", _I), ("force_feedback", _I), ("clip", _I), ("sharpness", _D),
                 ("gamma_h", _D),
                 ("started", _I), ("path_start", _D2), ("path_end", _D2),
@@ -134,7 +134,7 @@ class PIC(ctypes.Structure):
 class PVFC(ctypes.Structure):
     """Mirror of ``hf_pvfc`` (PassiveVelocityFieldController)."""
 
-    _fields_ = [("arm", Arm), ("centre", _D2), ("radius", _D), ("sigma", _D), ("speed", _D),
+    _fields_ = [("step", _D), ("arm", Arm), ("centre", _D2), ("radius", _D), ("sigma", _D), ("speed", _D),
                 ("normal_gain", _D), ("direction", _I), ("MF", _D), ("E_bar", _D),
                 ("gamma", _D), ("midpoint", _I), ("h", _D), ("qd3", _D), ("tau3", _D),
                 ("min_margin", _D), ("margin", _D), ("u", _P), ("y", _P)]
@@ -211,13 +211,17 @@ def layout_mismatches(lib: ctypes.CDLL, structs: tuple[type[ctypes.Structure], .
 
 
 def _open(path: Path) -> ctypes.CDLL:
-    lib = ctypes.CDLL(str(path))
+    # PyDLL: the calls keep the GIL (they last a microsecond).  The step functions take
+    # one argument, ``ctypes.byref`` of their struct, passed without argtypes: the
+    # cheapest ctypes call (argument conversion costs more than the step itself);
+    # CompiledStep._attach is the only caller and passes the right struct.
+    lib = ctypes.PyDLL(str(path))
     for struct, prefix in PREFIX.items():
         fn = getattr(lib, f"{prefix}_output")
-        fn.restype, fn.argtypes = _I, [ctypes.POINTER(struct), _D]
+        fn.restype, fn.argtypes = _I, None
         if struct in _ADVANCE:
             fn = getattr(lib, f"{prefix}_advance")
-            fn.restype, fn.argtypes = _I, [ctypes.POINTER(struct), _D, _D]
+            fn.restype, fn.argtypes = _I, None
     lib.hf_arm_structs.restype, lib.hf_arm_structs.argtypes = _I, []
     lib.hf_arm_struct_size.restype, lib.hf_arm_struct_size.argtypes = _I, [_I]
     lib.hf_arm_field.restype = ctypes.c_char_p

@@ -102,7 +102,7 @@ class ImpedanceController(CompiledStep, Component):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            status = self._c_out(self._c_ref, t)
+            status = self._c_out(self._c_ref)
             if status:
                 self._c_fail(status, t)
             return

@@ -219,7 +219,7 @@ class ImpedanceReference(CompiledStep, Component):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            self._c_out(self._c_ref, t)
+            self._c_out(self._c_ref)
             return
         x, y, vx, vy, _, _, _, _ = self.u.tolist()
         ref = self.ref
@@ -240,7 +240,7 @@ class ImpedanceReference(CompiledStep, Component):
 
     def advance(self, t: float, h: float) -> None:
         if self._ck is not None:
-            self._c_adv(self._c_ref, t, h)
+            self._c_adv(self._c_ref)
             return
         _, _, _, _, fx, fy, xc, yc = self.u.tolist()
         self.ref.step(xc, yc, fx, fy)

@@ -339,8 +339,10 @@ class PassiveImpedanceController(CompiledStep, Component):
                                 self.Md, self.Dd, fcx, fcy)
 
     def output(self, t: float) -> None:
-        if self._ck is not None:
-            status = self._c_out(self._c_ref, t)
+        ck = self._ck
+        if ck is not None:
+            ck.t = t
+            status = self._c_out(self._c_ref)
             if status:
                 self._c_fail(status, t)
             return
@@ -360,8 +362,10 @@ class PassiveImpedanceController(CompiledStep, Component):
         y[5] = self.S
 
     def advance(self, t: float, h: float) -> None:
-        if self._ck is not None:
-            self._c_adv(self._c_ref, t, h)
+        ck = self._ck
+        if ck is not None:
+            ck.step = h
+            self._c_adv(self._c_ref)
             return
         S = self.S + h * self._Sdot
         self.S = S

@@ -170,8 +170,10 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         self.max_fc, self.saturated_steps = s.max_fc, s.saturated_steps
 
     def output(self, t: float) -> None:
-        if self._ck is not None:
-            status = self._c_out(self._c_ref, t)
+        ck = self._ck
+        if ck is not None:
+            ck.t = t
+            status = self._c_out(self._c_ref)
             if status:
                 self._c_fail(status, t)
             return
@@ -217,8 +219,10 @@ class ObserverPassiveImpedanceController(PassiveImpedanceController):
         out[9] = fcy
 
     def advance(self, t: float, h: float) -> None:
-        if self._ck is not None:
-            self._c_adv(self._c_ref, t, h)
+        ck = self._ck
+        if ck is not None:
+            ck.step = h
+            self._c_adv(self._c_ref)
             return
         xc, yc = self._centre[0], self._centre[1]
         super().advance(t, h)

@@ -222,7 +222,7 @@ class PassiveVelocityFieldController(CompiledStep, Component):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            status = self._c_out(self._c_ref, t)
+            status = self._c_out(self._c_ref)
             if status:
                 self._c_fail(status, t)
             return
@@ -240,8 +240,10 @@ class PassiveVelocityFieldController(CompiledStep, Component):
         y[4] = d
 
     def advance(self, t: float, h: float) -> None:
-        if self._ck is not None:
-            self._c_adv(self._c_ref, t, h)
+        ck = self._ck
+        if ck is not None:
+            ck.step = h
+            self._c_adv(self._c_ref)
             return
         # the virtual flywheel under the held tau3: exact for a free inertia
         self.qd3 += h * self._tau3 / self.MF

@@ -61,8 +61,10 @@ class Ramp2D(CompiledStep, Component):
         pass
 
     def output(self, t: float) -> None:
-        if self._ck is not None:
-            self._c_out(self._c_ref, t)
+        ck = self._ck
+        if ck is not None:
+            ck.t = t
+            self._c_out(self._c_ref)
             return
         tau = min(max((t - self.t_start) / self.duration, 0.0), 1.0)
         s = 0.5 * (1.0 - math.cos(math.pi * tau))

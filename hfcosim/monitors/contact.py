@@ -79,7 +79,7 @@ class ContactMonitor(CompiledStep, Monitor):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            self._c_out(self._c_ref, t)
+            self._c_out(self._c_ref)
             self._k += 1
             return
         self.observe(t, self._k)

@@ -184,7 +184,7 @@ class PassivityMonitor(CompiledStep, Monitor):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            self._c_out(self._c_ref, t)
+            self._c_out(self._c_ref)
         else:
             self.observe(t, self._k)
         self._k += 1
@@ -329,7 +329,7 @@ class AugmentedEnergyMonitor(CompiledStep, Monitor):
 
     def output(self, t: float) -> None:
         if self._ck is not None:
-            self._c_out(self._c_ref, t)
+            self._c_out(self._c_ref)
         else:
             self.observe(t, self._k)
         self._k += 1
