@@ -10,11 +10,18 @@
    virtual velocities giving the augmented energy E_bar), how often each method delivers
    in-limit tensions, and for the PVFC rules how often an admissible gamma exists.
 
+3. Realtime factor of every configs/ch5 scenario at h = 1 ms with the Python steps
+   (``HFCOSIM_KERNEL=python`` and ``kernel = "python"`` for the cable PVFC) and with the
+   compiled steps (the default), interleaved, best of ``--scenario-repeat`` runs
+   (``--scenario-repeat 0`` skips this part).
+
 Targets (issue: chapter 5): the thesis method with any rule >= 5x faster per step than
 the QP baseline; rule (c) never outputs an out-of-limit tension at a state where an
-admissible gamma exists.
+admissible gamma exists.  Issue 15: every chapter-5 scenario >= 100x real time with the
+compiled steps.
 
-Usage: python benchmarks/bench_ch5.py [--states 10000] [--repeat 5] [--json PATH]
+Usage: python benchmarks/bench_ch5.py [--states 10000] [--repeat 5] [--scenario-repeat 2]
+[--json PATH]
 """
 
 import argparse
@@ -120,6 +127,7 @@ def main(argv=None):
     parser.add_argument("--states", type=int, default=10000)
     parser.add_argument("--timing-states", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--scenario-repeat", type=int, default=2)
     parser.add_argument("--json", help="write the figures to this JSON file")
     args = parser.parse_args(argv)
     figures = {"timing_us_per_step": {}, "distribution_stage_us": {}, "in_limit": {}}
@@ -210,6 +218,13 @@ def main(argv=None):
         figures["in_limit"][g]["pvfc_rule_c"]["out_of_limit_where_admissible"] == 0
         for g in figures["in_limit"])
 
+    # -- 3. scenarios: Python steps vs compiled steps -----------------------------------
+    if args.scenario_repeat > 0:
+        from bench_ch4 import TARGET_COMPILED, scenario_speeds
+        names = sorted(p.stem for p in (ROOT / "configs" / "ch5").glob("*.toml"))
+        figures["target_realtime_factor_compiled"] = TARGET_COMPILED
+        figures["scenarios_by_kernel"] = scenario_speeds(
+            names, lambda name: ROOT / "configs" / "ch5" / f"{name}.toml", args.scenario_repeat)
     print(json.dumps(figures, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -68,6 +68,27 @@ def rows_ch4(d):
         out.append(_row("chapter 4", f"{name}: realtime factor at h = 1 ms", s["realtime_factor"],
                         "x", None, None, f">= {d['target_realtime_factor']:g}x",
                         s["realtime_factor"] >= d["target_realtime_factor"]))
+    out += rows_compiled_steps(d, "chapter 4")
+    return out
+
+
+def rows_compiled_steps(d, chapter):
+    """Issue 15 rows of bench_ch4 / bench_ch5: Python vs compiled steps, realtime factors."""
+    out = []
+    for scenario, comps in d.get("components_us_per_step", {}).items():
+        for comp, figs in comps.items():
+            out.append(_row("speed (15)", f"{scenario} {comp}: compiled step, output + advance",
+                            figs["c"], "us", "the Python step", figs["python"], None, None))
+    target = d.get("target_realtime_factor_compiled")
+    for name, figs in d.get("scenarios_by_kernel", {}).items():
+        rtf = figs["c"]["realtime_factor"]
+        out.append(_row("speed (15)", f"{chapter} {name}: realtime factor, compiled steps", rtf, "x",
+                        "Python steps", figs["python"]["realtime_factor"], f">= {target:g}x",
+                        rtf >= target))
+        if "cpu_realtime_factor" in figs["c"]:
+            out.append(_row("speed (15)", f"{chapter} {name}: realtime factor on CPU time, compiled "
+                            "steps", figs["c"]["cpu_realtime_factor"], "x", "Python steps",
+                            figs["python"]["cpu_realtime_factor"], None, None))
     return out
 
 
@@ -101,6 +122,7 @@ def rows_ch5(d):
             out.append(_row("chapter 5", f"{gamma}, rule (c): out-of-limit tensions where an "
                             "admissible gamma exists", rc["out_of_limit_where_admissible"],
                             "states", None, None, "0", rc["out_of_limit_where_admissible"] == 0))
+    out += rows_compiled_steps(d, "chapter 5")
     return out
 
 

@@ -275,11 +275,14 @@ def load() -> ctypes.CDLL | None:
 
 
 def notice_fallback() -> None:
-    """Say once per process, in one line on stderr, that the Python steps are used."""
+    """Say once per process, in one line on stderr, that the Python steps are used.
+
+    Shared by every compiled path (also the cable PVFC kernel of :mod:`._kernel`).
+    """
     global _NOTICED
     if not _NOTICED:
         _NOTICED = True
-        print(f"hfcosim: compiled control steps unavailable ({_WHY or 'no library'}): "
+        print(f"hfcosim: compiled control steps unavailable ({_WHY or 'the C build failed'}): "
               f"using the Python steps (same results, slower)", file=sys.stderr)
 
 

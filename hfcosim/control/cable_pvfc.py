@@ -48,6 +48,7 @@ The virtual coordinates are integrated exactly under the held ``tau_v``.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -57,6 +58,7 @@ from ..errors import ConfigError, SimulationError
 from ..models.cables import CableArm, CableRouting, circle_path
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .tension import RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows, saturate, violation
+from ._arm_kernel import ENV_VAR
 from .velocity_field import CircleField
 from collections.abc import Sequence
 from pathlib import Path
@@ -193,7 +195,8 @@ class CablePVFCController(Component):
     kernel : {"auto", "c", "python"}
         Implementation of the step in :meth:`output`: the compiled C kernel
         (:mod:`hfcosim.control._kernel`, same values as :meth:`step`), the Python
-        :meth:`step`, or C when it builds (default; Python without a C compiler).
+        :meth:`step`, or C when it builds (default; Python without a C compiler, or
+        when the environment variable ``HFCOSIM_KERNEL`` is ``python``).
 
     Metrics
     -------
@@ -317,11 +320,15 @@ class CablePVFCController(Component):
         self.t0_intervals = None
         self.virtual_energy0 = None
         self._kernel = None
-        if self.kernel != "python":
+        forced = self.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"
+        if self.kernel != "python" and not forced:
             from ._kernel import MAX_CABLES, CableKernel, load
             lib = load() if self.n <= MAX_CABLES else None
             if lib is not None:
                 self._kernel = CableKernel(self, lib)
+            elif self.kernel == "auto" and self.n <= MAX_CABLES:
+                from ._arm_kernel import notice_fallback
+                notice_fallback()
             elif self.kernel == "c":
                 raise ConfigError("the compiled C kernel is not available (no C compiler, "
                                   f"or more than {MAX_CABLES} cables); allowed: \"auto\" or "
