@@ -5,7 +5,8 @@
 cache, :func:`hfcosim.fmu.build.cache_dir`), the file name carrying a hash of the source,
 the flags and the compiler, written atomically; it loads the library with ctypes.  When no
 compiler is found or the build fails, :func:`load` returns ``None`` and the controller
-uses its Python reference path (nothing is logged, nothing raised).
+uses its Python reference path (with ``kernel = "auto"`` it says so in one line on stderr,
+once per process: :func:`hfcosim.control._arm_kernel.notice_fallback`; nothing raised).
 
 :class:`CableKernel` holds the parameters of one :class:`CablePVFCController` in the C
 struct and evaluates one control step: :meth:`CableKernel.call` (flat output buffer, the
