@@ -72,6 +72,23 @@ def force_inputs(rng, k):
     return [*arm_state(rng), *rng.uniform(-3.0, 3.0, 2)]
 
 
+def walk_inputs():
+    """Inputs along a random walk of the arm (a trajectory, so that x - x_r stays small and
+    the observer moves in and out of its force limit); restarts at k = 0."""
+    state = {}
+
+    def inputs(rng, k):
+        if k == 0:
+            state["x"] = np.array([*arm_state(rng)[:2], 0.0, 0.0, 0.0, 0.0])
+        x = state["x"]
+        x[2:4] = np.clip(x[2:4] + rng.normal(0.0, 0.05, 2), -1.0, 1.0)
+        x[0:2] += H * x[2:4]
+        x[1] = min(max(x[1], 0.4), 2.6)
+        x[4:6] = np.clip(x[4:6] + rng.normal(0.0, 0.3, 2), -3.0, 3.0)
+        return list(x)
+    return inputs
+
+
 CASES = {
     "impedance": (lambda kernel: ImpedanceController("ctrl", ARM, MD, DD, KD, kernel=kernel),
                   lambda rng, k: [*force_inputs(rng, k), *rng.uniform(0.5, 1.5, 2)]),
@@ -85,8 +102,9 @@ CASES = {
     "rpic_thesis": (_pic(RobustPassiveImpedanceController, force_feedback="thesis_4_3_4"),
                     force_inputs),
     "pric": (_pic(ObserverPassiveImpedanceController, T=1e-4, b=0.02), force_inputs),
-    "pric_limited_late": (_pic(ObserverPassiveImpedanceController, T=1e-3, b=0.05, fc_max=0.5,
-                               observer_start=0.03, observer_leak=0.1), force_inputs),
+    "pric_walk": (_pic(ObserverPassiveImpedanceController, T=1e-4, b=0.02), walk_inputs()),
+    "pric_limited_late": (_pic(ObserverPassiveImpedanceController, T=1e-3, b=0.05, fc_max=16.0,
+                               observer_start=0.03, observer_leak=0.1), walk_inputs()),
     "pvfc_midpoint": (_pvfc("midpoint"), lambda rng, k: arm_state(rng)),
     "pvfc_none": (_pvfc("none"), lambda rng, k: arm_state(rng)),
     "passivity": (lambda kernel: PassivityMonitor("energy", MD, KD, kernel=kernel),
@@ -134,6 +152,8 @@ def test_compiled_step_equals_python_step_over_random_inputs(case):
         p.advance(t, H)
     mc, mp = c.metrics(), p.metrics()
     assert mc.keys() == mp.keys() and (mp or case in ("impedance", "ramp"))
+    if case == "pric_limited_late":     # the force limit was hit on some steps, not all
+        assert 0 < mp["observer_saturated_steps"] < 270
     for key, value in mp.items():
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             assert close(mc[key], value), (case, key)

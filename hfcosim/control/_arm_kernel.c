@@ -441,6 +441,10 @@ int hf_pic_output(hf_pic *s)
                 ref_reset(s, m.x, m.y, vx, vy);
                 observer_reset(s);
             }
+            /* x_e = x - x_r.  A measurement filter on x_e (PRIC's measurement_filter_hz)
+             * would act here, between x_e and observer_output, with its state beside
+             * obs_s1/obs_s2; until it is implemented such a PRIC runs its Python step
+             * (ObserverPassiveImpedanceController._c_supported). */
             rex = m.x - s->ref[0];
             rey = m.y - s->ref[1];
             e2 = rex * rex + rey * rey;
