@@ -294,6 +294,7 @@ def test_fallback_without_a_compiler_says_so_once_and_gives_the_same_results(mon
     monkeypatch.setattr(_arm_kernel, "_TRIED", False)
     monkeypatch.setattr(_arm_kernel, "_LIBRARY", None)
     monkeypatch.setattr(_arm_kernel, "_NOTICED", False)
+    monkeypatch.setattr(_arm_kernel, "_WHY", "")
     capsys.readouterr()
     result, flags = run_system(impedance_wall())
     result2, _ = run_system(impedance_wall())
