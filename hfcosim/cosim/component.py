@@ -107,6 +107,17 @@ class Component:
     def advance(self, t: float, h: float) -> None:
         """Advance the state from ``t`` to ``t + h`` with ``self.u`` held."""
 
+    def step_batch(self) -> Any:
+        """None, or a handle that lets the master drive this component together with its neighbours.
+
+        Asked once per run, after :meth:`setup`.  A handle has a ``fuse`` attribute, a
+        callable ``fuse(phase, items, signals)`` that returns one callable for a run of
+        consecutive components of a phase (see :mod:`hfcosim.cosim.master`, "Batches");
+        the master fuses neighbours whose handles have the same ``fuse``.  The base class
+        returns None: the component is called on its own, as always.
+        """
+        return None
+
     def metrics(self) -> dict[str, Any]:
         """Figures of merit for metrics.json, a dict of JSON-serialisable values."""
         return {}

@@ -331,9 +331,13 @@ class System:
         plan = []
         for c in order:
             idx = [(s, d) for (n, _), (_, s, d) in self._source_of.items() if n == c.name]
-            src = np.array([s for s, _ in sorted(idx, key=lambda x: x[1])], dtype=np.intp)
+            idx.sort(key=lambda x: x[1])
+            src = np.array([s for s, _ in idx], dtype=np.intp)
             i0 = self._in_slot[c.name]
-            plan.append((c, slice(i0, i0 + len(c.inputs)), src if c.has_feedthrough and len(src) else None))
+            # every input connected: one slice; some held at a given value: their indices
+            dst = (slice(i0, i0 + len(c.inputs)) if len(idx) == len(c.inputs)
+                   else np.array([d for _, d in idx], dtype=np.intp))
+            plan.append((c, dst, src if c.has_feedthrough and len(src) else None))
         self._output_plan = plan
         all_idx = sorted(((s, d) for _, s, d in self._source_of.values()), key=lambda x: x[1])
         self._all_src = np.array([s for s, _ in all_idx], dtype=np.intp)
@@ -394,9 +398,11 @@ class System:
         has_delay = len(delay_src) > 0
         wall0 = time.perf_counter()
         next_report = wall0 + progress_every
+        self.batches = []
         try:
             for c in self.order:
                 c.setup(t0, h)
+            plan, step_plan, stateful, copy_inputs = self._fuse_batches(plan, step_plan, stateful)
             wall0 = time.perf_counter()
             while True:
                 t = t0 + k * h
@@ -411,9 +417,10 @@ class System:
                     j += 1
                 if k == n:
                     break
-                signals[all_dst] = signals[all_src]
-                if has_delay:
-                    signals[delay_dst] = signals[delay_src]
+                if copy_inputs:  # else the first batch of the advance phase copies them
+                    signals[all_dst] = signals[all_src]
+                    if has_delay:
+                        signals[delay_dst] = signals[delay_src]
                 for c in stateful:
                     c.advance(t, h)
                 k += 1
@@ -453,6 +460,68 @@ class System:
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
                          wall, steps * h, status, error, metrics)
+
+    def _fuse_batches(self, plan, step_plan, stateful):
+        """The plans with each maximal run of batched components as one call ("Batches").
+
+        Returns (plan, step_plan, stateful, copy_inputs); ``copy_inputs`` is False when the
+        first entry of the advance phase is a batch, which then makes the input copies.
+        """
+        handles = {}
+        for c in self.order:
+            handle = c.step_batch()
+            if handle is not None:
+                handles[id(c)] = handle
+        if not handles:
+            return plan, step_plan, stateful, True
+        signals = self.signals
+
+        def runs(entries):
+            """(handles, entries) of maximal runs of batched neighbours, or (None, [entry])."""
+            i = 0
+            while i < len(entries):
+                first = handles.get(id(entries[i][0]))
+                j = i + 1
+                if first is not None:
+                    while j < len(entries):
+                        other = handles.get(id(entries[j][0]))
+                        if other is None or other.fuse != first.fuse:
+                            break
+                        j += 1
+                yield (None if first is None else [handles[id(e[0])] for e in entries[i:j]]), entries[i:j]
+                i = j
+
+        def fuse_outputs(entries):
+            out = []
+            for group, members in runs(entries):
+                if group is None:
+                    out += members
+                    continue
+                items = [(b, None if src is None else np.arange(signals.size)[dst], src)
+                         for b, (_, dst, src) in zip(group, members)]
+                names = [c.name for c, _, _ in members]
+                self.batches.append(("output", names))
+                out.append((_Batch(names, output=group[0].fuse("output", items, signals)), None, None))
+            return out
+
+        new_plan = fuse_outputs(plan)
+        new_step_plan = new_plan if step_plan is plan else fuse_outputs(step_plan)
+        new_stateful, copy_inputs = [], True
+        for group, members in runs([(c, None, None) for c in stateful]):
+            if group is None:
+                new_stateful += [c for c, _, _ in members]
+                continue
+            items = [(b, None, None) for b in group]
+            if not new_stateful:  # the first entry of the phase: the input copies go first
+                copies = [(None, self._all_dst, self._all_src)]
+                if len(self._delay_src):
+                    copies.append((None, self._delay_dst, self._delay_src))
+                items = copies + items
+                copy_inputs = False
+            names = [c.name for c, _, _ in members]
+            self.batches.append(("advance", names))
+            new_stateful.append(_Batch(names, advance=group[0].fuse("advance", items, signals)))
+        return new_plan, new_step_plan, new_stateful, copy_inputs
 
     def log_lines(self) -> list[str]:
         """The log messages the components kept (an FMU's ``log``), one line each."""
@@ -514,6 +583,17 @@ class System:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Batch:
+    """Stands in a plan for a run of batched components: one ``output(t)`` or ``advance(t, h)`` call."""
+
+    def __init__(self, names, output=None, advance=None):
+        self.name = "+".join(names)
+        if output is not None:
+            self.output = output
+        if advance is not None:
+            self.advance = advance
 
 
 def _culprit(exc):

@@ -290,6 +290,7 @@ class FMUComponent(Component):
         self._unzipdir = None
         self._time = None
         self._failed = False
+        self._last_in = None  # the bytes of the real inputs last set by the hot path
 
     def _bind_step_methods(self):
         """Choose ``output`` and ``advance`` once: the class's own methods are the FMI 2.0
@@ -469,6 +470,7 @@ class FMUComponent(Component):
             name = f"{prefix}Get{_TYPES[group.type_name][3] if self.fmi3 else _FMI2_FUNCTION[group.type_name]}"
             group.fn, group.name = getattr(dll, name), name
         self._push_all()  # inputs of t0 (connected values are copied later; fixed ones are here)
+        self._last_in = None
         self._call(f"{prefix}ExitInitializationMode", fmu.exitInitializationMode)
         if self.interface == "co_simulation":
             self._do_step = dll.fmi3DoStep if self.fmi3 else dll.fmi2DoStep
@@ -483,20 +485,53 @@ class FMUComponent(Component):
     # with float64 ports only; every other case gets ``_output_any`` / ``_advance_*``
     # bound on the instance by ``_initialise``.
 
-    def _push_inputs(self):
-        if self._n_in:
-            self._check(self._set_real(self._c, self._vr_in, self._n_in, self._u_ptr), "fmi2SetReal")
-
     def output(self, t: float) -> None:
         self._time = t
-        if self._feed:
-            self._push_inputs()
+        if self._feed and self._n_in:
+            values = self.u.tobytes()
+            if values != self._last_in:  # an input set is skipped when nothing changed
+                status = self._set_real(self._c, self._vr_in, self._n_in, self._u_ptr)
+                if status > 1:  # OK = 0, Warning = 1
+                    raise self._fail("fmi2SetReal", status)
+                self._last_in = values
         if self._n_out:
-            self._check(self._get_real(self._c, self._vr_out, self._n_out, self._y_ptr), "fmi2GetReal")
+            status = self._get_real(self._c, self._vr_out, self._n_out, self._y_ptr)
+            if status > 1:
+                raise self._fail("fmi2GetReal", status)
 
     def advance(self, t: float, h: float) -> None:
-        self._push_inputs()
-        self._check(self._do_step(self._c, t, h, 1), "fmi2DoStep")
+        if self._n_in:
+            values = self.u.tobytes()
+            if values != self._last_in:
+                status = self._set_real(self._c, self._vr_in, self._n_in, self._u_ptr)
+                if status > 1:
+                    raise self._fail("fmi2SetReal", status)
+                self._last_in = values
+        status = self._do_step(self._c, t, h, 1)
+        if status > 1:
+            raise self._fail("fmi2DoStep", status)
+
+    def step_batch(self) -> Any:
+        """The compiled stepper's handle of this FMU (:class:`hfcosim.fmu.stepper.Unit`), or None.
+
+        Not None for a set-up co-simulation FMU whose ports are all 64-bit reals and whose
+        ``output`` and ``advance`` are the class's own FMI 2.0 / 3.0 methods (a wrapper set on
+        the instance or a subclass's override keeps the Python path), when the stepper is
+        compiled and not switched off (``HFCOSIM_FMU_STEPPER=off``).
+        """
+        if (self.interface != "co_simulation" or self._in_groups or self._out_groups
+                or self._fmu is None or self._failed):
+            return None
+        own = (FMUComponent._output3, FMUComponent._advance3) if self.fmi3 else \
+            (FMUComponent.output, FMUComponent.advance)
+        for method, func in zip((self.output, self.advance), own):
+            if getattr(method, "__func__", None) is not func or getattr(method, "__self__", None) is not self:
+                return None
+        from . import stepper
+        if not stepper.enabled() or stepper.load() is None:
+            return None
+        self._last_in = None  # the stepper keeps its own record of the inputs last set
+        return stepper.Unit(self)
 
     def _push_reals(self):
         if self._failed:
@@ -558,15 +593,29 @@ class FMUComponent(Component):
         self._time = t
         c = self._c
         if self._feed and self._n_in:
-            self._check(self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in), "fmi3SetFloat64")
+            values = self.u.tobytes()
+            if values != self._last_in:
+                status = self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in)
+                if status > 1:
+                    raise self._fail("fmi3SetFloat64", status)
+                self._last_in = values
         if self._n_out:
-            self._check(self._get_real(c, self._vr_out, self._n_out, self._y_ptr, self._n_out), "fmi3GetFloat64")
+            status = self._get_real(c, self._vr_out, self._n_out, self._y_ptr, self._n_out)
+            if status > 1:
+                raise self._fail("fmi3GetFloat64", status)
 
     def _advance3(self, t, h):
         c, r = self._c, self._flag_refs
         if self._n_in:
-            self._check(self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in), "fmi3SetFloat64")
-        self._check(self._do_step(c, t, h, True, r[0], r[1], r[2], r[3]), "fmi3DoStep")
+            values = self.u.tobytes()
+            if values != self._last_in:
+                status = self._set_real(c, self._vr_in, self._n_in, self._u_ptr, self._n_in)
+                if status > 1:
+                    raise self._fail("fmi3SetFloat64", status)
+                self._last_in = values
+        status = self._do_step(c, t, h, True, r[0], r[1], r[2], r[3])
+        if status > 1:
+            raise self._fail("fmi3DoStep", status)
         if self._flags[1].value:
             raise self._terminated_by_fmu(t + h)
 

@@ -1,0 +1,169 @@
+/* _stepper.c - the FMU side of one co-simulation phase in one call (hfcosim.fmu.stepper).
+ *
+ * The master hands over a run of consecutive co-simulation FMUs of one phase as a list of
+ * operations. Each operation copies connection values inside the master's signal array
+ * (signals[dst[i]] = signals[src[i]]) and then makes the FMI calls of one FMU that the
+ * Python path of hfcosim.fmu.component.FMUComponent makes, in the same order:
+ *
+ *   output phase:  [copies] [set the inputs (direct feedthrough only)] get the outputs
+ *   advance phase: [copies] set the inputs, do the step
+ *
+ * An input set is skipped when the inputs are bit for bit the values last set (the Python
+ * path does the same). Every status is checked as the Python path checks it: the first one
+ * above Warning (1) stops the run, and the plan says which operation, which call and which
+ * status, so that the caller raises the error the Python path raises. FMI 3.0 doStep's
+ * terminateSimulation stops the run the same way.
+ *
+ * The FMI functions are called through the pointers the FMU's library exports (fmpy loads
+ * the library, instantiates, initialises and terminates). */
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <string.h>
+
+typedef int (*fmi2_set_real_t)(void *, const unsigned int *, size_t, const double *);
+typedef int (*fmi2_get_real_t)(void *, const unsigned int *, size_t, double *);
+typedef int (*fmi2_do_step_t)(void *, double, double, int);
+typedef int (*fmi3_set_float64_t)(void *, const uint32_t *, size_t, const double *, size_t);
+typedef int (*fmi3_get_float64_t)(void *, const uint32_t *, size_t, double *, size_t);
+typedef int (*fmi3_do_step_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+/* What an operation does (bits of hf_op.what) and which call failed (hf_plan.failed_call). */
+#define HF_SET 1
+#define HF_GET 2
+#define HF_STEP 4
+#define HF_TERMINATE 8 /* failed_call only: fmi3DoStep asked to terminate */
+
+/* One FMU instance (mirrored by hfcosim.fmu.stepper.Fmu). */
+typedef struct {
+    void *instance;
+    void *set_real, *get_real, *do_step;
+    const unsigned int *vr_in, *vr_out;
+    double *u, *y;   /* its inputs and outputs in the master's signal array */
+    double *last;    /* the inputs last set (n_in doubles) */
+    int64_t n_in, n_out;
+    int32_t fmi3;
+    int32_t have_last; /* 0 until the first successful input set */
+} hf_fmu;
+
+/* One operation (mirrored by hfcosim.fmu.stepper.Op). */
+typedef struct {
+    hf_fmu *fmu;              /* NULL: copies only */
+    const int64_t *src, *dst; /* copies made before the calls */
+    int64_t n_copy;
+    int32_t what;             /* HF_SET | HF_GET | HF_STEP */
+    int32_t reserved;
+} hf_op;
+
+/* A run of operations (mirrored by hfcosim.fmu.stepper.Plan). */
+typedef struct {
+    hf_op *ops;
+    double *signals;
+    int64_t n_ops;
+    int64_t failed_op;     /* out: the operation whose call failed */
+    int32_t failed_call;   /* out: HF_SET, HF_GET, HF_STEP or HF_TERMINATE */
+    int32_t failed_status; /* out: the FMI status returned */
+} hf_plan;
+
+static int set_inputs(hf_fmu *f)
+{
+    int status;
+    size_t n = (size_t)f->n_in;
+
+    if (f->have_last && memcmp(f->last, f->u, n * sizeof(double)) == 0) {
+        return 0;
+    }
+    if (f->fmi3) {
+        status = ((fmi3_set_float64_t)f->set_real)(f->instance, f->vr_in, n, f->u, n);
+    } else {
+        status = ((fmi2_set_real_t)f->set_real)(f->instance, f->vr_in, n, f->u);
+    }
+    if (status <= 1) {
+        memcpy(f->last, f->u, n * sizeof(double));
+        f->have_last = 1;
+    }
+    return status;
+}
+
+static int get_outputs(hf_fmu *f)
+{
+    size_t n = (size_t)f->n_out;
+
+    if (f->fmi3) {
+        return ((fmi3_get_float64_t)f->get_real)(f->instance, f->vr_out, n, f->y, n);
+    }
+    return ((fmi2_get_real_t)f->get_real)(f->instance, f->vr_out, n, f->y);
+}
+
+#define FAIL(k, call, st)                \
+    do {                                 \
+        plan->failed_op = (k);           \
+        plan->failed_call = (call);      \
+        plan->failed_status = (st);      \
+        return 1;                        \
+    } while (0)
+
+/* Run the plan at communication point t with step h (h is used by HF_STEP only).
+ * Returns 0, or 1 with failed_op, failed_call and failed_status set. */
+int hf_stepper_run(hf_plan *plan, double t, double h)
+{
+    double *s = plan->signals;
+    int64_t k, i;
+    int status;
+
+    for (k = 0; k < plan->n_ops; k++) {
+        const hf_op *op = &plan->ops[k];
+        hf_fmu *f = op->fmu;
+
+        for (i = 0; i < op->n_copy; i++) {
+            s[op->dst[i]] = s[op->src[i]];
+        }
+        if (f == NULL) {
+            continue;
+        }
+        if ((op->what & HF_SET) && f->n_in > 0) {
+            status = set_inputs(f);
+            if (status > 1) {
+                FAIL(k, HF_SET, status);
+            }
+        }
+        if ((op->what & HF_GET) && f->n_out > 0) {
+            status = get_outputs(f);
+            if (status > 1) {
+                FAIL(k, HF_GET, status);
+            }
+        }
+        if (op->what & HF_STEP) {
+            if (f->fmi3) {
+                bool event = false, terminate = false, early = false;
+                double last_time = 0.0;
+
+                status = ((fmi3_do_step_t)f->do_step)(f->instance, t, h, true, &event, &terminate,
+                                                       &early, &last_time);
+                if (status > 1) {
+                    FAIL(k, HF_STEP, status);
+                }
+                if (terminate) {
+                    FAIL(k, HF_TERMINATE, status);
+                }
+            } else {
+                status = ((fmi2_do_step_t)f->do_step)(f->instance, t, h, 1);
+                if (status > 1) {
+                    FAIL(k, HF_STEP, status);
+                }
+            }
+        }
+    }
+    return 0;
+}
+
+/* Layout checks for the ctypes mirrors: sizes of the three structs. */
+int hf_stepper_sizes(int which)
+{
+    switch (which) {
+    case 0: return (int)sizeof(hf_fmu);
+    case 1: return (int)sizeof(hf_op);
+    case 2: return (int)sizeof(hf_plan);
+    default: return -1;
+    }
+}

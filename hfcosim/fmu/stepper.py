@@ -1,0 +1,240 @@
+"""Compiled FMU stepper: the FMU side of one phase of a step in one foreign call.
+
+In the Python path every FMI call of a co-simulation FMU is one ctypes call (about 1 us
+each: a step of two FMUs makes seven).  The master (:mod:`hfcosim.cosim.master`, "Batches")
+hands each maximal run of consecutive FMU components of a phase to :func:`fuse`, which
+returns one callable: a single call of ``hf_stepper_run`` in ``_stepper.c`` that makes
+the connection copies and the ``SetReal`` / ``GetReal`` / ``DoStep`` calls of the whole run
+(FMI 2.0 ``fmi2...Real`` or FMI 3.0 ``fmi3...Float64``) through the function pointers fmpy
+loaded, in the order and with the checks of the Python path
+(:class:`hfcosim.fmu.component.FMUComponent`): an input set is skipped when the inputs are
+bit for bit the values last set, each status above Warning stops the run and raises the
+error the Python path raises (naming the FMU and the call), fmi3DoStep's
+``terminateSimulation`` too.  fmpy still loads, instantiates, initialises and terminates.
+
+Only co-simulation FMUs whose ports are all 64-bit reals, driven by the class's own step
+methods (no wrapper set on the instance, no subclass override), take part
+(:meth:`FMUComponent.step_batch`); every other component keeps its Python path between the
+runs.
+
+The C source is compiled once with :func:`hfcosim.fmu.compiler.cached_library` into
+``<cache>/kernels/`` (like the cable kernel) and loaded with ctypes.  Without a compiler, or
+when the build or the layout check fails, :func:`load` returns ``None`` and says so in one
+line (a warning of the ``hfcosim`` logger, once per process); the Python path runs, with
+the same results.  ``HFCOSIM_FMU_STEPPER=off`` (:data:`ENV`) forces the Python path.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import subprocess
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import CompilerNotFoundError, FMUError
+from . import compiler
+
+if TYPE_CHECKING:
+    from .component import FMUComponent
+
+__all__ = ["ENV", "SOURCE", "load", "enabled", "Unit", "fuse", "layout_mismatches"]
+
+#: Environment variable: ``off`` (or ``python``, ``0``) forces the Python path.
+ENV = "HFCOSIM_FMU_STEPPER"
+#: The C source of the stepper.
+SOURCE = Path(__file__).with_name("_stepper.c")
+
+SET, GET, STEP, TERMINATE = 1, 2, 4, 8  # HF_SET ... in _stepper.c
+_LOG = logging.getLogger("hfcosim")
+
+
+class Fmu(ctypes.Structure):
+    """Mirror of ``hf_fmu`` in ``_stepper.c``."""
+
+    _fields_ = [("instance", ctypes.c_void_p), ("set_real", ctypes.c_void_p),
+                ("get_real", ctypes.c_void_p), ("do_step", ctypes.c_void_p),
+                ("vr_in", ctypes.c_void_p), ("vr_out", ctypes.c_void_p),
+                ("u", ctypes.c_void_p), ("y", ctypes.c_void_p), ("last", ctypes.c_void_p),
+                ("n_in", ctypes.c_int64), ("n_out", ctypes.c_int64),
+                ("fmi3", ctypes.c_int32), ("have_last", ctypes.c_int32)]
+
+
+class Op(ctypes.Structure):
+    """Mirror of ``hf_op`` in ``_stepper.c``."""
+
+    _fields_ = [("fmu", ctypes.c_void_p), ("src", ctypes.c_void_p), ("dst", ctypes.c_void_p),
+                ("n_copy", ctypes.c_int64), ("what", ctypes.c_int32), ("reserved", ctypes.c_int32)]
+
+
+class Plan(ctypes.Structure):
+    """Mirror of ``hf_plan`` in ``_stepper.c``."""
+
+    _fields_ = [("ops", ctypes.c_void_p), ("signals", ctypes.c_void_p), ("n_ops", ctypes.c_int64),
+                ("failed_op", ctypes.c_int64), ("failed_call", ctypes.c_int32),
+                ("failed_status", ctypes.c_int32)]
+
+
+_STATE: dict[str, Any] = {}
+
+
+def layout_mismatches(lib: ctypes.CDLL) -> list[str]:
+    """Where the ctypes mirrors differ in size from the structs of the compiled stepper."""
+    return [f"{mirror.__name__}: {ctypes.sizeof(mirror)} bytes, C: {lib.hf_stepper_sizes(k)}"
+            for k, mirror in enumerate((Fmu, Op, Plan)) if ctypes.sizeof(mirror) != lib.hf_stepper_sizes(k)]
+
+
+def _open(path: Path) -> ctypes.CDLL:
+    lib = ctypes.CDLL(str(path))
+    lib.hf_stepper_run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.hf_stepper_run.restype = ctypes.c_int
+    lib.hf_stepper_sizes.argtypes = [ctypes.c_int]
+    lib.hf_stepper_sizes.restype = ctypes.c_int
+    return lib
+
+
+def _build() -> tuple[ctypes.CDLL | None, str]:
+    from .build import cache_dir
+    try:
+        target = compiler.cached_library("fmu_stepper", [SOURCE], cache_dir().parent / "kernels", timeout=300)
+    except CompilerNotFoundError:
+        return None, "no C compiler found (set CC or install gcc)"
+    except (OSError, subprocess.SubprocessError) as exc:
+        return None, f"the C compiler could not be run ({exc})"
+    if target is None:
+        return None, f"the compiler rejected {SOURCE.name}"
+    lib = _open(target)
+    problems = layout_mismatches(lib)
+    if problems:
+        return None, f"its structs differ from their mirrors ({'; '.join(problems)})"
+    return lib, ""
+
+
+def load() -> ctypes.CDLL | None:
+    """The compiled stepper (ctypes), built on first use; ``None`` when it cannot be built.
+
+    The first failure is reported in one line (a warning of the ``hfcosim`` logger); the
+    FMUs then run through the Python path, with the same results.
+    """
+    if "lib" not in _STATE:
+        lib, why = _build()
+        _STATE["lib"] = lib
+        if lib is None:
+            _LOG.warning("hfcosim: FMU stepper not compiled: %s; the FMU calls run through Python "
+                         "(same results, slower)", why)
+    return _STATE["lib"]
+
+
+def enabled() -> bool:
+    """False when :data:`ENV` forces the Python path (``off``, ``python``, ``0``, ``false``, ``no``)."""
+    return os.environ.get(ENV, "").strip().lower() not in ("off", "python", "0", "false", "no")
+
+
+class Unit:
+    """One FMU component as the stepper drives it (what :meth:`FMUComponent.step_batch` returns).
+
+    Holds the ``hf_fmu`` struct (its pointers into the component's value-reference arrays
+    and the master's signal array, the buffer of the inputs last set) and turns a failed
+    call into the component's own error.
+
+    Parameters
+    ----------
+    comp : FMUComponent
+        Set up (instantiated and initialised), co-simulation, 64-bit real ports only.
+    """
+
+    def __init__(self, comp: FMUComponent) -> None:
+        self.comp = comp
+        self.fuse = fuse  # the master fuses consecutive batches with the same fuse
+        self.feed = bool(comp._feed)
+        self.fmi3 = bool(comp.fmi3)
+        self._last = (ctypes.c_double * max(comp._n_in, 1))()
+        f = Fmu()
+        c = comp._c
+        f.instance = c if isinstance(c, int) else ctypes.cast(c, ctypes.c_void_p).value
+        f.set_real = ctypes.cast(comp._set_real, ctypes.c_void_p).value
+        f.get_real = ctypes.cast(comp._get_real, ctypes.c_void_p).value
+        f.do_step = ctypes.cast(comp._do_step, ctypes.c_void_p).value
+        f.vr_in, f.vr_out = ctypes.addressof(comp._vr_in), ctypes.addressof(comp._vr_out)
+        f.u = comp.u.ctypes.data if comp._n_in else None
+        f.y = comp.y.ctypes.data if comp._n_out else None
+        f.last = ctypes.addressof(self._last)
+        f.n_in, f.n_out = comp._n_in, comp._n_out
+        f.fmi3 = int(self.fmi3)
+        f.have_last = 0
+        self.struct = f
+
+    def error(self, call: int, status: int, t: float, h: float) -> FMUError:
+        """The error the Python path raises when ``call`` returned ``status`` at ``t``."""
+        comp = self.comp
+        comp._time = t
+        if call == TERMINATE:
+            return comp._terminated_by_fmu(t + h)
+        names = {SET: "SetFloat64", GET: "GetFloat64", STEP: "DoStep"} if self.fmi3 else \
+            {SET: "SetReal", GET: "GetReal", STEP: "DoStep"}
+        return comp._fail(("fmi3" if self.fmi3 else "fmi2") + names[call], status)
+
+
+def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.ndarray | None]],
+         signals: np.ndarray) -> Callable[..., None]:
+    """One call for a run of the master's phase ``phase``.
+
+    Parameters
+    ----------
+    phase : {"output", "advance"}
+        Output phase: each unit sets its inputs (direct feedthrough only) and gets its
+        outputs; advance phase: each unit sets its inputs and does its step.
+    items : sequence of (unit, dst, src)
+        In order: copy ``signals[dst] = signals[src]`` (index arrays, or None for no copy),
+        then the calls of ``unit`` (None: copies only).
+    signals : numpy.ndarray
+        The master's float64 signal array (its address must not change).
+
+    Returns
+    -------
+    callable
+        ``call(t)`` for the output phase, ``call(t, h)`` for the advance phase; raises the
+        component's :class:`~hfcosim.errors.FMUError` when a call fails.
+    """
+    lib = load()
+    if lib is None:
+        raise FMUError("the FMU stepper is not compiled")
+    if phase not in ("output", "advance"):
+        raise ValueError(f"unknown phase {phase!r}")
+    ops = (Op * len(items))()
+    keep: list[Any] = [ops, items, signals]
+    for k, (unit, dst, src) in enumerate(items):
+        op = ops[k]
+        if dst is not None and len(dst):
+            d = np.ascontiguousarray(dst, dtype=np.int64)
+            s = np.ascontiguousarray(src, dtype=np.int64)
+            if d.shape != s.shape:
+                raise ValueError(f"copy of {len(s)} sources into {len(d)} targets")
+            keep += [d, s]
+            op.dst, op.src, op.n_copy = d.ctypes.data, s.ctypes.data, len(d)
+        if unit is not None:
+            op.fmu = ctypes.addressof(unit.struct)
+            op.what = ((SET if unit.feed else 0) | GET) if phase == "output" else (SET | STEP)
+    plan = Plan()
+    plan.ops, plan.signals, plan.n_ops = ctypes.addressof(ops), signals.ctypes.data, len(items)
+    keep.append(plan)
+    run, ref = lib.hf_stepper_run, ctypes.addressof(plan)
+
+    def fail(t, h):
+        unit = items[plan.failed_op][0]
+        return unit.error(plan.failed_call, plan.failed_status, t, h)
+
+    if phase == "output":
+        def call(t):
+            if run(ref, t, 0.0):
+                raise fail(t, 0.0)
+    else:
+        def call(t, h):
+            if run(ref, t, h):
+                raise fail(t, h)
+    call.keep = keep  # the structs and arrays the C side points into live as long as the call
+    return call
