@@ -1,0 +1,246 @@
+"""The compiled FMU stepper (hfcosim.fmu.stepper) against the Python path it replaces.
+
+The Python path (``HFCOSIM_FMU_STEPPER=off``) is the reference: on every shipped scenario
+that drives FMUs, a short run with the stepper must give exactly the same recorded arrays;
+a failing FMU call must give exactly the same error; Python components between FMUs, an
+FMU with a wrapper on its step method and the Jacobi algorithm keep their behaviour; without
+a compiler the run falls back to the Python path with one line saying so.
+"""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+
+from hfcosim.cosim.builder import build_system, load_config
+from hfcosim.cosim.component import Component
+from hfcosim.cosim.master import Connection, System
+from hfcosim.errors import CompilerNotFoundError
+from hfcosim.fmu import stepper
+from hfcosim.fmu.component import FMUComponent
+
+from conftest import ROOT
+
+LIB = stepper.load()
+needs_c = pytest.mark.skipif(LIB is None, reason="no C compiler: the stepper is not built")
+
+SCENARIOS = sorted(p for p in (ROOT / "configs").rglob("*.toml")
+                   if "hil" not in p.parts and "sweeps" not in p.parts and 'type = "fmu"' in p.read_text())
+
+
+def short(config, seconds=0.2, **scenario):
+    sc = {**config["scenario"], **scenario}
+    sc["stop_time"] = sc["start_time"] + seconds
+    return {**config, "scenario": sc}
+
+
+def run(config, mode, monkeypatch, hook=None):
+    """(result, batches) of one run with HFCOSIM_FMU_STEPPER=mode."""
+    monkeypatch.setenv(stepper.ENV, mode)
+    with build_system(config) as system:
+        if hook is not None:
+            hook(system)
+        result = system.run(progress=getattr(system, "progress_hook", None), progress_every=0.0)
+    return result, system.batches
+
+
+def assert_same(a, b):
+    assert a.status == b.status and a.error == b.error and a.steps == b.steps
+    assert a.names == b.names
+    assert np.array_equal(a.time, b.time)
+    assert a.data.shape == b.data.shape and np.array_equal(a.data, b.data, equal_nan=True)
+
+
+def test_every_shipped_fmu_scenario_is_covered():
+    kinds = {load_config(p)["scenario"]["kind"] for p in SCENARIOS}
+    assert {"impedance_wall", "ch3", "ch4", "ch5"} <= kinds, kinds
+
+
+@needs_c
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_stepper_results_equal_python_path(path, monkeypatch):
+    config = short(load_config(path))
+    reference, none = run(config, "off", monkeypatch)
+    fused, batches = run(config, "auto", monkeypatch)
+    assert none == []
+    assert batches, "no FMU was driven by the stepper"
+    assert reference.status == "complete", reference.error
+    assert_same(fused, reference)
+
+
+@needs_c
+@pytest.mark.parametrize("variant", ["fmi3", "jacobi", "fmi3_jacobi"])
+def test_stepper_fmi3_and_jacobi_equal_python_path(variant, monkeypatch):
+    config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 0.5,
+                   **({"algorithm": "jacobi"} if "jacobi" in variant else {}))
+    if "fmi3" in variant:
+        comps = {name: ({**table, "fmi_version": 3} if table.get("type") == "fmu" else table)
+                 for name, table in config["components"].items()}
+        config = {**config, "components": comps}
+    reference, _ = run(config, "off", monkeypatch)
+    fused, batches = run(config, "auto", monkeypatch)
+    assert ("output", ["arm", "wall"]) in batches and ("advance", ["arm", "wall"]) in batches
+    assert reference.status == "complete", reference.error
+    assert_same(fused, reference)
+
+
+def _jump_wall(system):
+    """At the first progress report, step the wall FMU once behind the master's back: its next
+    fmi2DoStep gets a communication point the FMU is not at and returns fmi2Error."""
+    wall = system["wall"]
+
+    def progress(fraction, t):
+        if not getattr(system, "jumped", False):
+            system.jumped = True
+            wall._fmu.doStep(currentCommunicationPoint=t, communicationStepSize=system.step)
+    system.progress_hook = progress
+
+
+def _terminate(name, after=0.0):
+    """At the first progress report after ``after`` s, terminate FMU ``name`` behind the master's
+    back: its next fmi2SetReal or fmi2DoStep returns fmi2Error (fmi2GetReal is allowed after
+    fmi2Terminate)."""
+    def hook(system):
+        def progress(fraction, t):
+            if t > after and not getattr(system, "stopped", False):
+                system.stopped = True
+                system[name]._fmu.terminate()
+        system.progress_hook = progress
+    return hook
+
+
+@needs_c
+@pytest.mark.parametrize("hook, call, fmu, t", [
+    (_jump_wall, "fmi2DoStep", "wall", 0.256),
+    # the output phase, the arm moving (the ramp starts at 0.5 s): the wall's x has changed
+    (_terminate("wall", 0.6), "fmi2SetReal", "wall", 0.768),
+    # the arm at rest, its torque unchanged since the last step: the set is skipped, doStep fails
+    (_terminate("arm"), "fmi2DoStep", "arm", 0.256)], ids=["doStep", "setReal", "unchanged-input"])
+def test_failing_call_raises_the_same_error(hook, call, fmu, t, monkeypatch):
+    config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 1.0)
+    reference, _ = run(config, "off", monkeypatch, hook)
+    fused, batches = run(config, "auto", monkeypatch, hook)
+    assert batches
+    assert reference.status == "failed"
+    assert reference.error.startswith(f"{call} of {fmu} failed (Error) at t = {t}"), reference.error
+    assert_same(fused, reference)
+    assert 0 < len(fused.time) < 1001
+
+
+class Filter(Component):
+    """A user's own Python component: first-order low-pass y' = (u - y) / tau, output the state."""
+
+    def __init__(self, name, n, tau=0.01):
+        ports = [f"p{i}" for i in range(n)]
+        super().__init__(name, ports, [f"q{i}" for i in range(n)], feedthrough=False)
+        self.tau = tau
+
+    def setup(self, t0, h):
+        self.state = np.array([1.0, 1.0, 0.0, 0.0][:len(self.inputs)])
+
+    def output(self, t):
+        self.y[:] = self.state
+
+    def advance(self, t, h):
+        self.state = self.state + h * (self.u - self.state) / self.tau
+
+
+class Torque(Component):
+    stateful = False
+
+    def __init__(self):
+        super().__init__("torque", [], ["tau1", "tau2"], feedthrough=False)
+
+    def output(self, t):
+        self.y[0] = 0.5 * math.sin(3 * t)
+        self.y[1] = -0.2
+
+
+def _split_system(fmu_paths, wrap=False):
+    """arm -> filter (Python, stateful) -> wall -> arm: the stepper's runs are split by the filter."""
+    arm = FMUComponent("arm", fmu_paths["TwoLinkArm"], {"gravity": 0.0, "q2_0": 1.2})
+    wall = FMUComponent("wall", fmu_paths["Wall"], {"c": 1.05})
+    filt, torque = Filter("filter", 4), Torque()
+    if wrap:  # a wrapper on the instance, as an instrumented run sets it: that FMU stays in Python
+        original = wall.advance
+        wall.calls = 0
+
+        def advance(t, h):
+            wall.calls += 1
+            original(t, h)
+        wall.advance = advance
+    conns = [Connection(("torque", "tau1"), ("arm", "tau1")), Connection(("torque", "tau2"), ("arm", "tau2")),
+             Connection(("wall", "fx"), ("arm", "fx")), Connection(("wall", "fy"), ("arm", "fy"))]
+    conns += [Connection(("arm", a), ("filter", f"p{i}")) for i, a in enumerate(("x", "y", "xd", "yd"))]
+    conns += [Connection(("filter", f"q{i}"), ("wall", w)) for i, w in enumerate(("x", "y", "xd", "yd"))]
+    return System([arm, filt, wall, torque], conns, 0.0, 0.5, 1e-3)
+
+
+@needs_c
+@pytest.mark.parametrize("wrap", [False, True])
+def test_python_components_between_fmus_keep_working(fmu_paths, wrap, monkeypatch):
+    results = {}
+    for mode in ("off", "auto"):
+        monkeypatch.setenv(stepper.ENV, mode)
+        with _split_system(fmu_paths, wrap) as system:
+            results[mode] = system.run()
+            batches = system.batches
+            if wrap:
+                assert system["wall"].calls == 500
+    assert results["off"].status == "complete", results["off"].error
+    assert_same(results["auto"], results["off"])
+    names = [n for _, group in batches for n in group]
+    assert "arm" in names and "filter" not in names
+    assert ("wall" in names) is not wrap
+    # the wall is reached in the run: the filter's output crosses x = 1.05
+    assert np.max(results["auto"].column("wall.penetration")) > 0.0
+
+
+def test_feedthrough_component_with_a_held_input(fmu_paths, monkeypatch):
+    """The wall's y is held at a given value, its other inputs are connected (the output phase
+    copies only the connected ones): with and without the stepper."""
+    out = {}
+    for mode in ("off", "auto"):
+        monkeypatch.setenv(stepper.ENV, mode)
+        arm = FMUComponent("arm", fmu_paths["TwoLinkArm"], {"gravity": 0.0, "q2_0": 1.2})
+        wall = FMUComponent("wall", fmu_paths["Wall"], {"c": 1.05})
+        conns = [Connection(("wall", "fx"), ("arm", "fx")), Connection(("wall", "fy"), ("arm", "fy"))]
+        conns += [Connection(("arm", a), ("wall", a)) for a in ("x", "xd", "yd")]
+        held = {("arm", "tau1"): 0.3, ("arm", "tau2"): 0.0, ("wall", "y"): 0.25}
+        with System([arm, wall], conns, 0.0, 0.3, 1e-3, input_values=held) as system:
+            out[mode] = system.run()
+        assert out[mode].status == "complete", out[mode].error
+        # the wall sees the arm's x at the same step (feedthrough x -> penetration)
+        x, pen = out[mode].column("arm.x"), out[mode].column("wall.penetration")
+        assert np.allclose(pen, np.maximum(x - 1.05, 0.0), atol=1e-12)
+    assert_same(out["auto"], out["off"])
+
+
+def test_no_compiler_falls_back_with_one_line(monkeypatch, caplog):
+    import hfcosim.fmu.compiler as compiler
+
+    def no_compiler():
+        raise CompilerNotFoundError("no compiler")
+
+    monkeypatch.setattr(stepper, "_STATE", {})  # as in a fresh process
+    monkeypatch.setenv(stepper.ENV, "auto")
+    config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 0.05)
+    results = []
+    with caplog.at_level(logging.WARNING, logger="hfcosim"):
+        for _ in range(2):
+            with build_system(config) as system:  # the FMUs are built (and cached) first
+                with monkeypatch.context() as patch:
+                    patch.setattr(compiler, "find_compiler", no_compiler)
+                    results.append(system.run())
+            assert system.batches == []
+    lines = [r.getMessage() for r in caplog.records if r.name == "hfcosim"]
+    assert len(lines) == 1 and "\n" not in lines[0]
+    assert "no C compiler found" in lines[0] and "Python" in lines[0]
+    assert results[0].status == "complete"
+    assert_same(results[1], results[0])
+
+
+@needs_c
+def test_stepper_layout_matches_mirrors():
+    assert stepper.layout_mismatches(LIB) == []
