@@ -5,17 +5,24 @@ step including the two FMUs, the controller, the monitor and recording, the best
 ``--repeat`` runs, and an instrumented run that attributes the step time to each
 component (the instrumentation adds its own overhead, reported as such).
 
-Side by side in the same run:
+Side by side in the same run (interleaved, best of ``--repeat`` each):
 
+- the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``) and
+  the master's Python path (``HFCOSIM_FMU_STEPPER=off``);
 - baseline: the loop a user would write with fmpy alone (``FMU2Slave.setReal`` /
   ``getReal`` / ``doStep`` for the two FMUs, the same controller and ramp called
   directly, no monitor, no recording);
+- the C floor: ``benchmarks/c_floor.c``, the same two FMU binaries loaded with dlopen and
+  the same ramp and controller in C, no monitor, no recording (its trajectory is checked
+  against the master's: the largest difference of the outputs at the end is reported);
 - ``--before REV``: the same master loop with the code of git revision REV (exported
   into a temporary folder and run in a subprocess, its FMUs built from its own sources);
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
   CVode) against the same binary as co-simulation, and the FMI 3.0 build against FMI 2.0.
 
-Target (issue: foundation): >= 50x real time, <= 20 us per step on one core.
+Targets: >= 50x real time, <= 20 us per step on one core (issue: foundation); the master
+loop with the stepper at most 0.35x the bare fmpy loop, stretch within 2x of the C floor
+(issue 15).
 
 Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV]
 """
@@ -36,6 +43,9 @@ sys.path.insert(0, str(ROOT))
 
 from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.cosim.builder import build_system  # noqa: E402
+from hfcosim.fmu import compiler, stepper  # noqa: E402
+
+C_FLOOR = Path(__file__).resolve().with_name("c_floor.c")
 
 
 def timed_run(config):
@@ -130,6 +140,62 @@ def bare_fmpy_loop(config):
     return 1e6 * elapsed / n
 
 
+def build_c_floor(folder):
+    """Compile benchmarks/c_floor.c into an executable in ``folder`` (the project's compiler)."""
+    exe = Path(folder) / "c_floor"
+    flags = [f for f in compiler.CFLAGS if f not in ("-shared", "-fPIC")]
+    subprocess.run([*compiler.find_compiler(), *flags, f"-I{ROOT / 'fmus' / 'common'}", "-o", str(exe),
+                    str(C_FLOOR), "-ldl", *compiler.LIBRARIES], check=True, capture_output=True, text=True)
+    return exe
+
+
+def c_floor_spec(config, folder):
+    """The specification c_floor.c reads on stdin, and the FMUs' output names, from the built system."""
+    from fmpy import platform, sharedLibraryExtension
+
+    with build_system(config) as system:
+        arm, wall, centre, ctrl = (system[n] for n in ("arm", "wall", "centre", "ctrl"))
+        assert arm.outputs[:8] == ("q1", "q2", "qd1", "qd2", "x", "y", "xd", "yd"), arm.outputs
+        assert arm.inputs == ("tau1", "tau2", "fx", "fy") and wall.inputs == ("x", "y", "xd", "yd")
+        assert {"fx", "fy"} <= set(wall.outputs) and ctrl.inputs[-2:] == ("xc", "yc")
+        words, names = [], {}
+        for comp in (arm, wall):
+            md = comp.model_description
+            unzipped = Path(tempfile.mkdtemp(prefix=f"floor-{comp.name}-", dir=folder))
+            with zipfile.ZipFile(comp.path) as zf:
+                zf.extractall(unzipped)
+            lib = unzipped / "binaries" / platform / (md.coSimulation.modelIdentifier + sharedLibraryExtension)
+            words += [str(lib), md.guid, (unzipped / "resources").as_uri(), str(len(comp.parameters))]
+            for var, value in comp.parameters.values():
+                assert var.type == "Real", var.name
+                words += [str(var.valueReference), repr(float(value))]
+            outputs = list(comp.outputs[:len(comp._vr_out)])
+            if comp is wall:  # fx, fy first: the order c_floor.c reads them in
+                outputs = ["fx", "fy"] + [o for o in outputs if o not in ("fx", "fy")]
+            vr = dict(zip(comp.outputs, comp._vr_out))
+            words += [str(len(outputs))] + [str(vr[o]) for o in outputs]
+            words += [str(len(comp._vr_in))] + [str(v) for v in comp._vr_in]
+            names[comp.name] = [f"{comp.name}.{o}" for o in outputs]
+        m = ctrl.model
+        words += [repr(float(getattr(m, k))) for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity")]
+        words += [repr(float(v)) for v in (*ctrl.Md, *ctrl.Dd, *ctrl.Kd)]
+        words += [repr(float(v)) for v in (*centre.start, *centre.end, centre.t_start, centre.duration)]
+        sc = config["scenario"]
+        steps = round((sc["stop_time"] - sc["start_time"]) / sc["step"])
+        words += [repr(float(sc["step"])), str(steps)]
+    return " ".join(words) + "\n", names
+
+
+def c_floor_run(exe, spec):
+    """(us per step, controller us per step, {output name: value at the end}) of one C run."""
+    out = subprocess.run([str(exe)], input=spec[0], capture_output=True, text=True, check=True).stdout
+    lines = {line.split()[0]: line.split()[1:] for line in out.splitlines()}
+    finals = {}
+    for comp, names in spec[1].items():
+        finals.update(zip(names, map(float, lines[comp])))
+    return float(lines["us_per_step"][0]), float(lines["controller_us_per_step"][0]), finals
+
+
 _BEFORE_SCRIPT = """
 import json, sys
 from hfcosim.cosim.builder import build_system, load_config
@@ -155,10 +221,56 @@ def before_runs(rev, config_path, repeat):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def per_step(config, repeat):
-    runs = [timed_run(config) for _ in range(repeat)]
+def per_step(config, repeat, fmu_stepper="auto"):
+    saved = os.environ.get(stepper.ENV)
+    os.environ[stepper.ENV] = fmu_stepper
+    try:
+        runs = [timed_run(config) for _ in range(repeat)]
+    finally:
+        if saved is None:
+            os.environ.pop(stepper.ENV, None)
+        else:
+            os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
     return [1e6 * r.wall_time_s / r.steps for r in runs]
+
+
+def stepper_comparison(config, repeat):
+    """Interleaved runs: master with the stepper, master's Python path, bare fmpy loop, C floor."""
+    times = {"stepper": [], "python": [], "bare": [], "c_floor": [], "c_controller": []}
+    check = timed_run(config)
+    assert check.status == "complete", check.error
+    with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
+        exe = build_c_floor(folder)
+        spec = c_floor_spec(config, folder)
+        finals = {}
+        for _ in range(repeat):
+            times["stepper"] += per_step(config, 1, "auto")
+            times["python"] += per_step(config, 1, "off")
+            times["bare"].append(bare_fmpy_loop(config))
+            us, ctrl_us, finals = c_floor_run(exe, spec)
+            times["c_floor"].append(us)
+            times["c_controller"].append(ctrl_us)
+    last = check.data[-1]
+    diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
+    best = {k: min(v) for k, v in times.items()}
+    i = times["c_floor"].index(best["c_floor"])
+    return {
+        "master_stepper_us_per_step_best": best["stepper"],
+        "master_python_path_us_per_step_best": best["python"],
+        "bare_fmpy_loop_us_per_step_best": best["bare"],
+        "c_floor_us_per_step_best": best["c_floor"],
+        "c_floor_controller_us_per_step": times["c_controller"][i],
+        "c_floor_fmu_calls_us_per_step": best["c_floor"] - times["c_controller"][i],
+        "c_floor_max_abs_difference_vs_master": diff,
+        "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
+        "python_path_to_bare_fmpy": best["python"] / best["bare"],
+        "stepper_to_c_floor": best["stepper"] / best["c_floor"],
+        "target_stepper_to_bare_fmpy": 0.35,
+        "target_stepper_to_c_floor": 2.0,
+        "stepper_compiled": stepper.load() is not None,
+        "runs_each": repeat,
+    }
 
 
 def main(argv=None):
@@ -175,7 +287,8 @@ def main(argv=None):
     before = before_runs(args.before, args.config, args.repeat) if args.before else None
     us += per_step(config, args.repeat - half) if args.repeat > half else []
     best = min(us)
-    bare = min(bare_fmpy_loop(config) for _ in range(args.repeat))
+    comparison = stepper_comparison(config, args.repeat)
+    bare = comparison["bare_fmpy_loop_us_per_step_best"]
     variants = {
         "arm_model_exchange_rk4": with_arm(config, interface="model_exchange", solver_step=1e-4),
         "arm_model_exchange_cvode": with_arm(config, interface="model_exchange", solver="cvode"),
@@ -200,6 +313,7 @@ def main(argv=None):
         "variants_us_per_step_best": variant_us,
         "arm_advance_us_co_simulation": per_component.get("arm.advance"),
         "arm_advance_us_model_exchange_rk4": me_component.get("arm.advance"),
+        "stepper": comparison,
     }
     if before is not None:
         figures["before_revision"] = args.before
@@ -212,6 +326,16 @@ def main(argv=None):
         print(f"  before ({args.before}): {min(before):.2f} us/step best, "
               f"median {statistics.median(before):.2f} us/step (same run, interleaved)")
     print(f"  baseline, the bare fmpy loop (no monitor, no recording): {bare:.2f} us/step")
+    cmp = comparison
+    print(f"  interleaved, best of {args.repeat} each: master with the FMU stepper "
+          f"{cmp['master_stepper_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_to_bare_fmpy']:.3f}x bare fmpy, target <= 0.35x; "
+          f"{cmp['stepper_to_c_floor']:.2f}x the C floor, stretch <= 2x)")
+    print(f"    master, Python path {cmp['master_python_path_us_per_step_best']:.2f} us/step "
+          f"({cmp['python_path_to_bare_fmpy']:.3f}x bare fmpy); C floor {cmp['c_floor_us_per_step_best']:.2f} "
+          f"us/step (FMU calls {cmp['c_floor_fmu_calls_us_per_step']:.2f}, ramp + controller "
+          f"{cmp['c_floor_controller_us_per_step']:.2f}); C floor vs master at the end: "
+          f"max |difference| {cmp['c_floor_max_abs_difference_vs_master']:.3g}")
     for name, value in variant_us.items():
         print(f"  {name:28s} {value:8.2f} us/step")
     print(f"  arm.advance alone: co-simulation {per_component.get('arm.advance', float('nan')):.2f} us, "
