@@ -29,6 +29,16 @@ SCENARIOS = sorted(p for p in (ROOT / "configs").rglob("*.toml")
                    if "hil" not in p.parts and "sweeps" not in p.parts and 'type = "fmu"' in p.read_text())
 
 
+@pytest.fixture(params=["extension", "ctypes"])
+def call_path(request, monkeypatch):
+    """The stepper called as a CPython extension (when Python's headers were found) or through ctypes."""
+    if request.param == "extension" and stepper._STATE.get("extension") is None:
+        pytest.skip("the stepper was not built as a CPython extension (no Python.h)")
+    if request.param == "ctypes":
+        monkeypatch.setitem(stepper._STATE, "extension", None)
+    return request.param
+
+
 def short(config, seconds=0.2, **scenario):
     sc = {**config["scenario"], **scenario}
     sc["stop_time"] = sc["start_time"] + seconds
@@ -71,7 +81,7 @@ def test_stepper_results_equal_python_path(path, monkeypatch):
 
 @needs_c
 @pytest.mark.parametrize("variant", ["fmi3", "jacobi", "fmi3_jacobi"])
-def test_stepper_fmi3_and_jacobi_equal_python_path(variant, monkeypatch):
+def test_stepper_fmi3_and_jacobi_equal_python_path(variant, call_path, monkeypatch):
     config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 0.5,
                    **({"algorithm": "jacobi"} if "jacobi" in variant else {}))
     if "fmi3" in variant:
@@ -117,7 +127,7 @@ def _terminate(name, after=0.0):
     (_terminate("wall", 0.6), "fmi2SetReal", "wall", 0.768),
     # the arm at rest, its torque unchanged since the last step: the set is skipped, doStep fails
     (_terminate("arm"), "fmi2DoStep", "arm", 0.256)], ids=["doStep", "setReal", "unchanged-input"])
-def test_failing_call_raises_the_same_error(hook, call, fmu, t, monkeypatch):
+def test_failing_call_raises_the_same_error(hook, call, fmu, t, call_path, monkeypatch):
     config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 1.0)
     reference, _ = run(config, "off", monkeypatch, hook)
     fused, batches = run(config, "auto", monkeypatch, hook)

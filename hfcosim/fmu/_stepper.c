@@ -16,6 +16,10 @@
  *
  * The FMI functions are called through the pointers the FMU's library exports (fmpy loads
  * the library, instantiates, initialises and terminates). */
+#ifdef HF_PYTHON_MODULE
+#define PY_SSIZE_T_CLEAN
+#include <Python.h> /* first, as the Python documentation asks */
+#endif
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -167,3 +171,54 @@ int hf_stepper_sizes(int which)
     default: return -1;
     }
 }
+
+#ifdef HF_PYTHON_MODULE
+/* The same run as a CPython extension function (built with -DHF_PYTHON_MODULE): a call costs
+ * about a tenth of a ctypes call. run(plan_address, fail, t[, h]): 0 after a run that
+ * succeeded; after a failure it calls fail(t, h), which raises the component's error. */
+static PyObject *py_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    hf_plan *plan;
+    double t, h = 0.0;
+
+    (void)self;
+    if (nargs != 3 && nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "run(plan_address, fail, t[, h])");
+        return NULL;
+    }
+    plan = (hf_plan *)PyLong_AsVoidPtr(args[0]);
+    t = PyFloat_AsDouble(args[2]);
+    if (nargs == 4) {
+        h = PyFloat_AsDouble(args[3]);
+    }
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    if (hf_stepper_run(plan, t, h)) {
+        PyObject *result = PyObject_CallFunction(args[1], "dd", t, h);
+
+        if (result == NULL) {
+            return NULL;
+        }
+        Py_DECREF(result);
+        PyErr_SetString(PyExc_RuntimeError, "an FMU call failed and fail() raised nothing");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"run", (PyCFunction)(void (*)(void))py_run, METH_FASTCALL, "Run a plan of FMU calls."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "hfcosim_fmu_stepper", NULL, -1, methods,
+                                    NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit_hfcosim_fmu_stepper(void);
+
+PyMODINIT_FUNC PyInit_hfcosim_fmu_stepper(void)
+{
+    return PyModule_Create(&module);
+}
+#endif

@@ -18,7 +18,9 @@ methods (no wrapper set on the instance, no subclass override), take part
 runs.
 
 The C source is compiled once with :func:`hfcosim.fmu.compiler.cached_library` into
-``<cache>/kernels/`` (like the cable kernel) and loaded with ctypes.  Without a compiler, or
+``<cache>/kernels/`` (like the cable kernel): as a CPython extension when Python's headers
+are installed (its ``run`` costs about a tenth of a ctypes call), else as a plain library
+called through ctypes.  Without a compiler, or
 when the build or the layout check fails, :func:`load` returns ``None`` and says so in one
 line (a warning of the ``hfcosim`` logger, once per process); the Python path runs, with
 the same results.  ``HFCOSIM_FMU_STEPPER=off`` (:data:`ENV`) forces the Python path.
@@ -27,9 +29,13 @@ the same results.  ``HFCOSIM_FMU_STEPPER=off`` (:data:`ENV`) forces the Python p
 from __future__ import annotations
 
 import ctypes
+import functools
+import importlib.machinery
+import importlib.util
 import logging
 import os
 import subprocess
+import sysconfig
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -97,21 +103,53 @@ def _open(path: Path) -> ctypes.CDLL:
     return lib
 
 
-def _build() -> tuple[ctypes.CDLL | None, str]:
+def _python_headers() -> tuple[list[str], list[str]] | None:
+    """(include folders, defines) of a build as a CPython extension, or None without Python.h."""
+    include = sysconfig.get_paths().get("include")
+    if not include or not (Path(include) / "Python.h").is_file():
+        return None
+    # the ABI tag only enters the cache hash: a library built for another Python is never loaded
+    return [include], ["HF_PYTHON_MODULE=1", f"HF_PYTHON_ABI={sysconfig.get_config_var('SOABI') or 'none'}"]
+
+
+def _import_extension(path: Path) -> Any:
+    loader = importlib.machinery.ExtensionFileLoader("hfcosim_fmu_stepper", str(path))
+    spec = importlib.util.spec_from_file_location("hfcosim_fmu_stepper", str(path), loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def _build() -> tuple[ctypes.CDLL | None, Any, str]:
+    """(library, extension module or None, why not built)."""
     from .build import cache_dir
+    folder = cache_dir().parent / "kernels"
+    python = _python_headers()
     try:
-        target = compiler.cached_library("fmu_stepper", [SOURCE], cache_dir().parent / "kernels", timeout=300)
+        target = None
+        if python is not None:  # as a CPython extension (its run() is a cheaper call than ctypes')
+            target = compiler.cached_library("fmu_stepper_py", [SOURCE], folder, include_dirs=python[0],
+                                             defines=python[1], timeout=300)
+        extension = target is not None
+        if target is None:  # plain C, called through ctypes
+            target = compiler.cached_library("fmu_stepper", [SOURCE], folder, timeout=300)
     except CompilerNotFoundError:
-        return None, "no C compiler found (set CC or install gcc)"
+        return None, None, "no C compiler found (set CC or install gcc)"
     except (OSError, subprocess.SubprocessError) as exc:
-        return None, f"the C compiler could not be run ({exc})"
+        return None, None, f"the C compiler could not be run ({exc})"
     if target is None:
-        return None, f"the compiler rejected {SOURCE.name}"
+        return None, None, f"the compiler rejected {SOURCE.name}"
     lib = _open(target)
     problems = layout_mismatches(lib)
     if problems:
-        return None, f"its structs differ from their mirrors ({'; '.join(problems)})"
-    return lib, ""
+        return None, None, f"its structs differ from their mirrors ({'; '.join(problems)})"
+    module = None
+    if extension:
+        try:
+            module = _import_extension(target)
+        except ImportError:
+            module = None
+    return lib, module, ""
 
 
 def load() -> ctypes.CDLL | None:
@@ -121,8 +159,8 @@ def load() -> ctypes.CDLL | None:
     FMUs then run through the Python path, with the same results.
     """
     if "lib" not in _STATE:
-        lib, why = _build()
-        _STATE["lib"] = lib
+        lib, module, why = _build()
+        _STATE["lib"], _STATE["extension"] = lib, module
         if lib is None:
             _LOG.warning("hfcosim: FMU stepper not compiled: %s; the FMU calls run through Python "
                          "(same results, slower)", why)
@@ -222,19 +260,26 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
     plan = Plan()
     plan.ops, plan.signals, plan.n_ops = ctypes.addressof(ops), signals.ctypes.data, len(items)
     keep.append(plan)
-    run, ref = lib.hf_stepper_run, ctypes.addressof(plan)
+    ref = ctypes.addressof(plan)
 
-    def fail(t, h):
+    def fail(t, h=0.0):
         unit = items[plan.failed_op][0]
-        return unit.error(plan.failed_call, plan.failed_status, t, h)
+        raise unit.error(plan.failed_call, plan.failed_status, t, h)
 
-    if phase == "output":
+    extension = _STATE.get("extension")
+    if extension is not None:  # run(ref, fail, t[, h]) in C: no Python frame per call
+        call = functools.partial(extension.run, ref, fail)
+    elif phase == "output":
+        run = lib.hf_stepper_run
+
         def call(t):
             if run(ref, t, 0.0):
-                raise fail(t, 0.0)
+                fail(t)
     else:
+        run = lib.hf_stepper_run
+
         def call(t, h):
             if run(ref, t, h):
-                raise fail(t, h)
+                fail(t, h)
     call.keep = keep  # the structs and arrays the C side points into live as long as the call
     return call
