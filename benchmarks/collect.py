@@ -34,6 +34,27 @@ def rows_cosim(d):
              fmu_only, "<= 20 us", d["us_per_step_best"] <= 20.0),
         _row("foundation", "impedance_wall: realtime factor", d["realtime_factor_best"], "x",
              None, None, ">= 50x", d["realtime_factor_best"] >= 50.0),
+    ] + rows_stepper(d.get("stepper"))
+
+
+def rows_stepper(s):
+    """Issue 15: the master loop with the compiled FMU stepper against the bare fmpy loop and the C floor."""
+    if not s:
+        return []
+    kind = "compiled FMU stepper" if s["stepper_compiled"] else "FMU stepper NOT compiled: Python path"
+    return [
+        _row("15", f"impedance_wall master loop ({kind}) / bare fmpy loop", s["stepper_to_bare_fmpy"], "x",
+             "bare fmpy loop, us/step", s["bare_fmpy_loop_us_per_step_best"], "<= 0.35x bare fmpy",
+             s["stepper_to_bare_fmpy"] <= s["target_stepper_to_bare_fmpy"]),
+        _row("15", f"impedance_wall master loop ({kind}) / C floor", s["stepper_to_c_floor"], "x",
+             "C floor (benchmarks/c_floor.c), us/step", s["c_floor_us_per_step_best"],
+             "within 2x of C floor (stretch)", s["stepper_to_c_floor"] <= s["target_stepper_to_c_floor"]),
+        _row("15", "impedance_wall master loop with the stepper: time per step",
+             s["master_stepper_us_per_step_best"], "us", "master, Python path (HFCOSIM_FMU_STEPPER=off)",
+             s["master_python_path_us_per_step_best"], None, None),
+        _row("15", "C floor: largest difference of the final outputs from the master's",
+             s["c_floor_max_abs_difference_vs_master"], "", None, None, "<= 1e-9 (same trajectory)",
+             s["c_floor_max_abs_difference_vs_master"] <= 1e-9),
     ]
 
 

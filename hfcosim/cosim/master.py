@@ -24,6 +24,21 @@ both algorithms run the ordered output phase once, as an initialisation.
 
 An input that is not connected is an error unless the system is given its value
 (``input_values``), which is then held for the whole run.
+
+Batches
+-------
+At the start of a run (after ``setup``) the master asks every component for
+:meth:`~hfcosim.cosim.component.Component.step_batch`.  Each maximal run of neighbours in
+a phase's order whose handles share one ``fuse`` becomes one call: ``fuse("output",
+items, signals)`` for the output phase, with items ``(handle, dst, src)`` (the input copies
+that the master would make before each component's ``output``, as index arrays, or None),
+and ``fuse("advance", items, signals)`` for the stateful components of the advance phase
+(when the phase starts with a batch, the copies of every input and of the delay slots go
+first in its items, ``(None, dst, src)``, and the master makes none of its own).  The
+order of the components, and so every value, is the same as without batches; a component
+without a handle (every Python component) is called as always, between the batches.  The
+co-simulation FMUs use this for the compiled stepper (:mod:`hfcosim.fmu.stepper`);
+:attr:`System.batches` lists the batches of the last run as ``(phase, [names])``.
 """
 
 from __future__ import annotations
@@ -178,6 +193,12 @@ class System:
         ``{(component, port): value}`` for inputs that are not connected: held at that
         value for the whole run (recorded in the run's metrics as ``unconnected_inputs``).
 
+    Attributes
+    ----------
+    batches : list of (str, list of str)
+        The batches of the last :meth:`run` (module docstring, "Batches"): the phase and
+        the names of the components driven in one call.
+
     Raises
     ------
     WiringError
@@ -214,6 +235,7 @@ class System:
         if self.record_every < 1 or abs(self.record_every * self.step - interval) > 1e-9 * interval:
             raise ConfigError(f"output_interval {interval} must be a positive multiple of the "
                               f"step {self.step}")
+        self.batches: list[tuple[str, list[str]]] = []
         self._by_name = {}
         for c in self.components:
             if not isinstance(c, Component):
