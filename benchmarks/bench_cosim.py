@@ -84,8 +84,9 @@ def with_arm(config, **keys):
     return {**config, "components": comps}
 
 
-def bare_fmpy_loop(config):
-    """us per step of the plain fmpy loop over the same arm, wall, ramp and controller."""
+def bare_fmpy_loop(config, cpu=False):
+    """us per step of the plain fmpy loop over the same arm, wall, ramp and controller
+    (with ``cpu``: (wall clock, CPU time of the process))."""
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -117,7 +118,7 @@ def bare_fmpy_loop(config):
         for c in (centre, ctrl):
             c.setup(0.0, h)
         ctrl_inputs = list(ctrl.inputs)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for k in range(n):
             t = k * h
             q1, q2, qd1, qd2, x, y, xd, yd = arm.getReal(q_refs)
@@ -133,11 +134,11 @@ def bare_fmpy_loop(config):
             arm.setReal(f_refs, [fx, fy])
             arm.doStep(t, h)
             wall.doStep(t, h)
-        elapsed = time.perf_counter() - start
+        elapsed, cpu_elapsed = time.perf_counter() - start, time.process_time() - cpu_start
         for fmu, _ in fmus.values():
             fmu.terminate()
             fmu.freeInstance()
-    return 1e6 * elapsed / n
+    return (1e6 * elapsed / n, 1e6 * cpu_elapsed / n) if cpu else 1e6 * elapsed / n
 
 
 def build_c_floor(folder):
@@ -187,13 +188,14 @@ def c_floor_spec(config, folder):
 
 
 def c_floor_run(exe, spec):
-    """(us per step, controller us per step, {output name: value at the end}) of one C run."""
+    """(us per step, CPU us per step, controller us per step, {output name: value at the end}) of one C run."""
     out = subprocess.run([str(exe)], input=spec[0], capture_output=True, text=True, check=True).stdout
     lines = {line.split()[0]: line.split()[1:] for line in out.splitlines()}
     finals = {}
     for comp, names in spec[1].items():
         finals.update(zip(names, map(float, lines[comp])))
-    return float(lines["us_per_step"][0]), float(lines["controller_us_per_step"][0]), finals
+    return (float(lines["us_per_step"][0]), float(lines["cpu_us_per_step"][0]),
+            float(lines["controller_us_per_step"][0]), finals)
 
 
 _BEFORE_SCRIPT = """
@@ -221,7 +223,8 @@ def before_runs(rev, config_path, repeat):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def per_step(config, repeat, fmu_stepper="auto"):
+def per_step(config, repeat, fmu_stepper="auto", cpu=False):
+    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs)."""
     saved = os.environ.get(stepper.ENV)
     os.environ[stepper.ENV] = fmu_stepper
     try:
@@ -232,12 +235,20 @@ def per_step(config, repeat, fmu_stepper="auto"):
         else:
             os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
+    if cpu:
+        return [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
     return [1e6 * r.wall_time_s / r.steps for r in runs]
 
 
 def stepper_comparison(config, repeat):
-    """Interleaved runs: master with the stepper, master's Python path, bare fmpy loop, C floor."""
-    times = {"stepper": [], "python": [], "bare": [], "c_floor": [], "c_controller": []}
+    """Interleaved runs: master with the stepper, master's Python path, bare fmpy loop, C floor.
+
+    Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
+    time of the process (steadier on a loaded machine).
+    """
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": []}
+    cpu = {k: [] for k in wall}
+    controller = []
     check = timed_run(config)
     assert check.status == "complete", check.error
     with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
@@ -245,27 +256,36 @@ def stepper_comparison(config, repeat):
         spec = c_floor_spec(config, folder)
         finals = {}
         for _ in range(repeat):
-            times["stepper"] += per_step(config, 1, "auto")
-            times["python"] += per_step(config, 1, "off")
-            times["bare"].append(bare_fmpy_loop(config))
-            us, ctrl_us, finals = c_floor_run(exe, spec)
-            times["c_floor"].append(us)
-            times["c_controller"].append(ctrl_us)
+            for key, mode in (("stepper", "auto"), ("python", "off")):
+                (w, c), = per_step(config, 1, mode, cpu=True)
+                wall[key].append(w)
+                cpu[key].append(c)
+            w, c = bare_fmpy_loop(config, cpu=True)
+            wall["bare"].append(w)
+            cpu["bare"].append(c)
+            w, c, ctrl_us, finals = c_floor_run(exe, spec)
+            wall["c_floor"].append(w)
+            cpu["c_floor"].append(c)
+            controller.append(ctrl_us)
     last = check.data[-1]
     diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
-    best = {k: min(v) for k, v in times.items()}
-    i = times["c_floor"].index(best["c_floor"])
+    best = {k: min(v) for k, v in wall.items()}
+    best_cpu = {k: min(v) for k, v in cpu.items()}
+    i = wall["c_floor"].index(best["c_floor"])
     return {
         "master_stepper_us_per_step_best": best["stepper"],
         "master_python_path_us_per_step_best": best["python"],
         "bare_fmpy_loop_us_per_step_best": best["bare"],
         "c_floor_us_per_step_best": best["c_floor"],
-        "c_floor_controller_us_per_step": times["c_controller"][i],
-        "c_floor_fmu_calls_us_per_step": best["c_floor"] - times["c_controller"][i],
+        "c_floor_controller_us_per_step": controller[i],
+        "c_floor_fmu_calls_us_per_step": best["c_floor"] - controller[i],
         "c_floor_max_abs_difference_vs_master": diff,
         "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
         "python_path_to_bare_fmpy": best["python"] / best["bare"],
         "stepper_to_c_floor": best["stepper"] / best["c_floor"],
+        "cpu_us_per_step_best": best_cpu,
+        "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
+        "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
         "target_stepper_to_bare_fmpy": 0.35,
         "target_stepper_to_c_floor": 2.0,
         "stepper_compiled": stepper.load() is not None,
@@ -336,6 +356,9 @@ def main(argv=None):
           f"us/step (FMU calls {cmp['c_floor_fmu_calls_us_per_step']:.2f}, ramp + controller "
           f"{cmp['c_floor_controller_us_per_step']:.2f}); C floor vs master at the end: "
           f"max |difference| {cmp['c_floor_max_abs_difference_vs_master']:.3g}")
+    print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
+          f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
+          f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")
     for name, value in variant_us.items():
         print(f"  {name:28s} {value:8.2f} us/step")
     print(f"  arm.advance alone: co-simulation {per_component.get('arm.advance', float('nan')):.2f} us, "

@@ -18,7 +18,8 @@
  *   ramp: x0 y0 x1 y1 t_start duration
  *   h steps
  *
- * and reads stdout: "us_per_step <the loop>", "controller_us_per_step <ramp and controller>",
+ * and reads stdout: "us_per_step <the loop, wall clock>", "cpu_us_per_step <the loop, CPU time>",
+ * "controller_us_per_step <ramp and controller>",
  * then "arm <outputs after the last step>" and "wall <outputs>" (%.17g) for the check against
  * the master. The arm's outputs must start q1 q2 qd1 qd2 x y xd yd and its inputs be
  * tau1 tau2 fx fy; the wall's inputs x y xd yd and its outputs start fx fy. */
@@ -201,19 +202,24 @@ static int torque(const ctrl_t *p, double q1, double q2, double qd1, double qd2,
     return 0;
 }
 
-static double now(void)
+static double clock_s(clockid_t clock)
 {
     struct timespec ts;
 
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(clock, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double now(void)
+{
+    return clock_s(CLOCK_MONOTONIC);
 }
 
 int main(void)
 {
     fmu_t arm, wall;
     ctrl_t p;
-    double h, start, ctrl_time = 0.0, elapsed;
+    double h, start, cpu_start, ctrl_time = 0.0, elapsed, cpu;
     long steps, k;
     size_t i;
 
@@ -232,6 +238,7 @@ int main(void)
         die("bad specification", "controller, ramp or run");
     }
     start = now();
+    cpu_start = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     for (k = 0; k < steps; k++) {
         double t = (double)k * h, xc, yc, tau1, tau2, c0;
 
@@ -257,6 +264,7 @@ int main(void)
         check(wall.do_step(wall.c, t, h, fmi2True), "wall fmi2DoStep");
     }
     elapsed = now() - start;
+    cpu = clock_s(CLOCK_PROCESS_CPUTIME_ID) - cpu_start;
     /* the outputs at the end of the run, t = steps * h */
     check(arm.get_real(arm.c, arm.vr_out, arm.n_out, arm.y), "arm fmi2GetReal");
     for (i = 0; i < 4; i++) {
@@ -265,6 +273,7 @@ int main(void)
     check(wall.set_real(wall.c, wall.vr_in, 4, wall.u), "wall fmi2SetReal");
     check(wall.get_real(wall.c, wall.vr_out, wall.n_out, wall.y), "wall fmi2GetReal");
     printf("us_per_step %.6f\n", 1e6 * elapsed / (double)steps);
+    printf("cpu_us_per_step %.6f\n", 1e6 * cpu / (double)steps);
     printf("controller_us_per_step %.6f\n", 1e6 * ctrl_time / (double)steps);
     printf("arm");
     for (i = 0; i < arm.n_out; i++) {

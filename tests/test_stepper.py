@@ -7,6 +7,7 @@ FMU with a wrapper on its step method and the Jacobi algorithm keep their behavi
 a compiler the run falls back to the Python path with one line saying so.
 """
 
+import json
 import logging
 import math
 
@@ -56,10 +57,12 @@ def run(config, mode, monkeypatch, hook=None):
 
 
 def assert_same(a, b):
+    """Same status, error, recorded arrays (bit for bit) and metrics (the monitors' figures too)."""
     assert a.status == b.status and a.error == b.error and a.steps == b.steps
     assert a.names == b.names
     assert np.array_equal(a.time, b.time)
     assert a.data.shape == b.data.shape and np.array_equal(a.data, b.data, equal_nan=True)
+    assert json.dumps(a.metrics, sort_keys=True, default=repr) == json.dumps(b.metrics, sort_keys=True, default=repr)
 
 
 def test_every_shipped_fmu_scenario_is_covered():

@@ -137,12 +137,17 @@ class RunResult:
         Macro steps completed.
     wall_time_s : float
         Wall-clock time of the stepping loop, s.
+    simulated_time_s : float
+        Simulated time of the completed steps, s.
     status : str
         ``"complete"``, ``"interrupted"`` (Ctrl-C) or ``"failed"``.
     error : str
         The error message when ``status == "failed"``.
     metrics : dict
         Merged ``metrics()`` of all components.
+    cpu_time_s : float
+        CPU time of this process over the stepping loop, s (on a loaded machine a steadier
+        measure of the loop's cost than the wall-clock time).
     """
 
     names: list[str]
@@ -154,6 +159,7 @@ class RunResult:
     status: str = "complete"
     error: str = ""
     metrics: dict[str, Any] = field(default_factory=dict)
+    cpu_time_s: float = 0.0
 
     @property
     def partial(self) -> bool:
@@ -418,14 +424,14 @@ class System:
         all_src, all_dst = self._all_src, self._all_dst
         delay_src, delay_dst = self._delay_src, self._delay_dst
         has_delay = len(delay_src) > 0
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         next_report = wall0 + progress_every
         self.batches = []
         try:
             for c in self.order:
                 c.setup(t0, h)
             plan, step_plan, stateful, copy_inputs = self._fuse_batches(plan, step_plan, stateful)
-            wall0 = time.perf_counter()
+            wall0, cpu0 = time.perf_counter(), time.process_time()
             while True:
                 t = t0 + k * h
                 for c, dst, src in plan:
@@ -465,7 +471,7 @@ class System:
                                        f"{exc}")
         self.undefined_samples = {}
         j, status, error = self._finite_rows(rec, times, j, status, error)
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         metrics = {}
         for c in self.components:
             try:
@@ -481,7 +487,7 @@ class System:
             metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
-                         wall, steps * h, status, error, metrics)
+                         wall, steps * h, status, error, metrics, cpu)
 
     def _fuse_batches(self, plan, step_plan, stateful):
         """The plans with each maximal run of batched components as one call ("Batches").
@@ -513,18 +519,40 @@ class System:
                 yield (None if first is None else [handles[id(e[0])] for e in entries[i:j]]), entries[i:j]
                 i = j
 
+        delayed = set(self._delay_dst.tolist())  # written in the advance phase only
+        every = np.arange(signals.size)
+
         def fuse_outputs(entries):
-            out = []
+            # A Python component after a batch whose sources all come from the batch or before
+            # it (or from delay slots) has its input copy made by the batch: the values are the
+            # same, as no one else writes those outputs in between.
+            written, out, last = set(), [], None
             for group, members in runs(entries):
-                if group is None:
-                    out += members
+                for c, _, _ in members:
+                    o0 = self._out_slot[c.name]
+                    written.update(range(o0, o0 + len(c.outputs)))
+                if group is not None:
+                    last = [group, members, [], set(written)]  # a list: a batch to fuse below
+                    out.append(last)
                     continue
-                items = [(b, None if src is None else np.arange(signals.size)[dst], src)
-                         for b, (_, dst, src) in zip(group, members)]
+                (c, dst, src), = members
+                if last is not None and src is not None and all(
+                        i in last[3] or i in delayed for i in src.tolist()):
+                    last[2].append((None, every[dst], src))
+                    members = [(c, None, None)]
+                out += members
+            plan_out = []
+            for entry in out:
+                if not isinstance(entry, list):  # a component's own (c, dst, src)
+                    plan_out.append(entry)
+                    continue
+                group, members, hoisted, _ = entry
+                items = [(b, None if src is None else every[dst], src)
+                         for b, (_, dst, src) in zip(group, members)] + hoisted
                 names = [c.name for c, _, _ in members]
                 self.batches.append(("output", names))
-                out.append((_Batch(names, output=group[0].fuse("output", items, signals)), None, None))
-            return out
+                plan_out.append((_Batch(names, output=group[0].fuse("output", items, signals)), None, None))
+            return plan_out
 
         new_plan = fuse_outputs(plan)
         new_step_plan = new_plan if step_plan is plan else fuse_outputs(step_plan)
