@@ -3,7 +3,8 @@
 Reports the realtime factor (simulated s per wall-clock s) and microseconds per macro
 step including the two FMUs, the controller, the monitor and recording, the best of
 ``--repeat`` runs, and an instrumented run that attributes the step time to each
-component (the instrumentation adds its own overhead, reported as such).
+component (the instrumentation adds its own overhead, reported as such; its wrappers
+keep the FMUs on the Python path, so it shows the Python path's costs).
 
 Side by side in the same run (interleaved, best of ``--repeat`` each):
 

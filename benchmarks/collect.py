@@ -30,7 +30,7 @@ def rows_cosim(d):
                    if k.split(".")[0] in ("arm", "wall"))
     return [
         _row("foundation", "impedance_wall, h = 1 ms: time per co-simulation step",
-             d["us_per_step_best"], "us", "the two FMUs' calls alone (instrumented run)",
+             d["us_per_step_best"], "us", "the two FMUs' calls alone (instrumented run, Python path)",
              fmu_only, "<= 20 us", d["us_per_step_best"] <= 20.0),
         _row("foundation", "impedance_wall: realtime factor", d["realtime_factor_best"], "x",
              None, None, ">= 50x", d["realtime_factor_best"] >= 50.0),
@@ -49,6 +49,9 @@ def rows_stepper(s):
         _row("15", f"impedance_wall master loop ({kind}) / C floor", s["stepper_to_c_floor"], "x",
              "C floor (benchmarks/c_floor.c), us/step", s["c_floor_us_per_step_best"],
              "within 2x of C floor (stretch)", s["stepper_to_c_floor"] <= s["target_stepper_to_c_floor"]),
+        _row("15", "the same ratio by CPU time of the loop (steadier on a loaded machine)",
+             s["cpu_stepper_to_bare_fmpy"], "x", "bare fmpy loop, CPU us/step", s["cpu_us_per_step_best"]["bare"],
+             None, None),
         _row("15", "impedance_wall master loop with the stepper: time per step",
              s["master_stepper_us_per_step_best"], "us", "master, Python path (HFCOSIM_FMU_STEPPER=off)",
              s["master_python_path_us_per_step_best"], None, None),
