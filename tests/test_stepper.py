@@ -7,6 +7,7 @@ FMU with a wrapper on its step method and the Jacobi algorithm keep their behavi
 a compiler the run falls back to the Python path with one line saying so.
 """
 
+import ctypes
 import json
 import logging
 import math
@@ -257,3 +258,126 @@ def test_no_compiler_falls_back_with_one_line(monkeypatch, caplog):
 @needs_c
 def test_stepper_layout_matches_mirrors():
     assert stepper.layout_mismatches(LIB) == []
+
+
+# -- the C stepper against fake FMUs: FMI functions written as ctypes callbacks -------------
+
+_D, _U = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_uint)
+_SET2 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, _U, ctypes.c_size_t, _D)
+_STEP2 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+_SET3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, _U, ctypes.c_size_t, _D, ctypes.c_size_t)
+_B = ctypes.POINTER(ctypes.c_bool)
+_STEP3 = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool,
+                          _B, _B, _B, _D)
+
+
+class FakeFMU:
+    """What stepper.Unit reads from an FMUComponent, with FMI functions that log their calls.
+
+    ``status[call]`` is what the next ``set``, ``get`` or ``step`` returns; the FMU's outputs
+    are 10 x its inputs as last set; ``terminate`` makes fmi3DoStep ask to terminate.
+    """
+
+    def __init__(self, signals, i0, n_in, o0, n_out, feed=True, fmi3=False):
+        self.fmi3, self._feed, self._n_in, self._n_out = fmi3, feed, n_in, n_out
+        self.u, self.y = signals[i0:i0 + n_in], signals[o0:o0 + n_out]
+        self._vr_in = (ctypes.c_uint * n_in)(*range(n_in))
+        self._vr_out = (ctypes.c_uint * n_out)(*range(n_out))
+        self._c = 12345
+        self.calls, self.status, self.state, self.terminate = [], {}, [0.0] * n_in, False
+
+        def set_real(c, vr, n, values, *rest):
+            self.calls.append(("set", tuple(values[i] for i in range(n))))
+            status = self.status.pop("set", 0)
+            if status <= 1:
+                self.state = [values[i] for i in range(n)]
+            return status
+
+        def get_real(c, vr, n, values, *rest):
+            self.calls.append(("get",))
+            for i in range(n):
+                values[i] = 10.0 * self.state[i % len(self.state)]
+            return self.status.pop("get", 0)
+
+        def step2(c, t, h, flag):
+            self.calls.append(("step", t, h))
+            return self.status.pop("step", 0)
+
+        def step3(c, t, h, flag, event, terminate, early, last):
+            self.calls.append(("step", t, h))
+            terminate[0] = self.terminate
+            return self.status.pop("step", 0)
+
+        s, g = (_SET3, _SET3) if fmi3 else (_SET2, _SET2)
+        self._set_real, self._get_real = s(set_real), g(get_real)
+        self._do_step = _STEP3(step3) if fmi3 else _STEP2(step2)
+        self.failures = []
+
+    def _fail(self, function, status):
+        self.failures.append((function, status, self._time))
+        return RuntimeError(f"{function} failed with {status}")
+
+    def _terminated_by_fmu(self, t):
+        self.failures.append(("terminate", t))
+        return RuntimeError("terminated")
+
+
+@needs_c
+@pytest.mark.parametrize("fmi3", [False, True])
+def test_stepper_calls_skips_and_copies_like_the_python_path(fmi3, call_path):
+    signals = np.zeros(8)
+    fmu = FakeFMU(signals, 0, 2, 2, 2, feed=True, fmi3=fmi3)
+    unit = stepper.Unit(fmu)
+    # output phase: copy signals[6:8] -> inputs, set, get; then a copy-only item after it
+    output = stepper.fuse("output", [(unit, np.array([0, 1]), np.array([6, 7])),
+                                     (None, np.array([4, 5]), np.array([2, 3]))], signals)
+    advance = stepper.fuse("advance", [(unit, None, None)], signals)
+    signals[6:8] = [1.5, -2.0]
+    output(0.0)
+    assert fmu.calls == [("set", (1.5, -2.0)), ("get",)]
+    assert list(signals) == [1.5, -2.0, 15.0, -20.0, 15.0, -20.0, 1.5, -2.0]
+    advance(0.0, 0.1)  # inputs unchanged since the last set: no set
+    assert fmu.calls[2:] == [("step", 0.0, 0.1)]
+    signals[6] = 0.0
+    output(0.1)
+    signals[0] = -0.0  # the input (as the master's advance copy leaves it): equal as a number,
+    advance(0.1, 0.1)  # different bits: set again, as the Python path does
+    assert [c[0] for c in fmu.calls[3:]] == ["set", "get", "set", "step"]
+    assert math.copysign(1.0, fmu.state[0]) == -1.0
+    signals[6] = math.nan
+    output(0.2)
+    output(0.2)  # NaN with the same bits: unchanged
+    assert [c[0] for c in fmu.calls[7:]] == ["set", "get", "get"]
+    # a Warning passes; a Discard stops the run naming the call, at the time of the phase
+    fmu.status["set"] = 1
+    signals[7] = 3.0
+    output(0.3)
+    fmu.status["step"] = 2
+    with pytest.raises(RuntimeError, match="DoStep failed with 2"):
+        advance(0.3, 0.1)
+    assert fmu.failures == [(("fmi3" if fmi3 else "fmi2") + "DoStep", 2, 0.3)]
+    # a failed set is not recorded as set: the next phase sets again
+    fmu.status["set"] = 3
+    signals[7] = 4.0
+    n = len(fmu.calls)
+    with pytest.raises(RuntimeError, match=("SetFloat64" if fmi3 else "SetReal") + " failed with 3"):
+        output(0.4)
+    assert len(fmu.calls) == n + 1 and fmu.calls[n][0] == "set"  # no get after the failed set
+    assert fmu.calls[n][1][1] == 4.0
+    advance(0.4, 0.1)
+    assert [c[0] for c in fmu.calls[n + 1:]] == ["set", "step"]
+
+
+@needs_c
+def test_stepper_fmi3_terminate_request(call_path):
+    signals = np.zeros(4)
+    first = FakeFMU(signals, 0, 1, 1, 1, fmi3=True)
+    second = FakeFMU(signals, 2, 1, 3, 1, fmi3=True)
+    advance = stepper.fuse("advance", [(stepper.Unit(first), None, None), (stepper.Unit(second), None, None)],
+                           signals)
+    advance(0.0, 0.5)
+    first.terminate = True
+    with pytest.raises(RuntimeError, match="terminated"):
+        advance(0.5, 0.5)
+    assert first.failures == [("terminate", 1.0)]
+    assert [c[0] for c in second.calls] == ["set", "step"]  # the run stopped at the first FMU
