@@ -18,7 +18,7 @@ import pytest
 from hfcosim.cosim.builder import build_system, load_config
 from hfcosim.cosim.component import Component
 from hfcosim.cosim.master import Connection, System
-from hfcosim.errors import CompilerNotFoundError
+from hfcosim.errors import CompilerNotFoundError, SimulationError
 from hfcosim.fmu import stepper
 from hfcosim.fmu.component import FMUComponent
 
@@ -381,3 +381,64 @@ def test_stepper_fmi3_terminate_request(call_path):
         advance(0.5, 0.5)
     assert first.failures == [("terminate", 1.0)]
     assert [c[0] for c in second.calls] == ["set", "step"]  # the run stopped at the first FMU
+
+
+class KernelFilter(Filter):
+    """The Filter with its step handed to the stepper as kernels (ctypes callbacks standing in
+    for compiled C): the same arithmetic, run inside the FMUs' calls."""
+
+    def __init__(self, *args, fail_at=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.fail_at = fail_at
+
+    def step_batch(self):
+        if not stepper.enabled() or stepper.load() is None:  # the reference: the Python path
+            return None
+        n = len(self.inputs)
+
+        def output(context, u, y, t, h):
+            for i in range(n):
+                y[i] = self.state[i]
+            return 0
+
+        def advance(context, u, y, t, h):
+            if self.fail_at is not None and t >= self.fail_at:
+                return 7
+            self.state = self.state + h * (np.ctypeslib.as_array(u, (n,)) - self.state) / self.tau
+            return 0
+
+        self._kernels = (stepper.KERNEL_TYPE(output), stepper.KERNEL_TYPE(advance))
+        address = [ctypes.cast(k, ctypes.c_void_p).value for k in self._kernels]
+        return stepper.Kernel(self, address[0], address[1], None, self.error)
+
+    def error(self, status, t, h):
+        return SimulationError(f"component {self.name!r}: state update failed (status {status}) at t = {t}")
+
+    def advance(self, t, h):
+        if self.fail_at is not None and t >= self.fail_at:
+            raise self.error(7, t, h)
+        super().advance(t, h)
+
+
+@needs_c
+@pytest.mark.parametrize("fail_at", [None, 0.25])
+def test_a_compiled_component_runs_inside_the_fmus_call(fmu_paths, fail_at, call_path, monkeypatch):
+    results = {}
+    for mode in ("off", "auto"):
+        monkeypatch.setenv(stepper.ENV, mode)
+        system = _split_system(fmu_paths)
+        filt = KernelFilter("filter", 4, fail_at=fail_at)
+        system = System([system["arm"], filt, system["wall"], system["torque"]], system.connections,
+                        0.0, 0.5, 1e-3)
+        with system:
+            results[mode] = system.run()
+            batches = system.batches
+    if fail_at is None:
+        assert results["off"].status == "complete", results["off"].error
+        assert np.max(results["off"].column("wall.penetration")) > 0.0
+    else:
+        assert results["off"].status == "failed"
+        assert results["off"].error == "component 'filter': state update failed (status 7) at t = 0.25"
+    assert_same(results["auto"], results["off"])
+    assert ("advance", ["arm", "filter", "wall"]) in batches
+    assert any(phase == "output" and "filter" in names and len(names) > 1 for phase, names in batches)

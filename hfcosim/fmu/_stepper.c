@@ -9,7 +9,9 @@
  *   advance phase: [copies] set the inputs, do the step
  *
  * An input set is skipped when the inputs are bit for bit the values last set (the Python
- * path does the same). Every status is checked as the Python path checks it: the first one
+ * path does the same). An operation may instead call a compiled component's kernel,
+ * kernel(context, u, y, t, h) (hf_kernel_t), in the phase it belongs to; a nonzero return
+ * stops the run like a failed FMI call. Every status is checked as the Python path checks it: the first one
  * above Warning (1) stops the run, and the plan says which operation, which call and which
  * status, so that the caller raises the error the Python path raises. FMI 3.0 doStep's
  * terminateSimulation stops the run the same way.
@@ -37,6 +39,10 @@ typedef int (*fmi3_do_step_t)(void *, double, double, bool, bool *, bool *, bool
 #define HF_GET 2
 #define HF_STEP 4
 #define HF_TERMINATE 8 /* failed_call only: fmi3DoStep asked to terminate */
+#define HF_KERNEL 16   /* call op->kernel */
+
+/* A compiled component's step: its inputs u and outputs y in the master's signal array. */
+typedef int (*hf_kernel_t)(void *context, const double *u, double *y, double t, double h);
 
 /* One FMU instance (mirrored by hfcosim.fmu.stepper.Fmu). */
 typedef struct {
@@ -52,11 +58,13 @@ typedef struct {
 
 /* One operation (mirrored by hfcosim.fmu.stepper.Op). */
 typedef struct {
-    hf_fmu *fmu;              /* NULL: copies only */
+    hf_fmu *fmu;              /* NULL: copies only, or a kernel */
     const int64_t *src, *dst; /* copies made before the calls */
     int64_t n_copy;
-    int32_t what;             /* HF_SET | HF_GET | HF_STEP */
+    int32_t what;             /* HF_SET | HF_GET | HF_STEP, or HF_KERNEL */
     int32_t reserved;
+    void *kernel, *context;   /* HF_KERNEL: kernel(context, u, y, t, h) */
+    double *u, *y;
 } hf_op;
 
 /* A run of operations (mirrored by hfcosim.fmu.stepper.Plan). */
@@ -121,6 +129,13 @@ int hf_stepper_run(hf_plan *plan, double t, double h)
 
         for (i = 0; i < op->n_copy; i++) {
             s[op->dst[i]] = s[op->src[i]];
+        }
+        if (op->what & HF_KERNEL) {
+            status = ((hf_kernel_t)op->kernel)(op->context, op->u, op->y, t, h);
+            if (status != 0) {
+                FAIL(k, HF_KERNEL, status);
+            }
+            continue;
         }
         if (f == NULL) {
             continue;

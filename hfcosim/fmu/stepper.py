@@ -15,7 +15,9 @@ error the Python path raises (naming the FMU and the call), fmi3DoStep's
 Only co-simulation FMUs whose ports are all 64-bit reals, driven by the class's own step
 methods (no wrapper set on the instance, no subclass override), take part
 (:meth:`FMUComponent.step_batch`); every other component keeps its Python path between the
-runs.
+runs, unless it has a compiled step of its own and hands it over as a :class:`Kernel`
+(``int kernel(void *context, const double *u, double *y, double t, double h)``): then it
+runs inside the same call as its FMU neighbours.
 
 The C source is compiled once with :func:`hfcosim.fmu.compiler.cached_library` into
 ``<cache>/kernels/`` (like the cable kernel): as a CPython extension when Python's headers
@@ -48,14 +50,18 @@ from . import compiler
 if TYPE_CHECKING:
     from .component import FMUComponent
 
-__all__ = ["ENV", "SOURCE", "load", "enabled", "Unit", "fuse", "layout_mismatches"]
+__all__ = ["ENV", "SOURCE", "KERNEL_TYPE", "load", "enabled", "Unit", "Kernel", "fuse", "layout_mismatches"]
 
 #: Environment variable: ``off`` (or ``python``, ``0``) forces the Python path.
 ENV = "HFCOSIM_FMU_STEPPER"
 #: The C source of the stepper.
 SOURCE = Path(__file__).with_name("_stepper.c")
 
-SET, GET, STEP, TERMINATE = 1, 2, 4, 8  # HF_SET ... in _stepper.c
+SET, GET, STEP, TERMINATE, KERNEL = 1, 2, 4, 8, 16  # HF_SET ... in _stepper.c
+#: The C type of a compiled component's step that a :class:`Kernel` hands to the stepper:
+#: ``int kernel(void *context, const double *u, double *y, double t, double h)``, 0 for success.
+KERNEL_TYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_double),
+                               ctypes.POINTER(ctypes.c_double), ctypes.c_double, ctypes.c_double)
 _LOG = logging.getLogger("hfcosim")
 
 
@@ -74,7 +80,9 @@ class Op(ctypes.Structure):
     """Mirror of ``hf_op`` in ``_stepper.c``."""
 
     _fields_ = [("fmu", ctypes.c_void_p), ("src", ctypes.c_void_p), ("dst", ctypes.c_void_p),
-                ("n_copy", ctypes.c_int64), ("what", ctypes.c_int32), ("reserved", ctypes.c_int32)]
+                ("n_copy", ctypes.c_int64), ("what", ctypes.c_int32), ("reserved", ctypes.c_int32),
+                ("kernel", ctypes.c_void_p), ("context", ctypes.c_void_p),
+                ("u", ctypes.c_void_p), ("y", ctypes.c_void_p)]
 
 
 class Plan(ctypes.Structure):
@@ -217,6 +225,40 @@ class Unit:
         return comp._fail(("fmi3" if self.fmi3 else "fmi2") + names[call], status)
 
 
+class Kernel:
+    """A compiled (non-FMU) component as the stepper drives it, beside the FMUs of its phase.
+
+    A component with a C step returns one from its ``step_batch()`` (and None when
+    :func:`enabled` is False or :func:`load` is None, so that ``HFCOSIM_FMU_STEPPER=off``
+    gives the Python reference); the master then fuses it with its FMU neighbours into one
+    call per phase.  The kernel must compute what the component's ``output`` / ``advance``
+    computes, from ``u`` into ``y`` (and its own state), and return 0, or a nonzero status
+    that ``error`` turns into the exception the Python path raises.
+
+    Parameters
+    ----------
+    comp : Component
+        Bound to the master's array (its ``u`` and ``y`` are the kernel's arguments).
+    output, advance : int or None
+        Addresses of the kernel functions (:data:`KERNEL_TYPE`) of the output and the advance
+        phase (None: nothing to do in that phase).
+    context : int or None
+        The first argument of both (the component's C state).
+    error : callable
+        ``error(status, t, h)``: the exception to raise for a nonzero status.
+    """
+
+    def __init__(self, comp: Any, output: int | None, advance: int | None, context: int | None,
+                 error: Callable[[int, float, float], BaseException]) -> None:
+        self.comp, self.fuse = comp, fuse
+        self.kernels = {"output": output, "advance": advance}
+        self.context, self._error = context, error
+
+    def error(self, call: int, status: int, t: float, h: float) -> BaseException:
+        """The component's exception for the nonzero ``status`` of its kernel."""
+        return self._error(status, t, h)
+
+
 def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.ndarray | None]],
          signals: np.ndarray) -> Callable[..., None]:
     """One call for a run of the master's phase ``phase``.
@@ -228,7 +270,7 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
         outputs; advance phase: each unit sets its inputs and does its step.
     items : sequence of (unit, dst, src)
         In order: copy ``signals[dst] = signals[src]`` (index arrays, or None for no copy),
-        then the calls of ``unit`` (None: copies only).
+        then the calls of ``unit`` (a :class:`Unit` or a :class:`Kernel`; None: copies only).
     signals : numpy.ndarray
         The master's float64 signal array (its address must not change).
 
@@ -254,7 +296,14 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
                 raise ValueError(f"copy of {len(s)} sources into {len(d)} targets")
             keep += [d, s]
             op.dst, op.src, op.n_copy = d.ctypes.data, s.ctypes.data, len(d)
-        if unit is not None:
+        if isinstance(unit, Kernel):
+            kernel = unit.kernels[phase]
+            if kernel is not None:
+                comp = unit.comp
+                op.what, op.kernel, op.context = KERNEL, kernel, unit.context
+                op.u = comp.u.ctypes.data if len(comp.u) else None
+                op.y = comp.y.ctypes.data if len(comp.y) else None
+        elif unit is not None:
             op.fmu = ctypes.addressof(unit.struct)
             op.what = ((SET if unit.feed else 0) | GET) if phase == "output" else (SET | STEP)
     plan = Plan()
