@@ -29,6 +29,7 @@ Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV
 """
 
 import argparse
+import ctypes
 import json
 import os
 import statistics
@@ -38,6 +39,8 @@ import tempfile
 import time
 import zipfile
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -188,6 +191,55 @@ def c_floor_spec(config, folder):
     return " ".join(words) + "\n", names
 
 
+class _CFloorParams(ctypes.Structure):
+    """Mirror of ``ctrl_t`` in c_floor.c: the controller's model and gains, the ramp."""
+
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity", "md1", "md2", "dd1", "dd2", "kd1", "kd2",
+        "x0", "y0", "x1", "y1", "t_start", "duration")]
+
+
+def build_c_kernels(folder):
+    """c_floor.c's ramp and controller as a library of stepper kernels (-DC_FLOOR_KERNELS)."""
+    target = Path(folder) / f"c_floor_kernels{compiler.library_suffix()}"
+    result = compiler.compile_shared_library([C_FLOOR], target, include_dirs=[ROOT / "fmus" / "common"],
+                                             defines=["C_FLOOR_KERNELS=1"])
+    assert result.returncode == 0, result.stderr
+    return ctypes.CDLL(str(target))
+
+
+def with_c_kernels(system, lib):
+    """Hand the ramp and the controller of a built impedance_wall system to the FMU stepper as C
+    kernels (a benchmark-only stand-in for compiled components): they run inside the FMUs' call."""
+    from hfcosim.errors import SimulationError
+
+    centre, ctrl = system["centre"], system["ctrl"]
+    m = ctrl.model
+    p = _CFloorParams(*(float(getattr(m, k)) for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity")),
+                      *map(float, (*ctrl.Md, *ctrl.Dd, *ctrl.Kd, *centre.start, *centre.end)),
+                      float(centre.t_start), float(centre.duration))
+    system.bench_kernel_params = p  # alive as long as the system
+
+    def handle(comp, function):
+        def error(status, t, h):
+            return SimulationError(f"component {comp.name!r}: C kernel status {status} at t = {t:g} s")
+        address = ctypes.cast(function, ctypes.c_void_p).value
+        return lambda: stepper.Kernel(comp, address, None, ctypes.addressof(p), error)
+    centre.step_batch = handle(centre, lib.c_floor_ramp_output)
+    ctrl.step_batch = handle(ctrl, lib.c_floor_impedance_output)
+    return system
+
+
+def kernels_run(config, lib):
+    """(wall us, CPU us per step, result) of the master with the stepper and the C kernels."""
+    with build_system(config) as system:
+        result = with_c_kernels(system, lib).run()
+        batches = system.batches
+    assert result.status == "complete", result.error
+    assert ("output", ["arm", "wall", "centre", "ctrl"]) in batches, batches
+    return 1e6 * result.wall_time_s / result.steps, 1e6 * result.cpu_time_s / result.steps, result
+
+
 def c_floor_run(exe, spec):
     """(us per step, CPU us per step, controller us per step, {output name: value at the end}) of one C run."""
     out = subprocess.run([str(exe)], input=spec[0], capture_output=True, text=True, check=True).stdout
@@ -247,7 +299,7 @@ def stepper_comparison(config, repeat):
     Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
     time of the process (steadier on a loaded machine).
     """
-    wall = {"stepper": [], "python": [], "bare": [], "c_floor": []}
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_c_kernels": []}
     cpu = {k: [] for k in wall}
     controller = []
     check = timed_run(config)
@@ -255,7 +307,8 @@ def stepper_comparison(config, repeat):
     with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
         exe = build_c_floor(folder)
         spec = c_floor_spec(config, folder)
-        finals = {}
+        kernels = build_c_kernels(folder)
+        finals, same = {}, True
         for _ in range(repeat):
             for key, mode in (("stepper", "auto"), ("python", "off")):
                 (w, c), = per_step(config, 1, mode, cpu=True)
@@ -268,6 +321,10 @@ def stepper_comparison(config, repeat):
             wall["c_floor"].append(w)
             cpu["c_floor"].append(c)
             controller.append(ctrl_us)
+            w, c, result = kernels_run(config, kernels)
+            wall["stepper_c_kernels"].append(w)
+            cpu["stepper_c_kernels"].append(c)
+            same = same and np.array_equal(result.data, check.data)
     last = check.data[-1]
     diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
     best = {k: min(v) for k, v in wall.items()}
@@ -284,6 +341,10 @@ def stepper_comparison(config, repeat):
         "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
         "python_path_to_bare_fmpy": best["python"] / best["bare"],
         "stepper_to_c_floor": best["stepper"] / best["c_floor"],
+        "master_stepper_c_kernels_us_per_step_best": best["stepper_c_kernels"],
+        "stepper_c_kernels_results_equal": bool(same),
+        "stepper_c_kernels_to_c_floor": best["stepper_c_kernels"] / best["c_floor"],
+        "stepper_c_kernels_to_bare_fmpy": best["stepper_c_kernels"] / best["bare"],
         "cpu_us_per_step_best": best_cpu,
         "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
         "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
@@ -357,6 +418,10 @@ def main(argv=None):
           f"us/step (FMU calls {cmp['c_floor_fmu_calls_us_per_step']:.2f}, ramp + controller "
           f"{cmp['c_floor_controller_us_per_step']:.2f}); C floor vs master at the end: "
           f"max |difference| {cmp['c_floor_max_abs_difference_vs_master']:.3g}")
+    print(f"    variant (benchmark only): the ramp and the controller as C kernels inside the stepper's call "
+          f"{cmp['master_stepper_c_kernels_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_c_kernels_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_c_kernels_to_c_floor']:.2f}x "
+          f"the C floor; results equal to the master's: {cmp['stepper_c_kernels_results_equal']})")
     print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
           f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
           f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")

@@ -37,6 +37,7 @@
 #define MAXV 64
 #define PI 3.141592653589793 /* Python's math.pi */
 
+#ifndef C_FLOOR_KERNELS /* the driver; the kernels build (-DC_FLOOR_KERNELS) has no main */
 typedef struct {
     void *lib;
     fmi2Component c;
@@ -151,6 +152,8 @@ static void load(fmu_t *f, const char *name, double h_start)
     }
 }
 
+#endif /* C_FLOOR_KERNELS */
+
 typedef struct {
     double m1, m2, L1, L2, lc1, lc2, I1, I2, gravity;
     double md1, md2, dd1, dd2, kd1, kd2;
@@ -202,6 +205,42 @@ static int torque(const ctrl_t *p, double q1, double q2, double qd1, double qd2,
     return 0;
 }
 
+/* The ramp and the controller as stepper kernels (hfcosim.fmu.stepper.KERNEL_TYPE), for the
+ * benchmark's variant of the master with them compiled: u and y are the component's ports. */
+int c_floor_ramp_output(void *context, const double *u, double *y, double t, double h)
+{
+    const ctrl_t *p = (const ctrl_t *)context;
+    double tau = fmin(fmax((t - p->t_start) / p->duration, 0.0), 1.0);
+    double ds = (0.0 < tau && tau < 1.0) ? 0.5 * PI * sin(PI * tau) / p->duration : 0.0;
+
+    (void)u;
+    (void)h;
+    ramp(p, t, &y[0], &y[1]);
+    y[2] = ds * (p->x1 - p->x0);
+    y[3] = ds * (p->y1 - p->y0);
+    return 0;
+}
+
+/* ImpedanceController.output: u = q1 q2 qd1 qd2 fx fy xc yc, y = tau1 tau2; 1 at a singular
+ * Jacobian, 2 at a non-finite torque (the Python path's two errors). */
+int c_floor_impedance_output(void *context, const double *u, double *y, double t, double h)
+{
+    double tau1, tau2;
+
+    (void)t;
+    (void)h;
+    if (torque((const ctrl_t *)context, u[0], u[1], u[2], u[3], u[4], u[5], u[6], u[7], &tau1, &tau2)) {
+        return 1;
+    }
+    if (!(isfinite(tau1) && isfinite(tau2))) {
+        return 2;
+    }
+    y[0] = tau1;
+    y[1] = tau2;
+    return 0;
+}
+
+#ifndef C_FLOOR_KERNELS
 static double clock_s(clockid_t clock)
 {
     struct timespec ts;
@@ -290,3 +329,4 @@ int main(void)
     wall.free_instance(wall.c);
     return 0;
 }
+#endif /* C_FLOOR_KERNELS */
