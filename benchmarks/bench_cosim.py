@@ -16,6 +16,10 @@ Side by side in the same run (interleaved, best of ``--repeat`` each):
 - the C floor: ``benchmarks/c_floor.c``, the same two FMU binaries loaded with dlopen and
   the same ramp and controller in C, no monitor, no recording (its trajectory is checked
   against the master's: the largest difference of the outputs at the end is reported);
+- a variant, for what compiled components would bring: the master with the stepper and
+  c_floor.c's ramp and controller handed to it as kernels (``hfcosim.fmu.stepper.Kernel``,
+  built with ``-DC_FLOOR_KERNELS``), so that they run inside the FMUs' call; its results
+  are checked equal to the master's;
 - ``--before REV``: the same master loop with the code of git revision REV (exported
   into a temporary folder and run in a subprocess, its FMUs built from its own sources);
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
