@@ -34,7 +34,10 @@ items, signals)`` for the output phase, with items ``(handle, dst, src)`` (the i
 that the master would make before each component's ``output``, as index arrays, or None),
 and ``fuse("advance", items, signals)`` for the stateful components of the advance phase
 (when the phase starts with a batch, the copies of every input and of the delay slots go
-first in its items, ``(None, dst, src)``, and the master makes none of its own).  The
+first in its items, ``(None, dst, src)``, and the master makes none of its own).  The input
+copy of a component after an output batch whose sources all come from the batch or
+before it (or from delay slots) is made by the batch, as a last ``(None, dst, src)`` item:
+no component writes those outputs in between, so the values are the same.  The
 order of the components, and so every value, is the same as without batches; a component
 without a handle (every Python component) is called as always, between the batches.  The
 co-simulation FMUs use this for the compiled stepper (:mod:`hfcosim.fmu.stepper`);
