@@ -195,6 +195,7 @@ static PyObject *py_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     hf_plan *plan;
     double t, h = 0.0;
+    int failed;
 
     (void)self;
     if (nargs != 3 && nargs != 4) {
@@ -209,7 +210,11 @@ static PyObject *py_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (PyErr_Occurred()) {
         return NULL;
     }
-    if (hf_stepper_run(plan, t, h)) {
+    /* other Python threads run meanwhile (as during a ctypes call): a CAN reader, a pacer */
+    Py_BEGIN_ALLOW_THREADS
+    failed = hf_stepper_run(plan, t, h);
+    Py_END_ALLOW_THREADS
+    if (failed) {
         PyObject *result = PyObject_CallFunction(args[1], "dd", t, h);
 
         if (result == NULL) {

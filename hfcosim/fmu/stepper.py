@@ -231,9 +231,10 @@ class Kernel:
     A component with a C step returns one from its ``step_batch()`` (and None when
     :func:`enabled` is False or :func:`load` is None, so that ``HFCOSIM_FMU_STEPPER=off``
     gives the Python reference); the master then fuses it with its FMU neighbours into one
-    call per phase.  The kernel must compute what the component's ``output`` / ``advance``
-    computes, from ``u`` into ``y`` (and its own state), and return 0, or a nonzero status
-    that ``error`` turns into the exception the Python path raises.
+    call per phase, which runs without the GIL (as a ctypes call does).  The kernel must
+    compute what the component's ``output`` / ``advance`` computes, from ``u`` into ``y``
+    (and its own state), and return 0, or a nonzero status that ``error`` turns into the
+    exception the Python path raises.
 
     Parameters
     ----------
