@@ -442,3 +442,12 @@ def test_a_compiled_component_runs_inside_the_fmus_call(fmu_paths, fail_at, call
     assert_same(results["auto"], results["off"])
     assert ("advance", ["arm", "filter", "wall"]) in batches
     assert any(phase == "output" and "filter" in names and len(names) > 1 for phase, names in batches)
+
+
+@needs_c
+def test_fuse_refuses_copies_outside_the_signals():
+    signals = np.zeros(4)
+    with pytest.raises(ValueError, match="outside the 4 signals"):
+        stepper.fuse("output", [(None, np.array([1]), np.array([4]))], signals)
+    with pytest.raises(ValueError, match="float64"):
+        stepper.fuse("output", [], np.zeros(4, dtype=np.float32))

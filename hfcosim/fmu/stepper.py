@@ -286,6 +286,8 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
         raise FMUError("the FMU stepper is not compiled")
     if phase not in ("output", "advance"):
         raise ValueError(f"unknown phase {phase!r}")
+    if signals.dtype != np.float64 or not signals.flags.c_contiguous:
+        raise ValueError("signals must be a contiguous float64 array")
     ops = (Op * len(items))()
     keep: list[Any] = [ops, items, signals]
     for k, (unit, dst, src) in enumerate(items):
@@ -293,8 +295,10 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
         if dst is not None and len(dst):
             d = np.ascontiguousarray(dst, dtype=np.int64)
             s = np.ascontiguousarray(src, dtype=np.int64)
-            if d.shape != s.shape:
-                raise ValueError(f"copy of {len(s)} sources into {len(d)} targets")
+            if d.shape != s.shape or d.ndim != 1:
+                raise ValueError(f"copy of {s.shape} sources into {d.shape} targets")
+            if min(d.min(), s.min()) < 0 or max(d.max(), s.max()) >= signals.size:
+                raise ValueError(f"copy index outside the {signals.size} signals")
             keep += [d, s]
             op.dst, op.src, op.n_copy = d.ctypes.data, s.ctypes.data, len(d)
         if isinstance(unit, Kernel):
