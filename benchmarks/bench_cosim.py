@@ -3,24 +3,37 @@
 Reports the realtime factor (simulated s per wall-clock s) and microseconds per macro
 step including the two FMUs, the controller, the monitor and recording, the best of
 ``--repeat`` runs, and an instrumented run that attributes the step time to each
-component (the instrumentation adds its own overhead, reported as such).
+component (the instrumentation adds its own overhead, reported as such; its wrappers
+keep the FMUs on the Python path, so it shows the Python path's costs).
 
-Side by side in the same run:
+Side by side in the same run (interleaved, best of ``--repeat`` each):
 
+- the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``) and
+  the master's Python path (``HFCOSIM_FMU_STEPPER=off``);
 - baseline: the loop a user would write with fmpy alone (``FMU2Slave.setReal`` /
   ``getReal`` / ``doStep`` for the two FMUs, the same controller and ramp called
   directly, no monitor, no recording);
+- the C floor: ``benchmarks/c_floor.c``, the same two FMU binaries loaded with dlopen and
+  the same ramp and controller in C, no monitor, no recording (its trajectory is checked
+  against the master's: the largest difference of the outputs at the end is reported);
+- a variant, for what compiled components would bring: the master with the stepper and
+  c_floor.c's ramp and controller handed to it as kernels (``hfcosim.fmu.stepper.Kernel``,
+  built with ``-DC_FLOOR_KERNELS``), so that they run inside the FMUs' call; its results
+  are checked equal to the master's;
 - ``--before REV``: the same master loop with the code of git revision REV (exported
   into a temporary folder and run in a subprocess, its FMUs built from its own sources);
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
   CVode) against the same binary as co-simulation, and the FMI 3.0 build against FMI 2.0.
 
-Target (issue: foundation): >= 50x real time, <= 20 us per step on one core.
+Targets: >= 50x real time, <= 20 us per step on one core (issue: foundation); the master
+loop with the stepper at most 0.35x the bare fmpy loop, stretch within 2x of the C floor
+(issue 15).
 
 Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV]
 """
 
 import argparse
+import ctypes
 import json
 import os
 import statistics
@@ -31,11 +44,16 @@ import time
 import zipfile
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.cosim.builder import build_system  # noqa: E402
+from hfcosim.fmu import compiler, stepper  # noqa: E402
+
+C_FLOOR = Path(__file__).resolve().with_name("c_floor.c")
 
 
 def timed_run(config):
@@ -74,8 +92,9 @@ def with_arm(config, **keys):
     return {**config, "components": comps}
 
 
-def bare_fmpy_loop(config):
-    """us per step of the plain fmpy loop over the same arm, wall, ramp and controller."""
+def bare_fmpy_loop(config, cpu=False):
+    """us per step of the plain fmpy loop over the same arm, wall, ramp and controller
+    (with ``cpu``: (wall clock, CPU time of the process))."""
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -107,7 +126,7 @@ def bare_fmpy_loop(config):
         for c in (centre, ctrl):
             c.setup(0.0, h)
         ctrl_inputs = list(ctrl.inputs)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for k in range(n):
             t = k * h
             q1, q2, qd1, qd2, x, y, xd, yd = arm.getReal(q_refs)
@@ -123,11 +142,117 @@ def bare_fmpy_loop(config):
             arm.setReal(f_refs, [fx, fy])
             arm.doStep(t, h)
             wall.doStep(t, h)
-        elapsed = time.perf_counter() - start
+        elapsed, cpu_elapsed = time.perf_counter() - start, time.process_time() - cpu_start
         for fmu, _ in fmus.values():
             fmu.terminate()
             fmu.freeInstance()
-    return 1e6 * elapsed / n
+    return (1e6 * elapsed / n, 1e6 * cpu_elapsed / n) if cpu else 1e6 * elapsed / n
+
+
+def build_c_floor(folder):
+    """Compile benchmarks/c_floor.c into an executable in ``folder`` (the project's compiler)."""
+    exe = Path(folder) / "c_floor"
+    flags = [f for f in compiler.CFLAGS if f not in ("-shared", "-fPIC")]
+    subprocess.run([*compiler.find_compiler(), *flags, f"-I{ROOT / 'fmus' / 'common'}", "-o", str(exe),
+                    str(C_FLOOR), "-ldl", *compiler.LIBRARIES], check=True, capture_output=True, text=True)
+    return exe
+
+
+def c_floor_spec(config, folder):
+    """The specification c_floor.c reads on stdin, and the FMUs' output names, from the built system."""
+    from fmpy import platform, sharedLibraryExtension
+
+    with build_system(config) as system:
+        arm, wall, centre, ctrl = (system[n] for n in ("arm", "wall", "centre", "ctrl"))
+        assert arm.outputs[:8] == ("q1", "q2", "qd1", "qd2", "x", "y", "xd", "yd"), arm.outputs
+        assert arm.inputs == ("tau1", "tau2", "fx", "fy") and wall.inputs == ("x", "y", "xd", "yd")
+        assert {"fx", "fy"} <= set(wall.outputs) and ctrl.inputs[-2:] == ("xc", "yc")
+        words, names = [], {}
+        for comp in (arm, wall):
+            md = comp.model_description
+            unzipped = Path(tempfile.mkdtemp(prefix=f"floor-{comp.name}-", dir=folder))
+            with zipfile.ZipFile(comp.path) as zf:
+                zf.extractall(unzipped)
+            lib = unzipped / "binaries" / platform / (md.coSimulation.modelIdentifier + sharedLibraryExtension)
+            words += [str(lib), md.guid, (unzipped / "resources").as_uri(), str(len(comp.parameters))]
+            for var, value in comp.parameters.values():
+                assert var.type == "Real", var.name
+                words += [str(var.valueReference), repr(float(value))]
+            outputs = list(comp.outputs[:len(comp._vr_out)])
+            if comp is wall:  # fx, fy first: the order c_floor.c reads them in
+                outputs = ["fx", "fy"] + [o for o in outputs if o not in ("fx", "fy")]
+            vr = dict(zip(comp.outputs, comp._vr_out))
+            words += [str(len(outputs))] + [str(vr[o]) for o in outputs]
+            words += [str(len(comp._vr_in))] + [str(v) for v in comp._vr_in]
+            names[comp.name] = [f"{comp.name}.{o}" for o in outputs]
+        m = ctrl.model
+        words += [repr(float(getattr(m, k))) for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity")]
+        words += [repr(float(v)) for v in (*ctrl.Md, *ctrl.Dd, *ctrl.Kd)]
+        words += [repr(float(v)) for v in (*centre.start, *centre.end, centre.t_start, centre.duration)]
+        sc = config["scenario"]
+        steps = round((sc["stop_time"] - sc["start_time"]) / sc["step"])
+        words += [repr(float(sc["step"])), str(steps)]
+    return " ".join(words) + "\n", names
+
+
+class _CFloorParams(ctypes.Structure):
+    """Mirror of ``ctrl_t`` in c_floor.c: the controller's model and gains, the ramp."""
+
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity", "md1", "md2", "dd1", "dd2", "kd1", "kd2",
+        "x0", "y0", "x1", "y1", "t_start", "duration")]
+
+
+def build_c_kernels(folder):
+    """c_floor.c's ramp and controller as a library of stepper kernels (-DC_FLOOR_KERNELS)."""
+    target = Path(folder) / f"c_floor_kernels{compiler.library_suffix()}"
+    result = compiler.compile_shared_library([C_FLOOR], target, include_dirs=[ROOT / "fmus" / "common"],
+                                             defines=["C_FLOOR_KERNELS=1"])
+    assert result.returncode == 0, result.stderr
+    return ctypes.CDLL(str(target))
+
+
+def with_c_kernels(system, lib):
+    """Hand the ramp and the controller of a built impedance_wall system to the FMU stepper as C
+    kernels (a benchmark-only stand-in for compiled components): they run inside the FMUs' call."""
+    from hfcosim.errors import SimulationError
+
+    centre, ctrl = system["centre"], system["ctrl"]
+    m = ctrl.model
+    p = _CFloorParams(*(float(getattr(m, k)) for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity")),
+                      *map(float, (*ctrl.Md, *ctrl.Dd, *ctrl.Kd, *centre.start, *centre.end)),
+                      float(centre.t_start), float(centre.duration))
+    system.bench_kernel_params = p  # alive as long as the system
+
+    def handle(comp, function):
+        def error(status, t, h):
+            return SimulationError(f"component {comp.name!r}: C kernel status {status} at t = {t:g} s")
+        address = ctypes.cast(function, ctypes.c_void_p).value
+        return lambda: stepper.Kernel(comp, address, None, ctypes.addressof(p), error)
+    centre.step_batch = handle(centre, lib.c_floor_ramp_output)
+    ctrl.step_batch = handle(ctrl, lib.c_floor_impedance_output)
+    return system
+
+
+def kernels_run(config, lib):
+    """(wall us, CPU us per step, result) of the master with the stepper and the C kernels."""
+    with build_system(config) as system:
+        result = with_c_kernels(system, lib).run()
+        batches = system.batches
+    assert result.status == "complete", result.error
+    assert ("output", ["arm", "wall", "centre", "ctrl"]) in batches, batches
+    return 1e6 * result.wall_time_s / result.steps, 1e6 * result.cpu_time_s / result.steps, result
+
+
+def c_floor_run(exe, spec):
+    """(us per step, CPU us per step, controller us per step, {output name: value at the end}) of one C run."""
+    out = subprocess.run([str(exe)], input=spec[0], capture_output=True, text=True, check=True).stdout
+    lines = {line.split()[0]: line.split()[1:] for line in out.splitlines()}
+    finals = {}
+    for comp, names in spec[1].items():
+        finals.update(zip(names, map(float, lines[comp])))
+    return (float(lines["us_per_step"][0]), float(lines["cpu_us_per_step"][0]),
+            float(lines["controller_us_per_step"][0]), finals)
 
 
 _BEFORE_SCRIPT = """
@@ -155,10 +280,83 @@ def before_runs(rev, config_path, repeat):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def per_step(config, repeat):
-    runs = [timed_run(config) for _ in range(repeat)]
+def per_step(config, repeat, fmu_stepper="auto", cpu=False):
+    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs)."""
+    saved = os.environ.get(stepper.ENV)
+    os.environ[stepper.ENV] = fmu_stepper
+    try:
+        runs = [timed_run(config) for _ in range(repeat)]
+    finally:
+        if saved is None:
+            os.environ.pop(stepper.ENV, None)
+        else:
+            os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
+    if cpu:
+        return [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
     return [1e6 * r.wall_time_s / r.steps for r in runs]
+
+
+def stepper_comparison(config, repeat):
+    """Interleaved runs: master with the stepper, master's Python path, bare fmpy loop, C floor.
+
+    Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
+    time of the process (steadier on a loaded machine).
+    """
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_c_kernels": []}
+    cpu = {k: [] for k in wall}
+    controller = []
+    check = timed_run(config)
+    assert check.status == "complete", check.error
+    with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
+        exe = build_c_floor(folder)
+        spec = c_floor_spec(config, folder)
+        kernels = build_c_kernels(folder)
+        finals, same = {}, True
+        for _ in range(repeat):
+            for key, mode in (("stepper", "auto"), ("python", "off")):
+                (w, c), = per_step(config, 1, mode, cpu=True)
+                wall[key].append(w)
+                cpu[key].append(c)
+            w, c = bare_fmpy_loop(config, cpu=True)
+            wall["bare"].append(w)
+            cpu["bare"].append(c)
+            w, c, ctrl_us, finals = c_floor_run(exe, spec)
+            wall["c_floor"].append(w)
+            cpu["c_floor"].append(c)
+            controller.append(ctrl_us)
+            w, c, result = kernels_run(config, kernels)
+            wall["stepper_c_kernels"].append(w)
+            cpu["stepper_c_kernels"].append(c)
+            same = same and np.array_equal(result.data, check.data)
+    last = check.data[-1]
+    diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
+    best = {k: min(v) for k, v in wall.items()}
+    best_cpu = {k: min(v) for k, v in cpu.items()}
+    i = wall["c_floor"].index(best["c_floor"])
+    return {
+        "master_stepper_us_per_step_best": best["stepper"],
+        "master_python_path_us_per_step_best": best["python"],
+        "bare_fmpy_loop_us_per_step_best": best["bare"],
+        "c_floor_us_per_step_best": best["c_floor"],
+        "c_floor_controller_us_per_step": controller[i],
+        "c_floor_fmu_calls_us_per_step": best["c_floor"] - controller[i],
+        "c_floor_max_abs_difference_vs_master": diff,
+        "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
+        "python_path_to_bare_fmpy": best["python"] / best["bare"],
+        "stepper_to_c_floor": best["stepper"] / best["c_floor"],
+        "master_stepper_c_kernels_us_per_step_best": best["stepper_c_kernels"],
+        "stepper_c_kernels_results_equal": bool(same),
+        "stepper_c_kernels_to_c_floor": best["stepper_c_kernels"] / best["c_floor"],
+        "stepper_c_kernels_to_bare_fmpy": best["stepper_c_kernels"] / best["bare"],
+        "cpu_us_per_step_best": best_cpu,
+        "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
+        "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
+        "target_stepper_to_bare_fmpy": 0.35,
+        "target_stepper_to_c_floor": 2.0,
+        "stepper_compiled": stepper.load() is not None,
+        "runs_each": repeat,
+    }
 
 
 def main(argv=None):
@@ -175,7 +373,8 @@ def main(argv=None):
     before = before_runs(args.before, args.config, args.repeat) if args.before else None
     us += per_step(config, args.repeat - half) if args.repeat > half else []
     best = min(us)
-    bare = min(bare_fmpy_loop(config) for _ in range(args.repeat))
+    comparison = stepper_comparison(config, args.repeat)
+    bare = comparison["bare_fmpy_loop_us_per_step_best"]
     variants = {
         "arm_model_exchange_rk4": with_arm(config, interface="model_exchange", solver_step=1e-4),
         "arm_model_exchange_cvode": with_arm(config, interface="model_exchange", solver="cvode"),
@@ -200,6 +399,7 @@ def main(argv=None):
         "variants_us_per_step_best": variant_us,
         "arm_advance_us_co_simulation": per_component.get("arm.advance"),
         "arm_advance_us_model_exchange_rk4": me_component.get("arm.advance"),
+        "stepper": comparison,
     }
     if before is not None:
         figures["before_revision"] = args.before
@@ -212,6 +412,23 @@ def main(argv=None):
         print(f"  before ({args.before}): {min(before):.2f} us/step best, "
               f"median {statistics.median(before):.2f} us/step (same run, interleaved)")
     print(f"  baseline, the bare fmpy loop (no monitor, no recording): {bare:.2f} us/step")
+    cmp = comparison
+    print(f"  interleaved, best of {args.repeat} each: master with the FMU stepper "
+          f"{cmp['master_stepper_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_to_bare_fmpy']:.3f}x bare fmpy, target <= 0.35x; "
+          f"{cmp['stepper_to_c_floor']:.2f}x the C floor, stretch <= 2x)")
+    print(f"    master, Python path {cmp['master_python_path_us_per_step_best']:.2f} us/step "
+          f"({cmp['python_path_to_bare_fmpy']:.3f}x bare fmpy); C floor {cmp['c_floor_us_per_step_best']:.2f} "
+          f"us/step (FMU calls {cmp['c_floor_fmu_calls_us_per_step']:.2f}, ramp + controller "
+          f"{cmp['c_floor_controller_us_per_step']:.2f}); C floor vs master at the end: "
+          f"max |difference| {cmp['c_floor_max_abs_difference_vs_master']:.3g}")
+    print(f"    variant (benchmark only): the ramp and the controller as C kernels inside the stepper's call "
+          f"{cmp['master_stepper_c_kernels_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_c_kernels_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_c_kernels_to_c_floor']:.2f}x "
+          f"the C floor; results equal to the master's: {cmp['stepper_c_kernels_results_equal']})")
+    print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
+          f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
+          f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")
     for name, value in variant_us.items():
         print(f"  {name:28s} {value:8.2f} us/step")
     print(f"  arm.advance alone: co-simulation {per_component.get('arm.advance', float('nan')):.2f} us, "

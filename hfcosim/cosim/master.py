@@ -24,6 +24,24 @@ both algorithms run the ordered output phase once, as an initialisation.
 
 An input that is not connected is an error unless the system is given its value
 (``input_values``), which is then held for the whole run.
+
+Batches
+-------
+At the start of a run (after ``setup``) the master asks every component for
+:meth:`~hfcosim.cosim.component.Component.step_batch`.  Each maximal run of neighbours in
+a phase's order whose handles share one ``fuse`` becomes one call: ``fuse("output",
+items, signals)`` for the output phase, with items ``(handle, dst, src)`` (the input copies
+that the master would make before each component's ``output``, as index arrays, or None),
+and ``fuse("advance", items, signals)`` for the stateful components of the advance phase
+(when the phase starts with a batch, the copies of every input and of the delay slots go
+first in its items, ``(None, dst, src)``, and the master makes none of its own).  The input
+copy of a component after an output batch whose sources all come from the batch or
+before it (or from delay slots) is made by the batch, as a last ``(None, dst, src)`` item:
+no component writes those outputs in between, so the values are the same.  The
+order of the components, and so every value, is the same as without batches; a component
+without a handle (every Python component) is called as always, between the batches.  The
+co-simulation FMUs use this for the compiled stepper (:mod:`hfcosim.fmu.stepper`);
+:attr:`System.batches` lists the batches of the last run as ``(phase, [names])``.
 """
 
 from __future__ import annotations
@@ -122,12 +140,17 @@ class RunResult:
         Macro steps completed.
     wall_time_s : float
         Wall-clock time of the stepping loop, s.
+    simulated_time_s : float
+        Simulated time of the completed steps, s.
     status : str
         ``"complete"``, ``"interrupted"`` (Ctrl-C) or ``"failed"``.
     error : str
         The error message when ``status == "failed"``.
     metrics : dict
         Merged ``metrics()`` of all components.
+    cpu_time_s : float
+        CPU time of this process over the stepping loop, s (on a loaded machine a steadier
+        measure of the loop's cost than the wall-clock time).
     """
 
     names: list[str]
@@ -139,6 +162,7 @@ class RunResult:
     status: str = "complete"
     error: str = ""
     metrics: dict[str, Any] = field(default_factory=dict)
+    cpu_time_s: float = 0.0
 
     @property
     def partial(self) -> bool:
@@ -178,6 +202,12 @@ class System:
         ``{(component, port): value}`` for inputs that are not connected: held at that
         value for the whole run (recorded in the run's metrics as ``unconnected_inputs``).
 
+    Attributes
+    ----------
+    batches : list of (str, list of str)
+        The batches of the last :meth:`run` (module docstring, "Batches"): the phase and
+        the names of the components driven in one call.
+
     Raises
     ------
     WiringError
@@ -214,6 +244,7 @@ class System:
         if self.record_every < 1 or abs(self.record_every * self.step - interval) > 1e-9 * interval:
             raise ConfigError(f"output_interval {interval} must be a positive multiple of the "
                               f"step {self.step}")
+        self.batches: list[tuple[str, list[str]]] = []
         self._by_name = {}
         for c in self.components:
             if not isinstance(c, Component):
@@ -331,9 +362,13 @@ class System:
         plan = []
         for c in order:
             idx = [(s, d) for (n, _), (_, s, d) in self._source_of.items() if n == c.name]
-            src = np.array([s for s, _ in sorted(idx, key=lambda x: x[1])], dtype=np.intp)
+            idx.sort(key=lambda x: x[1])
+            src = np.array([s for s, _ in idx], dtype=np.intp)
             i0 = self._in_slot[c.name]
-            plan.append((c, slice(i0, i0 + len(c.inputs)), src if c.has_feedthrough and len(src) else None))
+            # every input connected: one slice; some held at a given value: their indices
+            dst = (slice(i0, i0 + len(c.inputs)) if len(idx) == len(c.inputs)
+                   else np.array([d for _, d in idx], dtype=np.intp))
+            plan.append((c, dst, src if c.has_feedthrough and len(src) else None))
         self._output_plan = plan
         all_idx = sorted(((s, d) for _, s, d in self._source_of.values()), key=lambda x: x[1])
         self._all_src = np.array([s for s, _ in all_idx], dtype=np.intp)
@@ -392,12 +427,14 @@ class System:
         all_src, all_dst = self._all_src, self._all_dst
         delay_src, delay_dst = self._delay_src, self._delay_dst
         has_delay = len(delay_src) > 0
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         next_report = wall0 + progress_every
+        self.batches = []
         try:
             for c in self.order:
                 c.setup(t0, h)
-            wall0 = time.perf_counter()
+            plan, step_plan, stateful, copy_inputs = self._fuse_batches(plan, step_plan, stateful)
+            wall0, cpu0 = time.perf_counter(), time.process_time()
             while True:
                 t = t0 + k * h
                 for c, dst, src in plan:
@@ -411,9 +448,10 @@ class System:
                     j += 1
                 if k == n:
                     break
-                signals[all_dst] = signals[all_src]
-                if has_delay:
-                    signals[delay_dst] = signals[delay_src]
+                if copy_inputs:  # else the first batch of the advance phase copies them
+                    signals[all_dst] = signals[all_src]
+                    if has_delay:
+                        signals[delay_dst] = signals[delay_src]
                 for c in stateful:
                     c.advance(t, h)
                 k += 1
@@ -436,7 +474,7 @@ class System:
                                        f"{exc}")
         self.undefined_samples = {}
         j, status, error = self._finite_rows(rec, times, j, status, error)
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         metrics = {}
         for c in self.components:
             try:
@@ -452,7 +490,91 @@ class System:
             metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
         return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
-                         wall, steps * h, status, error, metrics)
+                         wall, steps * h, status, error, metrics, cpu)
+
+    def _fuse_batches(self, plan, step_plan, stateful):
+        """The plans with each maximal run of batched components as one call ("Batches").
+
+        Returns (plan, step_plan, stateful, copy_inputs); ``copy_inputs`` is False when the
+        first entry of the advance phase is a batch, which then makes the input copies.
+        """
+        handles = {}
+        for c in self.order:
+            handle = c.step_batch()
+            if handle is not None:
+                handles[id(c)] = handle
+        if not handles:
+            return plan, step_plan, stateful, True
+        signals = self.signals
+
+        def runs(entries):
+            """(handles, entries) of maximal runs of batched neighbours, or (None, [entry])."""
+            i = 0
+            while i < len(entries):
+                first = handles.get(id(entries[i][0]))
+                j = i + 1
+                if first is not None:
+                    while j < len(entries):
+                        other = handles.get(id(entries[j][0]))
+                        if other is None or other.fuse != first.fuse:
+                            break
+                        j += 1
+                yield (None if first is None else [handles[id(e[0])] for e in entries[i:j]]), entries[i:j]
+                i = j
+
+        delayed = set(self._delay_dst.tolist())  # written in the advance phase only
+        every = np.arange(signals.size)
+
+        def fuse_outputs(entries):
+            # A Python component after a batch whose sources all come from the batch or before
+            # it (or from delay slots) has its input copy made by the batch: the values are the
+            # same, as no one else writes those outputs in between.
+            written, out, last = set(), [], None
+            for group, members in runs(entries):
+                for c, _, _ in members:
+                    o0 = self._out_slot[c.name]
+                    written.update(range(o0, o0 + len(c.outputs)))
+                if group is not None:
+                    last = [group, members, [], set(written)]  # a list: a batch to fuse below
+                    out.append(last)
+                    continue
+                (c, dst, src), = members
+                if last is not None and src is not None and all(
+                        i in last[3] or i in delayed for i in src.tolist()):
+                    last[2].append((None, every[dst], src))
+                    members = [(c, None, None)]
+                out += members
+            plan_out = []
+            for entry in out:
+                if not isinstance(entry, list):  # a component's own (c, dst, src)
+                    plan_out.append(entry)
+                    continue
+                group, members, hoisted, _ = entry
+                items = [(b, None if src is None else every[dst], src)
+                         for b, (_, dst, src) in zip(group, members)] + hoisted
+                names = [c.name for c, _, _ in members]
+                self.batches.append(("output", names))
+                plan_out.append((_Batch(names, output=group[0].fuse("output", items, signals)), None, None))
+            return plan_out
+
+        new_plan = fuse_outputs(plan)
+        new_step_plan = new_plan if step_plan is plan else fuse_outputs(step_plan)
+        new_stateful, copy_inputs = [], True
+        for group, members in runs([(c, None, None) for c in stateful]):
+            if group is None:
+                new_stateful += [c for c, _, _ in members]
+                continue
+            items = [(b, None, None) for b in group]
+            if not new_stateful:  # the first entry of the phase: the input copies go first
+                copies = [(None, self._all_dst, self._all_src)]
+                if len(self._delay_src):
+                    copies.append((None, self._delay_dst, self._delay_src))
+                items = copies + items
+                copy_inputs = False
+            names = [c.name for c, _, _ in members]
+            self.batches.append(("advance", names))
+            new_stateful.append(_Batch(names, advance=group[0].fuse("advance", items, signals)))
+        return new_plan, new_step_plan, new_stateful, copy_inputs
 
     def log_lines(self) -> list[str]:
         """The log messages the components kept (an FMU's ``log``), one line each."""
@@ -514,6 +636,17 @@ class System:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Batch:
+    """Stands in a plan for a run of batched components: one ``output(t)`` or ``advance(t, h)`` call."""
+
+    def __init__(self, names, output=None, advance=None):
+        self.name = "+".join(names)
+        if output is not None:
+            self.output = output
+        if advance is not None:
+            self.advance = advance
 
 
 def _culprit(exc):
