@@ -36,6 +36,8 @@ __all__ = [
     "DeviceLayout",
     "ft_sensor_layout",
     "motor_driver_layout",
+    "cia402_layout",
+    "ft_counts_layout",
     "nmt_codec",
     "sync_codec",
     "NMT_ID",
@@ -187,12 +189,15 @@ class DeviceLayout:
         DBC file stem.
     frames : dict of str to FrameDef
         Frames by role.
+    profile : str
+        Profile the layout belongs to (``"coarse"``, ``"cia402"``, ...).
     """
 
     device_type: str
     fd: bool
     database: str
     frames: dict[str, FrameDef]
+    profile: str = "coarse"
 
     def __getitem__(self, role: str) -> FrameDef:
         return self.frames[role]
@@ -229,6 +234,46 @@ def motor_driver_layout(fd: bool = False) -> DeviceLayout:
         "heartbeat": FrameDef("heartbeat", get_codec(db, "MD_Heartbeat"), cyclic=False),
     }
     return DeviceLayout("motor_driver", fd, db, frames)
+
+
+def ft_counts_layout(fd: bool = False) -> DeviceLayout:
+    """Frames of the F/T sensor's ``counts`` profile: integer counts, scaled by the sensor's counts per unit.
+
+    Classic: forces (TPDO1) and moments (TPDO2) as int16 counts; FD: the wrench as int32 counts.
+    """
+    if fd:
+        db = "ft_counts_fd"
+        axes = ("Fx", "Fy", "Fz", "Tx", "Ty", "Tz")
+        frames = {"wrench": FrameDef("wrench", get_codec(db, "FT_WrenchCountsFD"), axes)}
+    else:
+        db = "ft_counts"
+        frames = {
+            "force": FrameDef("force", get_codec(db, "FT_ForceCounts"), ("Fx", "Fy", "Fz")),
+            "moment": FrameDef("moment", get_codec(db, "FT_MomentCounts"), ("Tx", "Ty", "Tz")),
+        }
+    return DeviceLayout("ft_sensor", fd, db, frames, profile="counts")
+
+
+def cia402_layout(fd: bool = False, winch: bool = False) -> DeviceLayout:
+    """Frames of a CiA 402 drive (``cia402`` joint or ``cia402_winch`` profile).
+
+    RPDO1 command (controlword, target torque or tension); classic: TPDO1 (position,
+    torque/tension) and TPDO2 (velocity, statusword) per cycle; FD: one TPDO1 with all.
+    """
+    db = ("cia402_winch" if winch else "cia402") + ("_fd" if fd else "")
+    pre = "Winch" if winch else "CiA402"
+    sfx = "FD" if fd else ""
+    actual = "TensionActual" if winch else "TorqueActual"
+    frames = {"command": FrameDef("command", get_codec(db, f"{pre}_RxPDO1{sfx}"))}
+    if fd:
+        frames["feedback"] = FrameDef("feedback", get_codec(db, f"{pre}_TxPDO1FD"),
+                                      ("PositionActual", "VelocityActual", actual))
+    else:
+        frames["feedback"] = FrameDef("feedback", get_codec(db, f"{pre}_TxPDO1"), ("PositionActual", actual))
+        frames["feedback2"] = FrameDef("feedback2", get_codec(db, f"{pre}_TxPDO2"), ("VelocityActual",))
+    frames["emergency"] = FrameDef("emergency", get_codec(db, f"{pre}_Emergency"), cyclic=False)
+    frames["heartbeat"] = FrameDef("heartbeat", get_codec(db, f"{pre}_Heartbeat"), cyclic=False)
+    return DeviceLayout("motor_driver", fd, db, frames, profile="cia402_winch" if winch else "cia402")
 
 
 def nmt_codec() -> MessageCodec:

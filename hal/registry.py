@@ -30,7 +30,8 @@ from typing import Any, Callable, Mapping
 from .errors import HalConfigError
 from .schema import Field
 
-__all__ = ["DeviceType", "DEVICE_TYPES", "ENTRY_POINT_GROUP", "register_device_type", "unregister_device_type",
+__all__ = ["DeviceType", "DeviceProfile", "DEFAULT_PROFILE", "DEVICE_TYPES", "ENTRY_POINT_GROUP",
+           "register_device_type", "unregister_device_type",
            "device_type", "device_type_names", "load_entry_points"]
 
 
@@ -39,6 +40,33 @@ def _resolve(ref: Any) -> Any:
         module, _, name = ref.partition(":")
         return getattr(importlib.import_module(module), name)
     return ref
+
+
+#: Name of the profile every type has: its ``layout`` with its ``driver`` and ``emulator``.
+DEFAULT_PROFILE = "coarse"
+
+
+@dataclass(frozen=True)
+class DeviceProfile:
+    """A wire format of a device type, chosen per device with the ``profile`` key.
+
+    Parameters
+    ----------
+    name : str
+        The value of the ``profile`` key (``"cia402"``).
+    layout : callable
+        ``layout(fd) -> DeviceLayout``: the frames of the profile.
+    driver, emulator : type or str, optional
+        Host driver and emulator classes (or ``"module:Class"``); default: the type's.
+    doc : str
+        The real device the profile imitates (one line).
+    """
+
+    name: str
+    layout: Callable[[bool], Any]
+    driver: Any = None
+    emulator: Any = None
+    doc: str = ""
 
 
 @dataclass(frozen=True)
@@ -67,6 +95,9 @@ class DeviceType:
         Default of ``stuck_cycles`` (None: the stuck check is off).
     doc : str
         One line for listings.
+    profiles : mapping of str to DeviceProfile
+        Further wire formats besides the default one (:data:`DEFAULT_PROFILE`: ``layout``,
+        ``driver``, ``emulator``), chosen per device by the ``profile`` key.
     """
 
     name: str
@@ -78,7 +109,54 @@ class DeviceType:
     finish: Callable[..., dict[str, Any]] | None = None
     stuck_cycles: int | None = None
     doc: str = ""
+    profiles: Mapping[str, DeviceProfile] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def profile_names(self) -> tuple[str, ...]:
+        """The values the ``profile`` key may take (the default first)."""
+        return (DEFAULT_PROFILE, *(n for n in self.profiles if n != DEFAULT_PROFILE))
+
+    def check_profile(self, name: Any, *, key: str | None = None, device: str | None = None) -> str:
+        """``name`` if it is a profile of this type.
+
+        Raises
+        ------
+        HalConfigError
+            Unknown profile (the message lists the type's profiles).
+        """
+        if name is None:
+            return DEFAULT_PROFILE
+        if name not in self.profile_names:
+            raise HalConfigError(f"device type {self.name!r} has no profile {name!r}", key=key, device=device,
+                                 allowed=", ".join(self.profile_names))
+        return str(name)
+
+    def layout_for(self, profile: str, fd: bool) -> Any:
+        """The frames of ``profile`` (classic or FD family)."""
+        if profile == DEFAULT_PROFILE:
+            return self.layout(fd)
+        return self.profiles[self.check_profile(profile)].layout(fd)
+
+    def driver_for(self, profile: str = DEFAULT_PROFILE) -> type:
+        """The host driver class of ``profile`` (the type's unless the profile names one)."""
+        prof = self.profiles.get(profile)
+        if prof is None or prof.driver is None:
+            return self.driver_class
+        key = f"driver:{profile}"
+        if key not in self._cache:
+            self._cache[key] = _resolve(prof.driver)
+        return self._cache[key]
+
+    def emulator_for(self, profile: str = DEFAULT_PROFILE) -> type:
+        """The emulator class of ``profile`` (the type's unless the profile names one)."""
+        prof = self.profiles.get(profile)
+        if prof is None or prof.emulator is None:
+            return self.emulator_class
+        key = f"emulator:{profile}"
+        if key not in self._cache:
+            self._cache[key] = _resolve(prof.emulator)
+        return self._cache[key]
 
     @property
     def driver_class(self) -> type:

@@ -13,9 +13,11 @@ layer (errors, schema, registry, protocol, codecs, busload, bus), never
 :mod:`hal.emulators` or hfcosim.
 """
 
+import functools
+
 from .base import Device, HalEvent
-from ..protocol import ft_sensor_layout, motor_driver_layout
-from ..registry import DeviceType, register_device_type
+from ..protocol import cia402_layout, ft_counts_layout, ft_sensor_layout, motor_driver_layout
+from ..registry import DeviceProfile, DeviceType, register_device_type
 from .config import (
     EVENT_KINDS,
     FAULT_EVENT_KINDS,
@@ -33,12 +35,25 @@ from .motor_driver import MOTOR_DRIVER_SCHEMA, MotorDriver, MotorDriverConfig, M
 register_device_type(DeviceType(
     name="ft_sensor", config_class=FTSensorConfig, schema=FT_SENSOR_SCHEMA, finish=finish_ft_sensor,
     layout=ft_sensor_layout, driver=FTSensor, emulator="hal.emulators.ft_sensor:FTSensorEmulator",
-    stuck_cycles=20, doc="6-axis force/torque sensor"), replace=True)
+    stuck_cycles=20, doc="6-axis force/torque sensor",
+    profiles={"counts": DeviceProfile(
+        "counts", ft_counts_layout,
+        doc="integer counts with the calibration's counts per N and per N m (ATI Net F/T, Axia)")}), replace=True)
 register_device_type(DeviceType(
     name="motor_driver", config_class=MotorDriverConfig, schema=MOTOR_DRIVER_SCHEMA,
     finish=finish_motor_driver,
     layout=motor_driver_layout, driver=MotorDriver, emulator="hal.emulators.motor_driver:MotorDriverEmulator",
-    stuck_cycles=25, doc="joint torque or cable winch driver"), replace=True)
+    stuck_cycles=25, doc="joint torque or cable winch driver",
+    profiles={
+        "cia402": DeviceProfile(
+            "cia402", functools.partial(cia402_layout, winch=False), driver="hal.devices.cia402:Cia402Drive",
+            emulator="hal.emulators.cia402:Cia402DriveEmulator",
+            doc="CiA 402 servo drive, cyclic synchronous torque (mode 10), encoder counts"),
+        "cia402_winch": DeviceProfile(
+            "cia402_winch", functools.partial(cia402_layout, winch=True), driver="hal.devices.cia402:Cia402Drive",
+            emulator="hal.emulators.cia402:Cia402DriveEmulator",
+            doc="CiA 402 cable-winch drive, cyclic synchronous tension (mode -10) from a load cell"),
+    }), replace=True)
 
 __all__ = [
     "Device",

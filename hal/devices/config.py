@@ -84,6 +84,8 @@ DEVICE_SCHEMA = {
     "rate_hz": Field(float, None, gt=0.0, doc="transmission rate in periodic mode, Hz"),
     "timeout_cycles": Field(int, 3, ge=1, doc="host cycles without a cyclic frame before a timeout"),
     "seed": Field(int, None, ge=0, doc="emulator noise seed"),
+    "profile": Field(str, None, doc="wire format modelled on a real device (the type's profiles; default "
+                                    "\"coarse\", the original layouts)"),
 }
 
 #: Keys of a system table (``bus`` is checked by :func:`hal.bus.bus_options`, ``devices`` entry by entry).
@@ -125,6 +127,8 @@ class DeviceConfig:
         (None, or 0 in the table: off; default 20 for F/T sensors, off for drivers).
     heartbeat_hz : float
         Heartbeat rate, Hz (0: none).
+    profile : str
+        Wire format (``"coarse"``, or one of the type's profiles, e.g. ``"cia402"``).
     """
 
     type: str
@@ -138,6 +142,7 @@ class DeviceConfig:
     heartbeat_hz: float
     seed: int | None
     raw: Mapping[str, Any] = field(repr=False, compare=False)
+    profile: str = "coarse"
 
     def frame_rate_hz(self, system_rate_hz: float) -> float:
         """Rate of the cyclic frames: the SYNC rate in sync mode, :attr:`rate_hz` otherwise."""
@@ -207,14 +212,15 @@ def parse_device_config(spec: Mapping[str, Any] | DeviceConfig, *, fd: bool = Fa
     values = validate_table(spec, _device_schema(entry.stuck_cycles, entry.schema), key, error,
                             what=f"a {entry.name}")
     _check_common(values, key, dev_name)
-    layout = entry.layout(fd)
+    profile = entry.check_profile(values.get("profile"), key=f"{key}.profile", device=dev_name)
+    layout = entry.layout_for(profile, fd)
     own = {k: v for k, v in values.items() if k in entry.schema}
     extra = entry.finish(own, layout, key, error) if entry.finish is not None else own
     return entry.config_class(
         type=entry.name, name=dev_name, node_id=values["node_id"], layout=layout,
         transmission=values["transmission"], rate_hz=values.get("rate_hz"),
         timeout_cycles=values["timeout_cycles"], stuck_cycles=values["stuck_cycles"] or None,
-        seed=values.get("seed"), raw=dict(spec), **{"heartbeat_hz": 0.0, **extra})
+        seed=values.get("seed"), raw=dict(spec), profile=profile, **{"heartbeat_hz": 0.0, **extra})
 
 
 @dataclass(frozen=True)

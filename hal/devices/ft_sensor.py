@@ -28,6 +28,9 @@ class FTSensorConfig(DeviceConfig):
         Emulator noise standard deviation per axis, N and N m.
     bias_force, bias_moment : tuple of float
         Emulator bias, N and N m (sensor frame).
+    counts_per_force, counts_per_torque : float or None
+        ``counts`` profile: counts per N and per N m of the frames (the sensor's calibration);
+        None for the ``coarse`` profile, whose DBC carries the scaling.
     """
 
     force_range: float = 500.0
@@ -36,6 +39,8 @@ class FTSensorConfig(DeviceConfig):
     sigma_moment: float = 0.0025
     bias_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     bias_moment: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    counts_per_force: float | None = None
+    counts_per_torque: float | None = None
 
 
 #: Keys of an ``ft_sensor`` table beyond the common ones.
@@ -46,6 +51,12 @@ FT_SENSOR_SCHEMA = {
     "sigma_moment": Field(float, 0.0025, ge=0.0, doc="emulator moment noise per axis, N m"),
     "bias_force": Field("vector", (0.0, 0.0, 0.0), length=3, doc="emulator force bias [x, y, z], N"),
     "bias_moment": Field("vector", (0.0, 0.0, 0.0), length=3, doc="emulator moment bias [x, y, z], N m"),
+    "counts_per_force": Field(float, None, gt=0.0, doc="counts profile: counts per N of the frames (default "
+                              "1e6 on CAN FD, as ATI's calibrations; classic: the most whole counts per N for "
+                              "which force_range fits int16)"),
+    "counts_per_torque": Field(float, None, gt=0.0, doc="counts profile: counts per N m of the frames (default "
+                               "1e6 on CAN FD; classic: the most whole counts per N m for which moment_range "
+                               "fits int16)"),
 }
 
 
@@ -55,6 +66,24 @@ def finish_ft_sensor(values: dict[str, Any], layout: DeviceLayout, key: str,
     fd = layout.fd
     f_lo, f_hi = signal_range(layout, "wrench" if fd else "force", "Fx")
     m_lo, m_hi = signal_range(layout, "wrench" if fd else "moment", "Tx")
+    values = dict(values)
+    if layout.profile == "counts":
+        for name, rng, lo, hi in (("counts_per_force", "force_range", f_lo, f_hi),
+                                  ("counts_per_torque", "moment_range", m_lo, m_hi)):
+            if values.get(name) is None:
+                values[name] = 1e6 if fd else float(math.floor(min(-lo, hi) / values[rng]))
+            if values[name] * values[rng] > min(-lo, hi) or values[name] < 1.0 / min(-lo, hi):
+                raise error(f"{rng} {values[rng]} at {name} {values[name]:g} exceeds the frame's "
+                            f"{int(min(-lo, hi))} counts", key=f"{key}.{name}",
+                            allowed=f"<= {min(-lo, hi) / values[rng]:g}")
+        cpf, cpt = values["counts_per_force"], values["counts_per_torque"]
+        f_lo, f_hi, m_lo, m_hi = f_lo / cpf, f_hi / cpf, m_lo / cpt, m_hi / cpt
+    else:
+        for name in ("counts_per_force", "counts_per_torque"):
+            if values.get(name) is not None:
+                raise error(f"{name} is a key of the counts profile; the coarse DBC carries its scaling",
+                            key=f"{key}.{name}", allowed='profile = "counts", or no key')
+            values[name] = None
     if values["force_range"] > min(-f_lo, f_hi):
         raise error(f"force_range {values['force_range']} N exceeds what the frame can carry",
                     key=f"{key}.force_range", allowed=f"<= {min(-f_lo, f_hi)} N")
@@ -147,6 +176,12 @@ class FTSensor(Device):
 
     def __init__(self, config: FTSensorConfig | Mapping[str, Any], fd: bool = False) -> None:
         super().__init__(self.own_config(config, fd))
+        cpf, cpt = self.config.counts_per_force, self.config.counts_per_torque
+        #: per frame role: the unit of one count of each measured axis (None: the DBC scales)
+        self._per_count: dict[str, tuple[float, ...]] | None = None
+        if cpf is not None and cpt is not None:
+            self._per_count = {"force": (1.0 / cpf,) * 3, "moment": (1.0 / cpt,) * 3,
+                               "wrench": (1.0 / cpf,) * 3 + (1.0 / cpt,) * 3}
         self._roles = {}
         for role, fdef in self.layout.frames.items():
             idx = [fdef.codec.index(n) for n in fdef.measurement]
@@ -165,6 +200,8 @@ class FTSensor(Device):
     def _on_frame(self, role: str, values: tuple, cycle: int, can_id: int) -> None:
         idx, i_sat, i_warn, i_err, i_cnt = self._roles[role]
         measured = [values[i] for i in idx]
+        if self._per_count is not None:
+            measured = [v * unit for v, unit in zip(measured, self._per_count[role])]
         if role == "force":
             self._force = measured
             axes = (("F", self.config.force_range, measured, "xyz"),)

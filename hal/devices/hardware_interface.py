@@ -176,7 +176,8 @@ class HardwareInterface:
         report = system_bus_load(system) if system.devices else None
         if system.check_bus_load and report is not None:
             report.check(stacklevel=3)
-        devices: dict[str, Device] = {d.name: device_type(d.type).driver_class(d) for d in system.devices}
+        devices: dict[str, Device] = {d.name: device_type(d.type).driver_for(d.profile)(d)
+                                     for d in system.devices}
         if self._bus is None:
             self._bus = open_bus(system.bus)
             self._owns_bus = True
@@ -197,9 +198,28 @@ class HardwareInterface:
         self._state = LifecycleState.INACTIVE
         return self
 
-    def activate(self) -> "HardwareInterface":
-        """Start cyclic operation: discard stale frames, reset the checks, send NMT start to every node."""
+    def activate(self, poll: Callable[[], Any] | None = None) -> "HardwareInterface":
+        """Start cyclic operation: configure the nodes that need it, discard stale frames, reset the
+        checks, send NMT start to every node.
+
+        Drivers with a ``configure_step`` (the CiA 402 profiles) are configured first, by SDO and
+        NMT (:func:`hal.devices.cia402.configure_drives`): mode of operation, limits, PDO
+        mappings, NMT start and the power state machine up to *operation enabled*.
+
+        Parameters
+        ----------
+        poll : callable, optional
+            Called after every frame of the configure step so that emulators in the same
+            process answer (lockstep: the emulators' ``poll``); None: the devices answer on
+            their own (real time, another process, real hardware).
+
+        Raises
+        ------
+        HalConfigError, HalTimeoutError, HalStateError
+            A drive refused or did not answer its configure step (nothing becomes active).
+        """
         self._require("activate", LifecycleState.INACTIVE)
+        self.configure_nodes(poll)
         self._drain(discard=True)
         self._cycle = 0
         self._safe = False
@@ -212,6 +232,22 @@ class HardwareInterface:
         for dev in self.devices.values():
             self._send_nmt(NMTCommand.START, dev.node_id)
         return self
+
+    def configure_nodes(self, poll: Callable[[], Any] | None = None) -> dict[str, Any]:
+        """Run the configure step of every driver that has one (see :meth:`activate`); name -> result."""
+        self._require("configure_nodes", LifecycleState.INACTIVE)
+        steps: dict[Any, list[Any]] = {}
+        for drv in self.devices.values():
+            step = getattr(drv, "configure_step", None)
+            if step is not None:
+                steps.setdefault(step, []).append(drv)
+        if not steps or self._bus is None or self.system is None:
+            return {}
+        log = self._notify if self._listeners else None
+        out: dict[str, Any] = {}
+        for step, drivers in steps.items():
+            out.update(step(self._bus, drivers, poll=poll, log=log, fd=self.system.fd, rate_hz=self.system.rate_hz))
+        return out
 
     def deactivate(self) -> "HardwareInterface":
         """Stop cyclic operation: output off for every driver, NMT enter pre-operational."""

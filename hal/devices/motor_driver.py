@@ -47,6 +47,9 @@ class MotorDriverConfig(DeviceConfig):
     heartbeat_timeout_cycles : int or None
         Host cycles without a heartbeat before ``heartbeat_timeout`` (None: 3 heartbeat
         periods at the system's rate, set by :class:`~hal.devices.HardwareInterface`).
+    rated_effort : float or None
+        CiA 402 profiles: the rated torque (object 0x6076, N m) or rated tension (0x2076, N)
+        that the per-mille target and actual values refer to.
     """
 
     role: str = "joint"
@@ -59,6 +62,7 @@ class MotorDriverConfig(DeviceConfig):
     sigma_effort: float = 0.0
     encoder_counts_per_rev: int | None = None
     heartbeat_timeout_cycles: int | None = None
+    rated_effort: float | None = None
 
     @property
     def safe_effort(self) -> float:
@@ -87,7 +91,10 @@ MOTOR_DRIVER_SCHEMA = {
                                     doc="emulator CommandTimeout fault after this many SYNCs"),
     "sigma_effort": Field(float, 0.0, ge=0.0, doc="emulator noise of the measured effort"),
     "encoder_counts_per_rev": Field(int, None, ge=1, doc="emulator encoder counts per revolution "
-                                    "(e.g. 131072 = 2**17); the position is a whole number of counts"),
+                                    "(e.g. 131072 = 2**17); the position is a whole number of counts; "
+                                    "cia402 profiles: the unit of position and velocity on the wire"),
+    "rated_effort": Field(float, None, gt=0.0, doc="cia402 profiles: rated torque, N m (0x6076), or rated "
+                          "tension, N (0x2076); target and actual values are per mille of it"),
 }
 
 
@@ -102,18 +109,57 @@ def finish_motor_driver(values: dict[str, Any], layout: DeviceLayout, key: str,
     if role == "winch" and lo < 0.0:
         raise error(f"winch effort_limits [{lo}, {hi}] N allow negative tension (a cable cannot push)",
                     key=f"{key}.effort_limits", allowed="0 <= lower < upper")
-    s_lo, s_hi = signal_range(layout, "command", "Setpoint")
-    e_lo, e_hi = signal_range(layout, "feedback", "Effort")
+    out = dict(values)
+    if layout.profile == "coarse":
+        if values.get("rated_effort") is not None:
+            raise error("rated_effort is a key of the cia402 profiles (per-mille torque or tension)",
+                        key=f"{key}.rated_effort", allowed='profile = "cia402" or "cia402_winch", or no key')
+        s_lo, s_hi = signal_range(layout, "command", "Setpoint")
+        e_lo, e_hi = signal_range(layout, "feedback", "Effort")
+        feedback = layout["feedback"].codec
+        e_res = feedback.signals[feedback.index("Effort")].resolution
+    else:
+        e_res, (s_lo, s_hi), (e_lo, e_hi) = _finish_cia402(values, layout, key, error)
     if lo < max(s_lo, e_lo) or hi > min(s_hi, e_hi):
         raise error(f"effort_limits [{lo}, {hi}] exceed the frame range", key=f"{key}.effort_limits",
                     allowed=f"within [{max(s_lo, e_lo)}, {min(s_hi, e_hi)}]")
-    feedback = layout["feedback"].codec
-    e_res = feedback.signals[feedback.index("Effort")].resolution
-    out = dict(values)
     out.setdefault("effort_margin", 0.05 * max(abs(lo), abs(hi)) + 2 * e_res)
-    for name in ("position_limits", "velocity_limit", "command_timeout_cycles", "heartbeat_timeout_cycles"):
+    for name in ("position_limits", "velocity_limit", "command_timeout_cycles", "heartbeat_timeout_cycles",
+                 "rated_effort"):
         out.setdefault(name, None)
     return out
+
+
+def _finish_cia402(values: dict[str, Any], layout: DeviceLayout, key: str,
+                   error: ErrorFactory) -> tuple[float, tuple[float, float], tuple[float, float]]:
+    """Checks of a CiA 402 profile; (effort resolution, setpoint range, feedback range) in N m or N."""
+    from ..cia402 import PROFILES
+
+    profile = layout.profile
+    role = PROFILES[profile]
+    if values["role"] != role:
+        raise error(f"profile {profile!r} is a {role} drive, the table says role = {values['role']!r}",
+                    key=f"{key}.role", allowed=f'"{role}" (or another profile)')
+    for name, what in (("rated_effort", "the rated torque (N m) or tension (N) the per-mille values refer to"),
+                       ("encoder_counts_per_rev", "the counts per revolution of the position on the wire")):
+        if values.get(name) is None:
+            raise error(f"profile {profile!r} needs {name}: {what}", key=f"{key}.{name}",
+                        allowed="a number > 0 (e.g. encoder_counts_per_rev = 131072 = 2**17)")
+    rated = values["rated_effort"]
+    target = "TargetTension" if role == "winch" else "TargetTorque"
+    actual = "TensionActual" if role == "winch" else "TorqueActual"
+    per = rated / 1000.0
+    s_lo, s_hi = (v * per for v in signal_range(layout, "command", target))
+    e_lo, e_hi = (v * per for v in signal_range(layout, "feedback", actual))
+    limits = values.get("position_limits")
+    if limits is not None:
+        step = 2.0 * math.pi / values["encoder_counts_per_rev"]
+        p_lo, p_hi = signal_range(layout, "feedback", "PositionActual")
+        if limits[0] / step < p_lo or limits[1] / step > p_hi:
+            raise error(f"position_limits {list(limits)} rad exceed the int32 position actual value at "
+                        f"{values['encoder_counts_per_rev']} counts per revolution",
+                        key=f"{key}.position_limits", allowed=f"within [{p_lo * step:g}, {p_hi * step:g}] rad")
+    return per, (s_lo, s_hi), (e_lo, e_hi)
 
 
 
@@ -162,6 +208,7 @@ class MotorState:
     sample_cycle: int
     age_cycles: int
     valid: bool
+    statusword: int | None = None
 
     @property
     def torque(self) -> float:
@@ -218,20 +265,30 @@ class MotorDriver(Device):
         self._cmd_modulus = cmd.counter_modulus or 256
         self._cmd_counter = 0
         self._is_fd = cmd.codec.is_fd
-        fb = self.layout["feedback"].codec
-        self._fb_index = tuple(fb.index(n) for n in ("Position", "Velocity", "Effort", "Counter", "Enabled",
-                                                     "Limited", "Warning", "Fault"))
-        self._fb_fault_bits = fb.index("FaultBits") if "FaultBits" in fb.value_names else None
+        self._init_feedback()
         self.command = config.safe_effort
         self._fault_reset_pending = False
         self._grace_until = 0
         #: Host cycles without a heartbeat before ``heartbeat_timeout`` (None: not checked).
         self.heartbeat_timeout_cycles: int | None = config.heartbeat_timeout_cycles
-        self._cmd_resolution = 2 * fb.signals[fb.index("Effort")].resolution
+        self._cmd_resolution = 2 * self.effort_resolution
         self._cmd_changes = 0
         self._changes_mark = 0
         self._last_sent = None
         self._reset_state()
+
+    def _init_feedback(self) -> None:
+        """Signal indices of the feedback frame (a profile with other frames overrides this)."""
+        fb = self.layout["feedback"].codec
+        self._fb_index = tuple(fb.index(n) for n in ("Position", "Velocity", "Effort", "Counter", "Enabled",
+                                                     "Limited", "Warning", "Fault"))
+        self._fb_fault_bits = fb.index("FaultBits") if "FaultBits" in fb.value_names else None
+
+    @property
+    def effort_resolution(self) -> float:
+        """One count of the measured effort, N m or N."""
+        fb = self.layout["feedback"].codec
+        return fb.signals[fb.index("Effort")].resolution
 
     # --------------------------------------------------------------- commands
     @property

@@ -187,7 +187,7 @@ def build_emulators(
         for dev in system.devices:
             df = injector.for_device(dev.name) if injector is not None else None
             rng = None if dev.seed is not None else (seed if seed is not None else 0)
-            cls = device_type(dev.type).emulator_class
+            cls = device_type(dev.type).emulator_for(dev.profile)
             emulators.append(cls(shared, dev, sources.get(dev.name), faults=df, rng=rng, autostart=autostart))
     except Exception:
         if owns:

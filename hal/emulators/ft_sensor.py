@@ -80,10 +80,14 @@ class FTSensorEmulator(Emulator):
         self.model = FTSensorModel(
             sigma_force=cfg.sigma_force, sigma_moment=cfg.sigma_moment,
             bias_force=cfg.bias_force, bias_moment=cfg.bias_moment,
-            counts_per_force=1.0 / specs[0].scale, counts_per_moment=1.0 / specs[3].scale,
+            counts_per_force=cfg.counts_per_force or 1.0 / specs[0].scale,
+            counts_per_moment=cfg.counts_per_torque or 1.0 / specs[3].scale,
             count_limits=(int(specs[0].raw_min), int(specs[0].raw_max)),
             force_range=cfg.force_range, moment_range=cfg.moment_range,
             sample_rate=cfg.rate_hz or 1000.0, rng=self.rng, block=1)
+        #: counts profile: counts per unit of each axis (the frames carry counts, the model N and N m)
+        self._counts = (None if cfg.counts_per_force is None else
+                        (cfg.counts_per_force,) * 3 + (cfg.counts_per_torque,) * 3)
         self._modulus = frames[0].counter_modulus or 256
         self._last_wrench: list | None = None
         self._last_flags = (0, 0)
@@ -117,6 +121,8 @@ class FTSensorEmulator(Emulator):
         error = int(bool(error or src_error))
         self.last_wrench = values
         counter = cycle % self._modulus
+        if self._counts is not None:
+            values = [round(v * c) for v, c in zip(values, self._counts)]
         out = []
         for fdef, sl in self._frames:
             out.append((fdef, (*values[sl], counter, saturated, 0, error)))

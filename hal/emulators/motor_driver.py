@@ -95,7 +95,8 @@ class MotorDriverEmulator(Emulator):
         self._emergency = self.layout["emergency"]
         self._fb_modulus = fb.counter_modulus or 256
         self._fb_has_bits = "FaultBits" in fb.codec.value_names
-        self._ranges = [fb.codec.signals[fb.codec.index(n)] for n in ("Position", "Velocity", "Effort")]
+        self._ranges = ([fb.codec.signals[fb.codec.index(n)] for n in ("Position", "Velocity", "Effort")]
+                        if "Position" in fb.codec.value_names else [])
         self._last_feedback: tuple[float, float, float] | None = None
         self._alpha_cache: tuple[float, float] = (-1.0, 0.0)
         cpr = self.config.encoder_counts_per_rev
@@ -174,32 +175,8 @@ class MotorDriverEmulator(Emulator):
 
     # -------------------------------------------------------------- feedback
     def _make_frames(self, cycle: int, silent: bool = False) -> list[tuple[FrameDef, tuple]]:
-        faults = self.faults
-        bits = faults.fault_bits(cycle)
-        if bits:
-            self.latched_faults |= FaultBits(bits)
-        timeout = self.config.command_timeout_cycles
-        if timeout is not None and self.enabled and cycle - self._last_command_cycle > timeout:
-            self.latched_faults |= FaultBits.COMMAND_TIMEOUT
-        out: list[tuple[FrameDef, tuple]] = []
-        if self.latched_faults != self._reported_faults and not silent:
-            out.append((self._emergency, self._emergency_values(self.latched_faults)))
-            self._reported_faults = self.latched_faults
-        if self._last_feedback is not None and faults.stuck(cycle):
-            pos, vel, eff = self._last_feedback
-        else:
-            try:
-                pos, vel = self.plant_state()
-                pos, vel = float(pos), float(vel)
-                if self._count is not None and math.isfinite(pos):
-                    pos = round(pos / self._count) * self._count
-            except Exception:  # noqa: BLE001 - a broken plant callback is an encoder fault
-                pos, vel = 0.0, 0.0
-                self.latched_faults |= FaultBits.ENCODER_ERROR
-            eff = self.applied_effort
-            if self.config.sigma_effort > 0.0:
-                eff += float(self.rng.normal(0.0, self.config.sigma_effort))
-            self._last_feedback = (pos, vel, eff)
+        out = self._event_frames(cycle, silent)
+        pos, vel, eff = self._measure(cycle)
         warning = self.warning
         clipped = []
         for value, spec in zip((pos, vel, eff), self._ranges, strict=False):
@@ -215,6 +192,39 @@ class MotorDriverEmulator(Emulator):
             values.append(int(self.latched_faults))
         out.append((self._feedback, tuple(values)))
         return out
+
+    def _event_frames(self, cycle: int, silent: bool) -> list[tuple[FrameDef, tuple]]:
+        """Injected fault bits, the command timeout, and an EMCY when the latched faults changed."""
+        bits = self.faults.fault_bits(cycle)
+        if bits:
+            self.latched_faults |= FaultBits(bits)
+        timeout = self.config.command_timeout_cycles
+        if timeout is not None and self.enabled and cycle - self._last_command_cycle > timeout:
+            self.latched_faults |= FaultBits.COMMAND_TIMEOUT
+        out: list[tuple[FrameDef, tuple]] = []
+        if self.latched_faults != self._reported_faults and not silent:
+            out.append((self._emergency, self._emergency_values(self.latched_faults)))
+            self._reported_faults = self.latched_faults
+        return out
+
+    def _measure(self, cycle: int) -> tuple[float, float, float]:
+        """Position (rounded to encoder counts), velocity and effort (+ noise) of this cycle, or the
+        last ones while a ``stuck`` fault is active."""
+        if self._last_feedback is not None and self.faults.stuck(cycle):
+            return self._last_feedback
+        try:
+            pos, vel = self.plant_state()
+            pos, vel = float(pos), float(vel)
+            if self._count is not None and math.isfinite(pos):
+                pos = round(pos / self._count) * self._count
+        except Exception:  # noqa: BLE001 - a broken plant callback is an encoder fault
+            pos, vel = 0.0, 0.0
+            self.latched_faults |= FaultBits.ENCODER_ERROR
+        eff = self.applied_effort
+        if self.config.sigma_effort > 0.0:
+            eff += float(self.rng.normal(0.0, self.config.sigma_effort))
+        self._last_feedback = (pos, vel, eff)
+        return self._last_feedback
 
     @staticmethod
     def _emergency_values(bits: FaultBits) -> tuple[int, int, int]:
