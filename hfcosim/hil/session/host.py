@@ -83,9 +83,10 @@ class HostSide:
     def safe(self) -> bool:
         return self.hw.safe_state
 
-    def activate(self) -> None:
+    def activate(self, poll: Any = None) -> None:
+        """Activate the host; ``poll`` lets in-process emulators answer a configure step (CiA 402 SDO)."""
         with hal_errors(self.cfg.file, "hal", doing="cannot activate the hardware interface"):
-            self.hw.activate()
+            self.hw.activate(poll=poll)
 
     def sync(self) -> None:
         try:

@@ -55,7 +55,7 @@ def warm_up(cfg: Any, u: np.ndarray, sample_index: Mapping[tuple[str, str], int]
         device = DeviceSide(dataclasses.replace(cfg, system=system), dev_bus, np.array(u, dtype=float),
                             sample_index, None)
         device.advance(0.0)
-        hw.activate()
+        hw.activate(poll=device.poll)
         safe = {n: d.safe_effort for n, d in hw.actuators.items()}
         h = 1.0 / system.rate_hz
         for k in range(cycles):
@@ -119,7 +119,7 @@ class InProcessSession(Session):
             warm_up(self.cfg, u, sample_index)
         self.device = DeviceSide(self.cfg, self.device_bus, u, sample_index, self.cfg.faults)
         self.device.advance(t0)
-        self.host.activate()
+        self.host.activate(poll=self.device.poll)
 
     def read_cycle(self, t: float) -> HardwareState | None:
         """SYNC, the emulators answer, the host reads: the HardwareState of cycle k."""
