@@ -70,6 +70,7 @@ FAULT_EVENT_KINDS = (
     "heartbeat_timeout",  # no heartbeat of a driver for heartbeat_timeout_cycles cycles
     "foreign_frame",  # a frame on one of the host's own command ids (or SYNC) that the host did not send
     "foreign_nmt",    # an NMT command that the host did not send
+    "drive_state",    # a CiA 402 drive is not 'operation enabled' while active (it rejects the commands)
 )
 #: All event kinds (faults plus informational ones).
 EVENT_KINDS = FAULT_EVENT_KINDS + ("error_frame", "unknown_frame", "recovered", "safe_state")
