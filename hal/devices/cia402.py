@@ -81,6 +81,14 @@ class Cia402Drive(MotorDriver):
         self.drive_state = DriveState.SWITCH_ON_DISABLED
         self._statusword: int | None = None
 
+    @staticmethod
+    def quantisation_step(config: MotorDriverConfig, quantity: str) -> float | None:
+        """One step on the wire of state interface ``quantity``: an encoder count (rad, rad/s)
+        or one per mille of the rated value (N m, N); None for the others."""
+        count = _TWO_PI / int(config.encoder_counts_per_rev)  # type: ignore[arg-type]
+        return {"position": count, "velocity": count,
+                "effort": float(config.rated_effort) / 1000.0}.get(quantity)  # type: ignore[arg-type]
+
     @property
     def effort_resolution(self) -> float:
         """One per-mille count of the rated torque or tension."""

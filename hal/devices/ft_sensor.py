@@ -174,6 +174,18 @@ class FTSensor(Device):
             return lambda state: float(state.moment[i])
         return super().state_getter(name)
 
+    @staticmethod
+    def quantisation_step(config: FTSensorConfig, quantity: str) -> float | None:
+        """``counts`` profile: one count of ``quantity`` (1 / counts per N or per N m); None otherwise
+        (the coarse DBC's resolution applies)."""
+        if config.counts_per_force is None or config.counts_per_torque is None:
+            return None
+        if quantity.startswith("force_"):
+            return 1.0 / config.counts_per_force
+        if quantity.startswith("moment_"):
+            return 1.0 / config.counts_per_torque
+        return None
+
     def __init__(self, config: FTSensorConfig | Mapping[str, Any], fd: bool = False) -> None:
         super().__init__(self.own_config(config, fd))
         cpf, cpt = self.config.counts_per_force, self.config.counts_per_torque

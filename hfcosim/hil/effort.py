@@ -25,6 +25,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from hal.registry import device_type
+
 __all__ = ["HIL_CLAIM_BOUNDS", "effort_figures", "quantisation_bounds", "read_columns", "actuator_signals",
            "run_effort", "compare_with_direct", "summary_lines", "plot_effort"]
 
@@ -125,14 +127,23 @@ def quantisation_bounds(cfg: Any) -> dict[str, float]:
     The emulators round a sample to the nearest step of its frame signal, so a sample is
     within half a step of the true value: ``bound = resolution / 2`` (of the layout the
     config selects, classical or FD); a driver with ``encoder_counts_per_rev`` first
-    rounds the position to a count, which adds half a count ``pi / counts``.  Keys
-    ``"<device>.<quantity>"``.
+    rounds the position to a count, which adds half a count ``pi / counts``.  A profile
+    whose frames carry counts (``cia402``: encoder counts and per mille of the rated
+    torque; F/T ``counts``) gives its step by its driver's ``quantisation_step``: the
+    bound is half of it.  Keys ``"<device>.<quantity>"``.
     """
     devs = {d.name: d for d in cfg.system.devices}
     out: dict[str, float] = {}
     for r in cfg.reads:
         dev, name = devs.get(r.device), _SIGNAL_OF.get(r.quantity)
         if dev is None or name is None:
+            continue
+        # a device profile whose frames carry counts (CiA 402 drives, F/T counts) knows its step
+        step_of = getattr(device_type(dev.type).driver_for(getattr(dev, "profile", "coarse")),
+                          "quantisation_step", None)
+        step = step_of(dev, r.quantity) if step_of is not None else None
+        if step is not None:
+            out[f"{r.device}.{r.quantity}"] = 0.5 * step
             continue
         for fdef in dev.layout.frames.values():
             codec = fdef.codec

@@ -1,0 +1,60 @@
+"""The PRIC rehearsal with CiA 402 joint drives (configs/hil/pric_case4_cia402.toml), short.
+
+The host configures both drives by SDO and NMT before cycle 0 (in the CAN log, before the
+first SYNC), the classical layout carries two TPDOs per drive and cycle, and the
+quantisation bound is derived from the profile (half an encoder count)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import can
+import pytest
+
+from conftest import ROOT
+from hfcosim.hil import load_hil_config, run_hil
+from hfcosim.hil.effort import quantisation_bounds
+
+CONFIG = ROOT / "configs" / "hil" / "pric_case4_cia402.toml"
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pric_cia402")
+    outcome = run_hil(CONFIG, mode="lockstep", outdir=out, plots=False, stop_time=0.3)
+    assert outcome.status == "complete", outcome.error
+    return out
+
+
+def test_drives_are_configured_by_sdo_before_the_first_sync(short_run):
+    frames = list(can.ASCReader(str(short_run / "can.asc")))
+    first_sync = next(i for i, f in enumerate(frames) if f.arbitration_id == 0x080 and not f.dlc)
+    before = frames[:first_sync]
+    for node in (1, 2):
+        requests = [f for f in before if f.arbitration_id == 0x600 + node]
+        answers = [f for f in before if f.arbitration_id == 0x580 + node]
+        assert len(requests) == len(answers) > 20
+        assert not [f for f in answers if f.data[0] == 0x80]          # no SDO abort
+        # the last controlword written: enable operation (0x2B = expedited 2-byte download of 0x6040)
+        cw = [f for f in requests if f.data[0] == 0x2B and bytes(f.data[1:4]) == bytes((0x40, 0x60, 0))]
+        assert [int.from_bytes(f.data[4:6], "little") for f in cw] == [0x06, 0x07, 0x0F]
+        assert any(f.arbitration_id == 0 and bytes(f.data) == bytes((1, node)) for f in before)
+    assert not any(f.arbitration_id in (0x601, 0x602, 0x581, 0x582) for f in frames[first_sync:])
+
+
+def test_two_tpdos_per_drive_and_cycle_and_no_drive_state_event(short_run):
+    m = json.loads((short_run / "metrics.json").read_text())
+    frames = list(can.ASCReader(str(short_run / "can.asc")))
+    n = m["hil_cycles"]
+    for node in (1, 2):
+        assert sum(f.arbitration_id == 0x180 + node for f in frames) == n
+        assert sum(f.arbitration_id == 0x280 + node for f in frames) == n
+    assert m["faults_detected_events"] == 0 and not m["safe_state_entered"]
+
+
+def test_quantisation_bound_is_half_an_encoder_count():
+    bounds = quantisation_bounds(load_hil_config(CONFIG))
+    assert bounds["joint1.position"] == pytest.approx(math.pi / 2**17, rel=1e-12)
+    assert bounds["joint2.velocity"] == pytest.approx(math.pi / 2**17, rel=1e-12)
+    assert bounds["ft.force_x"] == pytest.approx(0.01)      # the coarse F/T: 50 counts/N
