@@ -39,8 +39,11 @@ DIRECT = ROOT / "configs" / "ch4" / "case4_pric_errors.toml"
 
 
 ENCODER = ROOT / "configs" / "hil" / "pric_case4_encoder.toml"
-#: The device profiles measured: classic frames, CAN FD frames, CAN FD with 2**17-count encoders.
-PROFILES = {"classic": (CONFIG, None), "fd": (CONFIG, {"hal": {"bus": {"fd": True}}}), "fd_encoder": (ENCODER, None)}
+CIA402 = ROOT / "configs" / "hil" / "pric_case4_cia402.toml"
+#: The device profiles measured: classic frames, CAN FD frames, CAN FD with 2**17-count encoders,
+#: CiA 402 joint drives (2**17 counts) on classic CAN (2 TPDOs per drive) and on CAN FD.
+PROFILES = {"classic": (CONFIG, None), "fd": (CONFIG, {"hal": {"bus": {"fd": True}}}), "fd_encoder": (ENCODER, None),
+            "cia402": (CIA402, None), "cia402_fd": (CIA402, {"hal": {"bus": {"fd": True}}})}
 
 
 def _run(mode, stop_time, overrides=None, config=CONFIG):
