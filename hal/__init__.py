@@ -3,7 +3,8 @@
 Owns everything that speaks CAN: the frame specification (DBC files and codecs), buses
 and hal's python-can interfaces, the bus-load budget, the config schema, the open registry
 of device types, the host drivers with the ros2_control-style HardwareInterface, the
-device emulators and fault injection.  May import python-can, cantools and numpy only;
+device emulators and fault injection.  May import python-can, cantools and numpy (and
+canopen, for the SDO configure step of the CiA 402 profiles, imported where it is used);
 never hfcosim (hfcosim imports hal).
 
 * :mod:`hal.schema` -- :class:`~hal.schema.Field` and ``validate_table``, the key specs of every config table;
@@ -14,6 +15,7 @@ never hfcosim (hfcosim imports hal).
   python-can interface);
 * :mod:`hal.codecs` -- DBC loading and precompiled ``struct`` codecs, byte-identical to cantools;
 * :mod:`hal.protocol` -- CANopen-like ids (function code + node id) and device frame layouts;
+* :mod:`hal.cia402` -- the CiA 402 drive profile: state machine, object dictionary, PDO mappings, EDS;
 * :mod:`hal.busload` -- worst-case bus load of a configuration (classic CAN and CAN FD);
 * :mod:`hal.devices` -- host-side drivers and the ros2_control-style :class:`HardwareInterface`;
 * :mod:`hal.emulators` -- device emulators that answer on the bus like the hardware;
