@@ -463,3 +463,28 @@ def test_bus_load_of_every_profile_fd(joint, ft):
     drive = [8, 16] if joint == "coarse" else [6, 16]
     assert lengths == sorted([0] + 2 * drive + [32])
     assert system_bus_load(_pric(joint, ft, True)).total_percent < 70.0
+
+
+def test_configure_step_in_real_time_with_the_drive_answering_on_its_own(rig_factory):
+    """No poll: a python-can Notifier feeds canopen while the drives answer from another thread
+    (as another process or a real drive would)."""
+    import threading
+
+    rig = rig_factory([_joint(), _winch()], activate=False)
+    stop = threading.Event()
+
+    def device_loop():
+        while not stop.is_set():
+            rig.emus.poll()
+            stop.wait(0.0005)
+
+    thread = threading.Thread(target=device_loop, daemon=True)
+    thread.start()
+    try:
+        rig.hw.activate()
+    finally:
+        stop.set()
+        thread.join(timeout=2.0)
+    assert rig.emus["j1"].drive_state == DriveState.OPERATION_ENABLED
+    assert rig.emus["w1"].drive_state == DriveState.OPERATION_ENABLED
+    assert rig.hw.lifecycle_state == "active"

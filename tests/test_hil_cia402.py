@@ -58,3 +58,56 @@ def test_quantisation_bound_is_half_an_encoder_count():
     assert bounds["joint1.position"] == pytest.approx(math.pi / 2**17, rel=1e-12)
     assert bounds["joint2.velocity"] == pytest.approx(math.pi / 2**17, rel=1e-12)
     assert bounds["ft.force_x"] == pytest.approx(0.01)      # the coarse F/T: 50 counts/N
+
+
+def test_emulate_and_control_configure_the_drives_across_processes(tmp_path, monkeypatch):
+    """`hfcosim emulate` / `hfcosim control` over the remote bridge: the host's configure step runs
+    against drives in another process (canopen answered through a Notifier), then the run completes."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    pytest.importorskip("can_remote", reason="python-can-remote is not installed")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = dict(os.environ, HAL_BRIDGE_TOKEN="rehearsal-token-0123456789")
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    server = subprocess.Popen([sys.executable, "-m", "hal.bridge", "--interface=virtual", "--channel=0",
+                               "--port", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    common = ["--interface", "remote", "--channel", f"ws://127.0.0.1:{port}/", "--stop-time", "0.2",
+              "--no-plots", "-q"]
+    emu = None
+    try:
+        deadline = time.monotonic() + 15
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                if time.monotonic() > deadline or server.poll() is not None:
+                    pytest.fail("the bridge did not start")
+                time.sleep(0.1)
+        emu = subprocess.Popen([sys.executable, "-m", "hfcosim.hil", "emulate", str(CONFIG), "-o",
+                                str(tmp_path / "emulate"), *common], env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+        ctl = subprocess.run([sys.executable, "-m", "hfcosim.hil", "control", str(CONFIG), "-o",
+                              str(tmp_path / "control"), *common], env=env, capture_output=True, text=True,
+                             timeout=180)
+        out, err = emu.communicate(timeout=60)
+    finally:
+        if emu is not None and emu.poll() is None:
+            emu.kill()
+            emu.wait()
+        server.terminate()
+        server.wait(timeout=10)
+    assert ctl.returncode == 0, ctl.stdout + ctl.stderr
+    assert emu.returncode == 0, out + err
+    mc = json.loads((tmp_path / "control" / "metrics.json").read_text())
+    assert mc["status"] == "complete" and not mc["safe_state_entered"]
+    frames = list(can.ASCReader(str(tmp_path / "control" / "can.asc")))
+    for node in (1, 2):
+        answers = [f for f in frames if f.arbitration_id == 0x580 + node]
+        assert answers and not [f for f in answers if f.data[0] == 0x80]

@@ -178,7 +178,7 @@ class Cia402Drive(MotorDriver):
 
 
 # --------------------------------------------------------------------------- configure
-class _PumpedBus:
+class _PumpedBus(can.Listener):
     """The bus as canopen sees it: every frame sent lets in-process devices answer at once.
 
     With ``poll`` (lockstep: the emulators' poll) the answers are read back synchronously

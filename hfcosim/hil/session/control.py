@@ -60,12 +60,15 @@ class ControlSession(Session):
         begin = time.monotonic()
         deadline = begin + self.cfg.run["startup_timeout_s"]
         while True:
-            self.host.activate()
             try:
+                self.host.activate()   # CiA 402 drives: the SDO configure step, which times out while none answers
                 hw.wait_for_devices(timeout=0.5)
                 break
-            except HalTimeoutError as exc:
-                hw.deactivate()
+            except (HalTimeoutError, HILError) as exc:
+                if isinstance(exc, HILError) and not isinstance(exc.__cause__, HalTimeoutError):
+                    raise
+                if hw.lifecycle_state == "active":
+                    hw.deactivate()
                 if time.monotonic() >= deadline:
                     raise HILError(f"{exc}; no answer within startup_timeout_s = "
                                    f"{self.cfg.run['startup_timeout_s']:g} s: is `hfcosim emulate` "
