@@ -42,6 +42,7 @@ __all__ = [
     "EDS_DIR",
     "PROFILES",
     "DriveState",
+    "STATE_BITS",
     "Controlword",
     "Statusword",
     "drive_state",

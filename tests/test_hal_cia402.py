@@ -58,9 +58,9 @@ def _system(devices, fd=False):
 class _Rig:
     """Host and emulators in one process, lockstep."""
 
-    def __init__(self, devices, fd=False, sources=None, activate=True):
+    def __init__(self, devices, fd=False, sources=None, activate=True, faults=None):
         self.cfg = _system(devices, fd)
-        self.emus = build_emulators(self.cfg, sources or {})
+        self.emus = build_emulators(self.cfg, sources or {}, faults=faults)
         self.hw = HardwareInterface(self.cfg).configure()
         self.k = 0
         if activate:
@@ -488,3 +488,23 @@ def test_configure_step_in_real_time_with_the_drive_answering_on_its_own(rig_fac
     assert rig.emus["j1"].drive_state == DriveState.OPERATION_ENABLED
     assert rig.emus["w1"].drive_state == DriveState.OPERATION_ENABLED
     assert rig.hw.lifecycle_state == "active"
+
+
+@pytest.mark.parametrize("fd", [False, True])
+def test_injected_faults_on_the_cia402_frames_are_detected(rig_factory, fd):
+    """A TPDO dropped (classic: the second one) is a counter gap, a latched fault bit a fault with the
+    EMCY and the drive in 'fault'; both put the actuators in the safe state."""
+    role = "feedback" if fd else "feedback2"
+    faults = {"seed": 1, "faults": [{"kind": "drop", "device": "j1", "frames": [role], "rate": 1.0,
+                                     "start_cycle": 5, "duration": 1},
+                                    {"kind": "fault_bit", "device": "j1", "bits": "OverCurrent", "start_cycle": 20,
+                                     "duration": 1}]}
+    rig = rig_factory([_joint()], fd=fd, faults=faults)
+    events = []
+    for _ in range(30):
+        events += rig.cycle({"j1": 1.0}).events
+    kinds = [(e.cycle, e.kind) for e in events]
+    assert (6, "counter_gap") in kinds
+    assert any(k == "fault_bits" and c in (20, 21) for c, k in kinds)
+    assert rig.emus["j1"].drive_state == DriveState.FAULT and rig.emus["j1"].applied_effort == 0.0
+    assert rig.hw.safe_state and rig.hw.safe_state_reason.kind == "counter_gap"
