@@ -508,3 +508,24 @@ def test_injected_faults_on_the_cia402_frames_are_detected(rig_factory, fd):
     assert any(k == "fault_bits" and c in (20, 21) for c, k in kinds)
     assert rig.emus["j1"].drive_state == DriveState.FAULT and rig.emus["j1"].applied_effort == 0.0
     assert rig.hw.safe_state and rig.hw.safe_state_reason.kind == "counter_gap"
+
+
+def test_without_the_configure_step_the_drive_rejects_commands_and_the_host_says_why(rig_factory, monkeypatch):
+    """A host that skips the SDO configure step: the RPDO controlword alone gets the drive to 'switched
+    on', but without mode 10 (0x6060) it refuses to enable; every torque is rejected and the host
+    reports drive_state once its grace (timeout_cycles) is over."""
+    from hal.devices.cia402 import Cia402Drive
+
+    monkeypatch.setattr(Cia402Drive, "configure_step", None)
+    rig = rig_factory([_joint()])
+    events = []
+    for _ in range(10):
+        events += rig.cycle({"j1": 2.0}).events
+    emu = rig.emus["j1"]
+    assert emu.drive_state == DriveState.SWITCHED_ON and emu.mode_of_operation == 0
+    # the 2 N m of cycles 0..2 are rejected; from cycle 3 on the host holds the safe 0 N m
+    assert emu.rejected_commands == 3 and emu.applied_effort == 0.0
+    assert "mode of operation" in emu.last_rejection or "not 'operation enabled'" in emu.last_rejection
+    drive = [e for e in events if e.kind == "drive_state"]
+    assert len(drive) == 1 and drive[0].cycle == 3 and "switched on" in drive[0].detail
+    assert rig.hw.safe_state

@@ -40,6 +40,8 @@ from .motor_driver import MotorDriver, MotorDriverConfig, MotorState
 
 __all__ = ["Cia402Drive", "configure_drives", "SDO_TIMEOUT"]
 
+_INTERNAL_LIMIT, _WARNING, _FAULT = (int(Statusword.INTERNAL_LIMIT), int(Statusword.WARNING),
+                                     int(Statusword.FAULT))
 #: Seconds to wait for an SDO answer (canopen's default is 0.3 s; a loaded machine needs more).
 SDO_TIMEOUT = 1.0
 _TWO_PI = 2.0 * math.pi
@@ -128,6 +130,7 @@ class Cia402Drive(MotorDriver):
     def _reset_state(self) -> None:
         super()._reset_state()
         self._statusword = None
+        self._position_raw = self._velocity_raw = self._effort_raw = 0
 
     def _on_frame(self, role: str, values: tuple, cycle: int, can_id: int) -> None:
         if role == "feedback":
@@ -150,14 +153,15 @@ class Cia402Drive(MotorDriver):
             super()._on_frame(role, values, cycle, can_id)
             return
         sw = self._statusword or 0
-        enabled = self.drive_state == DriveState.OPERATION_ENABLED
-        coarse = (getattr(self, "_position_raw", 0) * self._count, getattr(self, "_velocity_raw", 0) * self._count,
-                  getattr(self, "_effort_raw", 0) * self._per, counter, int(enabled),
-                  int(bool(sw & Statusword.INTERNAL_LIMIT)), int(bool(sw & Statusword.WARNING)),
-                  int(bool(sw & Statusword.FAULT)))
+        enabled = self.drive_state is DriveState.OPERATION_ENABLED
+        coarse = (self._position_raw * self._count, self._velocity_raw * self._count, self._effort_raw * self._per,
+                  counter, int(enabled), int(bool(sw & _INTERNAL_LIMIT)), int(bool(sw & _WARNING)),
+                  int(bool(sw & _FAULT)))
         super()._on_frame("feedback", coarse, cycle, can_id)
 
     def _status_update(self, statusword: int, cycle: int, can_id: int) -> None:
+        if statusword == self._statusword and self.drive_state is DriveState.OPERATION_ENABLED:
+            return      # the common case: still operation enabled, nothing to report
         self._statusword = statusword
         state = drive_state(statusword)
         self.drive_state = state

@@ -52,6 +52,10 @@ __all__ = ["Cia402DriveEmulator"]
 _SDO_RX = 0x600
 _ENERGISED = (DriveState.READY_TO_SWITCH_ON, DriveState.SWITCHED_ON, DriveState.OPERATION_ENABLED,
               DriveState.QUICK_STOP_ACTIVE)
+#: statusword per state: the state coding, remote (bit 9), voltage enabled (bit 4) when energised
+_STATE_WORD = {state: bits | 0x0200 | (int(Statusword.VOLTAGE_ENABLED) if state in _ENERGISED else 0)
+               for state, bits in STATE_BITS.items()}
+_WARNING, _INTERNAL_LIMIT = int(Statusword.WARNING), int(Statusword.INTERNAL_LIMIT)
 
 
 class _EmulatorNetwork:
@@ -265,13 +269,11 @@ class Cia402DriveEmulator(MotorDriverEmulator):
     # ------------------------------------------------------- state machine
     def statusword(self) -> int:
         """Statusword 0x6041 now."""
-        word = STATE_BITS[self.drive_state] | 0x0200   # remote
-        if self.drive_state in _ENERGISED:
-            word |= int(Statusword.VOLTAGE_ENABLED)
+        word = _STATE_WORD[self.drive_state]
         if self.warning:
-            word |= int(Statusword.WARNING)
+            word |= _WARNING
         if self.limited:
-            word |= int(Statusword.INTERNAL_LIMIT)
+            word |= _INTERNAL_LIMIT
         return word
 
     def _apply_controlword(self, word: int, *, source: str) -> bool:
