@@ -191,6 +191,9 @@ class DeviceLayout:
         Frames by role.
     profile : str
         Profile the layout belongs to (``"coarse"``, ``"cia402"``, ...).
+    sdo : bool
+        The device has an SDO server (0x600 + n requests, 0x580 + n responses; ``canopen.dbc``
+        ``SDO_Request`` / ``SDO_Response``), used before the cycle starts.
     """
 
     device_type: str
@@ -198,6 +201,7 @@ class DeviceLayout:
     database: str
     frames: dict[str, FrameDef]
     profile: str = "coarse"
+    sdo: bool = False
 
     def __getitem__(self, role: str) -> FrameDef:
         return self.frames[role]
@@ -273,7 +277,7 @@ def cia402_layout(fd: bool = False, winch: bool = False) -> DeviceLayout:
         frames["feedback2"] = FrameDef("feedback2", get_codec(db, f"{pre}_TxPDO2"), ("VelocityActual",))
     frames["emergency"] = FrameDef("emergency", get_codec(db, f"{pre}_Emergency"), cyclic=False)
     frames["heartbeat"] = FrameDef("heartbeat", get_codec(db, f"{pre}_Heartbeat"), cyclic=False)
-    return DeviceLayout("motor_driver", fd, db, frames, profile="cia402_winch" if winch else "cia402")
+    return DeviceLayout("motor_driver", fd, db, frames, profile="cia402_winch" if winch else "cia402", sdo=True)
 
 
 def nmt_codec() -> MessageCodec:

@@ -34,9 +34,9 @@ def _random_physical(codec: MessageCodec, rng: np.random.Generator) -> tuple:
 
 
 def test_every_dbc_message_is_compiled():
-    # coarse: 2 canopen + 2 F/T classic + 1 F/T FD + 4 motor classic + 4 motor FD;
+    # coarse: 2 canopen (+ 2 SDO) + 2 F/T classic + 1 F/T FD + 4 motor classic + 4 motor FD;
     # F/T counts: 2 classic + 1 FD; cia402 and cia402_winch: 5 classic + 4 FD each
-    assert len(ALL_MESSAGES) == 13 + 3 + 2 * (5 + 4)
+    assert len(ALL_MESSAGES) == 13 + 2 + 3 + 2 * (5 + 4)
     for db, name in ALL_MESSAGES:
         codec = get_codec(db, name)
         assert codec.length == codec.message.length

@@ -43,6 +43,24 @@ def test_drives_are_configured_by_sdo_before_the_first_sync(short_run):
     assert not any(f.arbitration_id in (0x601, 0x602, 0x581, 0x582) for f in frames[first_sync:])
 
 
+def test_every_logged_frame_decodes_with_the_run_dbc(short_run):
+    """cantools decodes the whole log with the run's DBC, the SDO frames of the configure step too;
+    the positions are whole encoder counts."""
+    import cantools
+
+    db = cantools.database.load_file(str(short_run / "can.dbc"))
+    n_sdo = n_pos = 0
+    for frame in can.ASCReader(str(short_run / "can.asc")):
+        decoded = db.decode_message(frame.arbitration_id, frame.data)
+        name = db.get_message_by_frame_id(frame.arbitration_id).name
+        if name.endswith("SDO_Response"):
+            n_sdo += 1
+        if name.endswith("CiA402_TxPDO1"):
+            assert isinstance(decoded["PositionActual"], int)
+            n_pos += 1
+    assert n_sdo == 2 * 44 and n_pos == 2 * 301
+
+
 def test_two_tpdos_per_drive_and_cycle_and_no_drive_state_event(short_run):
     m = json.loads((short_run / "metrics.json").read_text())
     frames = list(can.ASCReader(str(short_run / "can.asc")))

@@ -236,8 +236,9 @@ def run_database(system: Any) -> Any:
 
     hal's DBC files define each device frame for node id 0; a logged frame of node ``n``
     has id ``base + n``.  Here each device frame is copied with its actual id and the
-    device name in front of the message name (``joint1_MD_Feedback``), plus NMT and SYNC,
-    so that cantools (and any DBC-reading tool) decodes every frame of the run's log.
+    device name in front of the message name (``joint1_MD_Feedback``), plus NMT and SYNC
+    and, for a device with an SDO server (CiA 402 drives), its SDO request and response, so
+    that cantools (and any DBC-reading tool) decodes every frame of the run's log.
     """
     import copy  # noqa: PLC0415
 
@@ -245,7 +246,7 @@ def run_database(system: Any) -> Any:
     from hal.codecs import load_database  # noqa: PLC0415
 
     base = load_database("canopen")
-    messages = list(copy.deepcopy(base.messages))
+    messages = [copy.deepcopy(m) for m in base.messages if not m.name.startswith("SDO_")]
     fd = False
     for dev in system.devices:
         for fdef in dev.layout.frames.values():
@@ -254,6 +255,12 @@ def run_database(system: Any) -> Any:
             msg.name = f"{dev.name}_{msg.name}"
             fd = fd or bool(msg.is_fd)
             messages.append(msg)
+        if getattr(dev.layout, "sdo", False):   # the SDO frames of a configure step (CiA 402 drives)
+            for proto, offset in (("SDO_Request", 0x600), ("SDO_Response", 0x580)):
+                msg = copy.deepcopy(base.get_message_by_name(proto))
+                msg.frame_id = offset + dev.node_id
+                msg.name = f"{dev.name}_{proto}"
+                messages.append(msg)
     # the FD frames need the attribute definitions of an FD database (VFrameFormat)
     specifics = load_database("motor_driver_fd").dbc if fd else base.dbc
     return cantools.database.can.Database(messages=messages, dbc_specifics=copy.deepcopy(specifics),
