@@ -298,6 +298,26 @@ CLAIMS = [
           "the HIL command (orange) against the direct one (blue)",
           conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
                       "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)")),
+    Claim("hil-pric-case4-cia402-effort", "HIL", "rehearsal",
+          "PRIC case (4) with CiA 402 joint drives over classic CAN (2^17-count encoders, torque "
+          "in per mille of 10 N m, two TPDOs per drive) and the 20 Hz measurement filter: commands "
+          "within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / "
+          "5 mm, passive", ("hil/pric_case4_cia402",), _hil_effort("hil/pric_case4_cia402"),
+          "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
+          "as the FD encoder rehearsal: chatter, positions and passivity hold, the peak stays "
+          "above 1.2x", "docs/hil.md#the-pric-rehearsal-with-cia-402-drives",
+          "hil/pric_case4_cia402/effort.png", "the HIL command (orange) against the direct one (blue)"),
+    Claim("hil-cable-gamma1-cia402-effort", "HIL", "rehearsal",
+          "Cable PVFC gamma = 1 over CAN FD with CiA 402 winch drives (tension in per mille of "
+          "5 N from the load cell, 2^17-count encoders): tensions within 1.2x of the direct run, "
+          "chatter <= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
+          ("hil/cable_gamma1_cia402_fd",), _hil_effort("hil/cable_gamma1_cia402_fd"), "HIL/direct",
+          "<= 1.2 (peak)", CHOSEN, "one per mille of the rated tension (0.005 N) is fine enough for the kernel",
+          "docs/hil.md#the-cable-arm-with-cia-402-winch-drives", "hil/cable_gamma1_cia402_fd/effort.png",
+          "the HIL command (orange) against the direct one (blue)",
+          conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
+                      "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)",
+                      "rated tension 5 N (chosen: the maximum tension)")),
     Claim("hil-cog-single", "HIL", "3.2.3 over CAN",
           "CoG estimation from the CAN F/T sensors, single contact: maximum error 0.2 mm",
           ("hil/cog_single",), _cog_filtered("hil/cog_single", 0.2), "mm", "<= 0.2", CHOSEN,
