@@ -203,6 +203,10 @@ def test_profile_keys_are_checked():
         parse_device_config(_joint(rated_effort=0.001))
     with pytest.raises(HalConfigError, match="key of the cia402 profiles"):
         parse_device_config(_joint(profile="coarse"))
+    with pytest.raises(HalConfigError, match="exceeds the frame's 32767 counts") as exc:   # 400 N * 100/N
+        parse_device_config({"type": "ft_sensor", "name": "ft", "node_id": 16, "profile": "counts",
+                             "force_range": 400.0, "counts_per_force": 100.0})
+    assert exc.value.key == "devices.ft.counts_per_force"
     with pytest.raises(HalConfigError, match="key of the counts profile"):
         parse_device_config({"type": "ft_sensor", "name": "ft", "node_id": 16, "counts_per_force": 10.0})
     coarse = {k: v for k, v in _joint().items() if k not in ("profile", "rated_effort")}

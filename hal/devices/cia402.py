@@ -286,8 +286,10 @@ def configure_drives(bus: can.BusABC, drivers: Sequence[Cia402Drive], *, poll: C
                                      f"{_abort_text(exc.code)}", device=drv.name, can_id=0x600 + drv.node_id,
                                      allowed="values the drive's object dictionary accepts") from None
             except SdoCommunicationError as exc:
+                hint = "" if poll is not None else " (emulators in this process: activate(poll=emulators.poll))"
                 raise HalTimeoutError(f"no SDO answer from node {drv.node_id} at {step}: {exc}", device=drv.name,
-                                      allowed=f"an answer within {timeout:g} s") from None
+                                      can_id=0x600 + drv.node_id,
+                                      allowed=f"an answer within {timeout:g} s{hint}") from None
             states[drv.name] = drv.drive_state
     finally:
         if notifier is not None:

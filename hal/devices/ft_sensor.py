@@ -72,7 +72,7 @@ def finish_ft_sensor(values: dict[str, Any], layout: DeviceLayout, key: str,
                                   ("counts_per_torque", "moment_range", m_lo, m_hi)):
             if values.get(name) is None:
                 values[name] = 1e6 if fd else float(math.floor(min(-lo, hi) / values[rng]))
-            if values[name] * values[rng] > min(-lo, hi) or values[name] < 1.0 / min(-lo, hi):
+            if values[name] * values[rng] > min(-lo, hi):
                 raise error(f"{rng} {values[rng]} at {name} {values[name]:g} exceeds the frame's "
                             f"{int(min(-lo, hi))} counts", key=f"{key}.{name}",
                             allowed=f"<= {min(-lo, hi) / values[rng]:g}")
