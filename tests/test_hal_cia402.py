@@ -310,6 +310,16 @@ def test_bad_sdo_writes_are_aborted_with_their_cia301_code(rig_factory, index, s
     assert rig.emus["j1"].sdo_aborts == 1
 
 
+def test_a_transmission_type_the_drive_cannot_keep_is_refused(rig_factory):
+    rig = rig_factory([_joint()], activate=False)
+    sdo = _remote(rig, 1).sdo
+    sdo[0x1801][1].raw = 0x80000281                 # disable TPDO2
+    with pytest.raises(SdoAbortedError) as exc:
+        sdo[0x1801][2].raw = 10                     # every 10th SYNC: this drive answers every SYNC
+    assert exc.value.code == SDO_ABORT["value_range"]
+    sdo[0x1801][2].raw = 1
+
+
 def test_a_foreign_pdo_mapping_is_refused_when_enabled(rig_factory):
     rig = rig_factory([_joint()], activate=False)
     sdo = _remote(rig, 1).sdo
@@ -533,3 +543,14 @@ def test_without_the_configure_step_the_drive_rejects_commands_and_the_host_says
     drive = [e for e in events if e.kind == "drive_state"]
     assert len(drive) == 1 and drive[0].cycle == 3 and "switched on" in drive[0].detail
     assert rig.hw.safe_state
+
+
+def test_configure_step_of_a_periodic_drive_sets_the_event_timer(rig_factory):
+    rig = rig_factory([_joint(transmission="periodic", rate_hz=500.0, timeout_cycles=4)])
+    store = rig.emus["j1"].node.data_store
+    for comm in (0x1800, 0x1801):
+        assert store[comm][2] == bytes((254,))                    # event driven (manufacturer timer)
+        assert int.from_bytes(store[comm][5], "little") == 2      # 2 ms at 500 Hz
+    assert store[0x1400][2] == bytes((1,))                        # the RPDO stays synchronous
+    states = [rig.cycle({"j1": 0.5}) for _ in range(10)]
+    assert not [e for st in states for e in st.events] and states[-1]["j1"].valid

@@ -226,6 +226,11 @@ class Cia402DriveEmulator(MotorDriverEmulator):
         if subindex != 1:
             if self._enabled_pdo[index]:
                 raise SdoAbortedError(SDO_ABORT["state"])
+            if subindex == 2 and index >= 0x1800:
+                # the hand-written path answers every SYNC (type 1) or sends on its own timer (254/255)
+                allowed = (254, 255) if self.config.transmission == "periodic" else (1,)
+                if value not in allowed:
+                    raise SdoAbortedError(SDO_ABORT["value_range"])
             return
         disable = bool(value & 0x80000000)
         if (value & 0x7FF) != pdo.base_id + self.node_id:
