@@ -411,11 +411,13 @@ def test_host_reports_a_disabled_drive_and_re_enables_it_by_the_rpdo_controlword
     assert not st.events and st["j1"].valid and rig.emus["w1"].applied_effort == 2.0
     rig.emus["w1"].drive_state = DriveState.SWITCH_ON_DISABLED   # the drive disables itself
     rig.emus["w1"].enabled = False
-    kinds = []
+    first = rig.hw.cycle                                     # the next read: the first TPDO after the change
+    events = []
     for _ in range(2):
         st = rig.cycle({"j1": 1.0, "w1": 2.0})
-        kinds += [e.kind for e in st.events]
-    assert "drive_state" in kinds and st.safe_state and not st["w1"].valid
+        events += st.events
+    assert [(e.cycle, e.device) for e in events if e.kind == "drive_state"] == [(first, "w1")]
+    assert st.safe_state and not st["w1"].valid
     assert rig.emus["w1"].rejected_commands >= 1            # the winch's safe tension 0.2 N while disabled
     for _ in range(5):                                       # shutdown, switch on, enable operation by RPDO
         st = rig.cycle({"j1": 1.0, "w1": 2.0})
