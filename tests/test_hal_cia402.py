@@ -556,3 +556,19 @@ def test_configure_step_of_a_periodic_drive_sets_the_event_timer(rig_factory):
     assert store[0x1400][2] == bytes((1,))                        # the RPDO stays synchronous
     states = [rig.cycle({"j1": 0.5}) for _ in range(10)]
     assert not [e for st in states for e in st.events] and states[-1]["j1"].valid
+
+
+def test_a_second_command_in_a_cycle_is_refused_unless_it_turns_the_output_off(rig_factory):
+    rig = rig_factory([_winch()])
+    rig.cycle({"w1": 3.0})
+    drv, emu = rig.hw.devices["w1"], rig.emus["w1"]
+    rig.hw.sync()
+    rig.emus.poll()
+    rig.hw.read()
+    rig.hw.write({"w1": 3.0})
+    rig.hw.bus.send(drv.command_message(4.0))          # a second, forged or doubled command
+    rig.emus.poll()
+    assert emu.conflict_cycles == 1 and emu.target_effort == pytest.approx(0.2)   # the safe minimum tension
+    rig.hw.deactivate()                                 # output off in the same cycle: no conflict, disabled
+    rig.emus.poll()
+    assert emu.conflict_cycles == 1 and emu.drive_state == DriveState.SWITCHED_ON

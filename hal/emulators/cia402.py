@@ -317,13 +317,20 @@ class Cia402DriveEmulator(MotorDriverEmulator):
         word, target, counter = fdef.codec.decode(msg.data, msg.arbitration_id)
         self.commands_received += 1
         setpoint = target * self.rated / 1000.0
+        output_off = (word & 0x0F) != 0x0F
         if self._cmd_cycle == self.cycle and self.cycle > 0:
-            # a second command after one SYNC: refuse the cycle (hold the safe effort), as the coarse drive
-            if self._refused_cycle != self.cycle and setpoint != self.config.safe_effort:
+            # a second command after one SYNC: one of them may not be the host's; refuse the cycle (hold the
+            # safe effort), unless it asks for the safe state or output off, as the coarse drive does
+            if (output_off or setpoint == self.config.safe_effort) and self._refused_cycle != self.cycle:
+                if output_off:
+                    self._apply_controlword(word, source="RPDO")
+                self.target_effort = self.config.safe_effort if self.enabled else 0.0
+                return
+            if self._refused_cycle != self.cycle:
                 self._refused_cycle = self.cycle
                 self.conflict_cycles += 1
-                self.warning = True
             self.target_effort = self.config.safe_effort if self.enabled else 0.0
+            self.warning = True
             return
         self._cmd_cycle = self.cycle
         if self._last_cmd_counter is not None and (counter - self._last_cmd_counter) % 256 != 1:
