@@ -69,6 +69,9 @@ def test_two_tpdos_per_drive_and_cycle_and_no_drive_state_event(short_run):
         assert sum(f.arbitration_id == 0x180 + node for f in frames) == n
         assert sum(f.arbitration_id == 0x280 + node for f in frames) == n
     assert m["faults_detected_events"] == 0 and not m["safe_state_entered"]
+    # the log holds every frame counted, the configure step's included
+    assert sum(not f.is_rx for f in frames) == m["frames_sent"]
+    assert sum(f.is_rx for f in frames) == m["frames_received"]
 
 
 def test_quantisation_bound_is_half_an_encoder_count():

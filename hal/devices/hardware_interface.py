@@ -243,7 +243,14 @@ class HardwareInterface:
                 steps.setdefault(step, []).append(drv)
         if not steps or self._bus is None or self.system is None:
             return {}
-        log = self._notify if self._listeners else None
+        def log(msg: can.Message) -> None:   # the configure step's frames count and are logged as all others
+            if msg.is_rx:
+                self.frames_received += 1
+            else:
+                self.frames_sent += 1
+            if self._listeners:
+                self._notify(msg)
+
         out: dict[str, Any] = {}
         for step, drivers in steps.items():
             out.update(step(self._bus, drivers, poll=poll, log=log, fd=self.system.fd, rate_hz=self.system.rate_hz))
