@@ -227,17 +227,26 @@ class Device:
 
     def is_complete(self, cycle: int) -> bool:
         """All cyclic frames of this device were received in cycle ``cycle``."""
-        return all(t.last_cycle == cycle for _, t in self._rx.values() if t is not None)
+        for _, t in self._rx.values():
+            if t is not None and t.last_cycle != cycle:
+                return False
+        return True
 
     @property
     def timed_out(self) -> bool:
         """At least one cyclic frame is in timeout."""
-        return any(t.timed_out for _, t in self._rx.values() if t is not None)
+        for _, t in self._rx.values():
+            if t is not None and t.timed_out:
+                return True
+        return False
 
     @property
     def stuck(self) -> bool:
         """At least one cyclic frame carries a frozen measurement."""
-        return any(t.stuck for _, t in self._rx.values() if t is not None)
+        for _, t in self._rx.values():
+            if t is not None and t.stuck:
+                return True
+        return False
 
     # ----------------------------------------------------------- subclass API
     def _reset_state(self) -> None:

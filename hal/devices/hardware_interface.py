@@ -433,6 +433,7 @@ class HardwareInterface:
         if bus is None:
             return
         dispatch = self._dispatch
+        listeners, clock, own_ids = self._listeners, self._clock, self._own_ids
         waiting = timeout > 0 and not discard
         deadline = time.monotonic() + timeout if waiting else 0.0
         sync_devices = ([d for d in self.devices.values() if d.config.transmission == "sync"]
@@ -454,23 +455,27 @@ class HardwareInterface:
                     continue
                 return
             self.frames_received += 1
-            if self._listeners:
-                self._notify(msg)
+            if listeners:   # (what _notify does, inline: once per received frame)
+                if clock is not None:
+                    msg.timestamp = clock()
+                for listener in listeners:
+                    listener.on_message_received(msg)
             if discard:
                 continue
             if msg.is_error_frame:
                 self._record([HalEvent(cycle, "host", None, "error_frame", "error frame received")])
                 continue
-            owner = self._own_ids.get(msg.arbitration_id)
-            if owner is not None and not (self._echo and self._sent.get(msg.arbitration_id) == bytes(msg.data)):
+            cid = msg.arbitration_id
+            owner = own_ids.get(cid)
+            if owner is not None and not (self._echo and self._sent.get(cid) == bytes(msg.data)):
                 self._foreign(msg, owner, cycle)
                 continue
-            dev = dispatch.get(msg.arbitration_id)
+            dev = dispatch.get(cid)
             if dev is not None and not msg.is_remote_frame:
                 dev.handle_frame(msg, cycle)
-            elif msg.arbitration_id not in (SYNC_ID, NMT_ID) and msg.arbitration_id not in self._unknown_ids:
-                self._unknown_ids.add(msg.arbitration_id)
-                self._record([HalEvent(cycle, "host", msg.arbitration_id, "unknown_frame",
+            elif cid not in (SYNC_ID, NMT_ID) and cid not in self._unknown_ids:
+                self._unknown_ids.add(cid)
+                self._record([HalEvent(cycle, "host", cid, "unknown_frame",
                                        "frame id not used by any configured device")])
 
     def _foreign(self, msg: can.Message, owner: str, cycle: int) -> None:

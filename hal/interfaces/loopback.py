@@ -33,6 +33,8 @@ Examples
 from __future__ import annotations
 
 import collections
+import functools
+import logging
 import threading
 import time
 from typing import Any
@@ -42,6 +44,8 @@ import can
 __all__ = ["LoopbackBus"]
 
 _CHANNELS: dict[str, list["LoopbackBus"]] = {}
+#: python-can's bus logger writes a record per received frame at this level when enabled.
+_LOG_RECV = functools.partial(logging.getLogger("can.bus").isEnabledFor, can.BusABC.RECV_LOGGING_LEVEL)
 _REGISTRY_LOCK = threading.Lock()
 
 
@@ -109,6 +113,21 @@ class LoopbackBus(can.BusABC):
             if peer._waiting:
                 with peer._cond:
                     peer._cond.notify()
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """The next frame, or None after ``timeout`` s (None: wait forever).
+
+        Without ``can_filters`` (and with python-can's receive log record off) a waiting
+        frame is taken from the queue directly; otherwise, and to wait, python-can's
+        :meth:`can.BusABC.recv` runs (it calls :meth:`_recv_internal` and applies the filters).
+        """
+        if self._filters is None and not _LOG_RECV():
+            queue = self._queue
+            if queue:
+                return queue.popleft()
+            if timeout is not None and timeout <= 0:
+                return None
+        return super().recv(timeout)
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         """The next frame, or None after ``timeout`` s (None: wait forever); the base class filters."""

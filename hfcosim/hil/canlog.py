@@ -34,45 +34,88 @@ __all__ = ["FastASCWriter", "CycleLog", "CountedLog", "LoggedBus", "open_can_log
 
 
 class FastASCWriter(can.ASCWriter):
-    """:class:`can.ASCWriter` with a fast path for data frames (same output)."""
+    """:class:`can.ASCWriter` with a fast path for data frames (same output).
 
-    def __init__(self, file: Any, channel: int = 1, **kwargs: Any) -> None:
+    Data frames are formatted with one cached line prefix per (id, extended, direction,
+    DLC), the timestamp text is reused while the timestamp repeats (every frame of a
+    lockstep cycle carries the cycle's simulation time), and the lines are collected and
+    written ``chunk`` lines at a time (and before any line python-can's own code writes,
+    and at :meth:`stop`), so that the file sees one write per chunk.
+
+    Parameters
+    ----------
+    file : str, path or text file
+    channel : int
+        Channel number of frames without a channel (python-can's default 1).
+    chunk : int
+        Lines held before they are written (chosen: 256, about 16 kB of text, two of the
+        8 kB blocks the file object buffers anyway; a run that is killed loses at most
+        those lines besides what the file object buffered).
+    """
+
+    def __init__(self, file: Any, channel: int = 1, chunk: int = 256, **kwargs: Any) -> None:
         super().__init__(file, channel=channel, **kwargs)
         self._prefix = {}
         self._other = {}
+        self._lines: list[str] = []
+        self._chunk = max(1, int(chunk))
+        self._ts_last = None
+        self._ts_text = ""
+
+    def flush_lines(self) -> None:
+        """Write the lines collected so far to the file."""
+        lines = self._lines
+        if lines:
+            self.file.write("".join(lines))
+            lines.clear()
+
+    def stop(self) -> None:
+        self.flush_lines()
+        super().stop()
 
     def on_message_received(self, msg: can.Message) -> None:
         if (not self.header_written or msg.is_error_frame or msg.is_remote_frame
                 or msg.channel is not None):
             key = (len(msg.data), bool(msg.is_fd), bool(msg.bitrate_switch), bool(msg.is_extended_id))
             self._other[key] = self._other.get(key, 0) + 1
+            self.flush_lines()
             return super().on_message_received(msg)
         ts = msg.timestamp
         if ts is None:
             ts = self.last_timestamp
-        if ts >= self.started:
-            ts -= self.started
+        if ts is self._ts_last:   # the same float object: the same text (a lockstep cycle's frames)
+            text = self._ts_text
+        else:
+            self._ts_last = ts
+            if ts >= self.started:
+                ts -= self.started
+            text = self._ts_text = f"{ts: 9.6f} "
         data = msg.data
         if msg.is_fd:
             key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.bitrate_switch,
                    msg.error_state_indicator, msg.dlc, len(data), True)
             entry = self._prefix.get(key)
             if entry is None:
-                entry = self._prefix[key] = [*self._fd_parts(msg), 0,
-                                             (len(data), True, bool(msg.bitrate_switch),
-                                              bool(msg.is_extended_id))]
+                before, after = self._fd_parts(msg)
+                entry = self._prefix[key] = [before, after, 0, (len(data), True, bool(msg.bitrate_switch),
+                                                                bool(msg.is_extended_id))]
             entry[2] += 1
-            self.file.write(f"{ts: 9.6f} {entry[0]}{data.hex(' ').upper()}{entry[1]}\n")
-            return
-        key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.dlc)
-        entry = self._prefix.get(key)
-        if entry is None:
-            arb = f"{msg.arbitration_id:X}" + ("x" if msg.is_extended_id else "")
-            entry = self._prefix[key] = [f"{self.channel}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} d "
-                                         f"{msg.dlc:x} ", "", 0, (len(data), False, False,
-                                                                  bool(msg.is_extended_id))]
-        entry[2] += 1
-        self.file.write(f"{ts: 9.6f} {entry[0]}{data.hex(' ').upper()}\n")
+            line = f"{text}{entry[0]}{data.hex(' ').upper()}{entry[1]}\n"
+        else:
+            key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.dlc)
+            entry = self._prefix.get(key)
+            if entry is None:
+                arb = f"{msg.arbitration_id:X}" + ("x" if msg.is_extended_id else "")
+                entry = self._prefix[key] = [f"{self.channel}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} d "
+                                             f"{msg.dlc:x} ", "", 0, (len(data), False, False,
+                                                                      bool(msg.is_extended_id))]
+            entry[2] += 1
+            line = f"{text}{entry[0]}{data.hex(' ').upper()}\n"
+        lines = self._lines
+        lines.append(line)
+        if len(lines) >= self._chunk:
+            self.file.write("".join(lines))
+            lines.clear()
 
     @property
     def frame_counts(self) -> dict[tuple[int, bool, bool, bool], int]:
