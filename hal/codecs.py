@@ -70,6 +70,8 @@ def _crc8_table(poly: int) -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc8_table(_CRC_POLY)
+#: ``bytes((i,))`` for every byte value (the CRC byte appended to a frame, without a new object)
+_ONE_BYTE = tuple(bytes((i,)) for i in range(256))
 
 
 def crc8_sae_j1850(data: bytes | bytearray | memoryview, crc: int = 0xFF) -> int:
@@ -504,7 +506,14 @@ class MessageCodec:
         if not self.e2e:
             return self.pack(values)
         body = self._pack_body_fn(values)
-        return body + bytes((e2e_crc(self.base_id if can_id is None else can_id, body),))
+        # e2e_crc, inline (once per frame sent)
+        if can_id is None:
+            can_id = self.base_id
+        table = _CRC_TABLE
+        crc = table[table[0xFF ^ (can_id & 0xFF)] ^ ((can_id >> 8) & 0xFF)]
+        for byte in body:
+            crc = table[crc ^ byte]
+        return body + _ONE_BYTE[crc ^ 0xFF]
 
     def decode(self, data: bytes | bytearray, can_id: int | None = None) -> tuple:
         """Check length, DBC ranges and E2E CRC; decode to physical values (:attr:`value_names` order).
@@ -526,7 +535,12 @@ class MessageCodec:
                 )
         if self.e2e:
             cid = self.base_id if can_id is None else can_id
-            expected = e2e_crc(cid, memoryview(data)[:-1])
+            # e2e_crc, inline (once per frame received)
+            table = _CRC_TABLE
+            crc = table[table[0xFF ^ (cid & 0xFF)] ^ ((cid >> 8) & 0xFF)]
+            for byte in memoryview(data)[:-1]:
+                crc = table[crc ^ byte]
+            expected = crc ^ 0xFF
             if data[-1] != expected:
                 raise HalDecodeError(
                     f"frame {self.name}: CRC 0x{data[-1]:02X} does not match 0x{expected:02X}",
