@@ -182,3 +182,32 @@ def test_lockstep_is_deterministic(tmp_path):
     log_b = (tmp_path / "b" / "can.asc").read_text().splitlines()[1:]
     assert log_a == log_b
     assert a.metrics["faults_injected"] == 3   # drop (200), delay (400), corrupt (600)
+
+
+def test_the_loopback_path_runs_what_python_cans_virtual_bus_runs(tmp_path):
+    """The reference path: python-can's own ``virtual`` bus (a deep copy per receiver, python-can's
+    receive loop) gives the same results.csv byte for byte and the same frames in the CAN log."""
+    runs = {}
+    for bus in ("loopback", "python-can"):
+        outcome = run_hil(HIL, mode="lockstep", outdir=tmp_path / bus, plots=False, stop_time=0.4,
+                          overrides={"hil": {"virtual_bus": bus, "compare_direct": False}})
+        assert outcome.status == "complete", outcome.error
+        runs[bus] = tmp_path / bus
+    fast, ref = runs["loopback"], runs["python-can"]
+    assert (fast / "results.csv").read_bytes() == (ref / "results.csv").read_bytes()
+    frames = {k: list(can.ASCReader(str(p / "can.asc"))) for k, p in runs.items()}
+    assert len(frames["loopback"]) == len(frames["python-can"]) > 7 * 400
+    for a, b in zip(frames["loopback"], frames["python-can"], strict=True):
+        assert (a.timestamp, a.arbitration_id, bytes(a.data), a.is_rx, a.dlc, a.is_fd) == \
+               (b.timestamp, b.arbitration_id, bytes(b.data), b.is_rx, b.dlc, b.is_fd)
+    # and python-can's ASCWriter, given the frames of the log, writes the log byte for byte
+    rewritten = tmp_path / "rewritten.asc"
+    writer = can.ASCWriter(str(rewritten))
+    for m in frames["loopback"]:
+        writer.on_message_received(m)
+    writer.stop()
+    # the first line carries the wall-clock date of opening
+    assert (fast / "can.asc").read_bytes().splitlines()[1:] == rewritten.read_bytes().splitlines()[1:]
+    cycles = {k: np.loadtxt(p / "hil_cycles.csv", delimiter=",", skiprows=1) for k, p in runs.items()}
+    keep = [0, 1, 3, 4, 5, 6, 7]   # every column but the measured latency
+    assert np.array_equal(cycles["loopback"][:, keep], cycles["python-can"][:, keep])

@@ -136,3 +136,87 @@ def test_the_logged_bus_logs_every_frame_and_its_filters_drop_the_others():
         logged.shutdown()
         logged.shutdown()
 
+
+
+def _cycle_frames(cycles=40):
+    """Frames as a lockstep cycle logs them: one timestamp object per cycle, shared by its frames."""
+    out = []
+    for k in range(cycles):
+        t = 3.0 + k * 1e-3   # one float object per cycle, as the session clock returns
+        out.append(can.Message(timestamp=t, arbitration_id=0x80, data=b"", is_extended_id=False, is_rx=False))
+        for cid in (0x181, 0x182, 0x190):
+            out.append(can.Message(timestamp=t, arbitration_id=cid, data=bytes([k % 256, cid % 256, 7]),
+                                   is_extended_id=False))
+        # the same value as another object, a timestamp before the start, and no timestamp
+        out.append(can.Message(timestamp=float(repr(t)), arbitration_id=0x201, data=bytes(8),
+                               is_extended_id=False, is_rx=False))
+        if k % 7 == 3:
+            out.append(can.Message(timestamp=1.0, arbitration_id=0x202, data=b"\x01", is_extended_id=False))
+            out.append(can.Message(timestamp=None, arbitration_id=0x203, data=b"\x02", is_extended_id=False))
+        if k % 9 == 4:   # frames python-can's own code formats, between buffered lines
+            out.append(can.Message(timestamp=t, is_error_frame=True, arbitration_id=0, is_extended_id=False))
+            out.append(can.Message(timestamp=t, arbitration_id=0x123, is_remote_frame=True, dlc=2,
+                                   is_extended_id=False))
+            out.append(can.Message(timestamp=t, arbitration_id=0x191, data=bytes(range(12)), is_fd=True,
+                                   bitrate_switch=True, is_extended_id=False))
+    return out
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 256])
+def test_buffered_asc_lines_are_python_cans_lines_in_order(tmp_path, chunk):
+    frames = _cycle_frames()
+    ref_path, fast_path = tmp_path / "ref.asc", tmp_path / "fast.asc"
+    w_ref, w_fast = can.ASCWriter(str(ref_path)), FastASCWriter(str(fast_path), chunk=chunk)
+    for m in frames:
+        w_ref.on_message_received(m)
+        w_fast.on_message_received(m)
+    w_ref.stop()
+    w_fast.stop()
+    ref, fast = ref_path.read_bytes().splitlines(True), fast_path.read_bytes().splitlines(True)
+    # the first line carries the wall-clock date of opening
+    assert len(ref) == len(frames) + 6 and ref[1:] == fast[1:]
+
+
+def test_buffered_asc_lines_reach_the_file_by_chunks_and_at_stop(tmp_path):
+    path = tmp_path / "x.asc"
+    w = FastASCWriter(str(path), chunk=4)
+    frames = [m for m in _cycle_frames(3) if not (m.is_error_frame or m.is_remote_frame or m.is_fd)]
+    for m in frames:
+        w.on_message_received(m)
+    w.file.flush()
+    written = path.read_text().count("\n")
+    held = len(w._lines)
+    # 4 header lines and the start event, then one line per frame: all but the held ones
+    assert 0 < held < 4 and written == 4 + 1 + len(frames) - held
+    w.stop()
+    assert path.read_text().count("\n") == written + held + 1   # and "End TriggerBlock"
+
+
+def test_loopback_recv_without_filters_is_python_cans_recv():
+    channel = f"t-fast-{uuid.uuid4().hex[:8]}"
+    tx, rx = LoopbackBus(channel, copy=False), LoopbackBus(channel, copy=False)
+    try:
+        sent = [_msg(i) for i in range(6)]
+        for m in sent[:3]:
+            tx.send(m)
+        fast = [rx.recv(0) for _ in range(3)]
+        for m in sent[3:]:
+            tx.send(m)
+        base = [can.BusABC.recv(rx, 0) for _ in range(3)]   # python-can's loop on the same queue
+        assert fast + base == sent and rx.recv(0) is None and rx.recv(0.001) is None
+    finally:
+        tx.shutdown()
+        rx.shutdown()
+
+
+def test_loopback_recv_logs_each_frame_when_python_can_bus_logging_is_on(caplog):
+    channel = f"t-log-{uuid.uuid4().hex[:8]}"
+    tx, rx = LoopbackBus(channel), LoopbackBus(channel)
+    try:
+        tx.send(_msg(1))
+        with caplog.at_level(can.BusABC.RECV_LOGGING_LEVEL, logger="can.bus"):
+            assert rx.recv(0).arbitration_id == 0x181
+        assert [r.getMessage().startswith("Received:") for r in caplog.records] == [True]
+    finally:
+        tx.shutdown()
+        rx.shutdown()
