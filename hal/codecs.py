@@ -70,6 +70,10 @@ def _crc8_table(poly: int) -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc8_table(_CRC_POLY)
+if len(set(_CRC_TABLE)) != 256:  # pragma: no cover - a polynomial with the x^0 term gives a bijection
+    raise RuntimeError("CRC-8 table is not a bijection")
+#: The CRC register after a frame that ends with its correct CRC byte: T[r ^ (r ^ 0xFF)] = T[0xFF].
+_CRC_RESIDUE = _CRC_TABLE[0xFF]
 #: ``bytes((i,))`` for every byte value (the CRC byte appended to a frame, without a new object)
 _ONE_BYTE = tuple(bytes((i,)) for i in range(256))
 
@@ -381,6 +385,14 @@ class MessageCodec:
             src.append(f"    {unpack_target} = _unpack(data)")
         src.append(f"    return ({', '.join(exprs)}{',' if n == 1 else ''})")
         src.append("")
+        if self.e2e:   # ---- unpack_values(data) -> tuple of physical values without the CRC
+            src.append("def unpack_values(data):")
+            src.append(f"    if len(data) != {self.length}:")
+            src.append("        _length_error(data)")
+            if field_vars:
+                src.append(f"    {unpack_target} = _unpack(data)")
+            src.append(f"    return ({', '.join(exprs[:-1])}{',' if n == 2 else ''})")
+            src.append("")
 
         # ---- unpack_raw(data) -> tuple of raw integers
         raw_exprs = [""] * n
@@ -455,6 +467,8 @@ class MessageCodec:
         self.unpack = namespace["unpack"]
         self.unpack_raw = namespace["unpack_raw"]
         self._pack_body_fn = namespace.get("pack_body")
+        # decode of an E2E frame: the values without the CRC at once (unless the CRC is range-checked)
+        self._unpack_values = namespace.get("unpack_values") if n - 1 not in self._narrow else None
 
     # ----------------------------------------------------------------- errors
     def _length_error(self, data: bytes) -> None:
@@ -524,7 +538,8 @@ class MessageCodec:
             Wrong length (``reason="length"``), a value outside its DBC range
             (``reason="value"``) or CRC mismatch (``reason="crc"``).
         """
-        values = self.unpack(data)
+        unpack_values = self._unpack_values
+        values = self.unpack(data) if unpack_values is None else unpack_values(data)
         for i in self._narrow:
             spec = self.signals[i]
             if not spec.minimum <= values[i] <= spec.maximum:
@@ -535,18 +550,19 @@ class MessageCodec:
                 )
         if self.e2e:
             cid = self.base_id if can_id is None else can_id
-            # e2e_crc, inline (once per frame received)
+            # e2e_crc inline, over the whole frame: the register after a frame whose last byte is
+            # its CRC is always _CRC_RESIDUE (the table is a bijection, so only then)
             table = _CRC_TABLE
             crc = table[table[0xFF ^ (cid & 0xFF)] ^ ((cid >> 8) & 0xFF)]
-            for byte in memoryview(data)[:-1]:
+            for byte in data:
                 crc = table[crc ^ byte]
-            expected = crc ^ 0xFF
-            if data[-1] != expected:
+            if crc != _CRC_RESIDUE:
+                expected = e2e_crc(cid, memoryview(data)[:-1])
                 raise HalDecodeError(
                     f"frame {self.name}: CRC 0x{data[-1]:02X} does not match 0x{expected:02X}",
                     reason="crc", can_id=cid,
                 )
-            return values[:-1]
+            return values if unpack_values is not None else values[:-1]
         return values
 
     def encode_dict(self, values: Mapping[str, Any], can_id: int | None = None) -> bytes:

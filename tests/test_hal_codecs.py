@@ -130,6 +130,24 @@ def test_every_single_bit_flip_is_detected(db, name):
             codec.decode(bytes(bad), can_id=codec.base_id + 5)
 
 
+@pytest.mark.parametrize("db,name", [(d, n) for d, n in ALL_MESSAGES if get_codec(d, n).e2e])
+def test_e2e_decode_is_unpack_without_the_crc_and_accepts_only_the_crc8_of_the_frame(db, name):
+    """Against the definition: CRC-8 SAE J1850 over the id (2 bytes LE) and the body, from scratch."""
+    codec = get_codec(db, name)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        can_id = codec.base_id + int(rng.integers(1, 127))
+        data = codec.encode(_random_physical(codec, rng)[:-1], can_id=can_id)
+        reference = crc8_sae_j1850(can_id.to_bytes(2, "little") + data[:-1])
+        assert data[-1] == reference
+        assert codec.decode(data, can_id=can_id) == codec.unpack(data)[:-1]
+        assert codec.decode(bytearray(data), can_id=can_id) == codec.unpack(data)[:-1]
+        for wrong in rng.choice([c for c in range(256) if c != reference], size=8, replace=False):
+            with pytest.raises(HalDecodeError) as exc:
+                codec.decode(data[:-1] + bytes((int(wrong),)), can_id=can_id)
+            assert exc.value.reason == "crc" and f"does not match 0x{reference:02X}" in str(exc.value)
+
+
 def test_encode_refuses_out_of_range_and_non_numbers():
     codec = get_codec("motor_driver", "MD_Command")
     for bad in (1000.01, -1e9, math.nan, math.inf):
