@@ -5,6 +5,10 @@
    the energy monitor, the CAN log), median and best of ``--repeats`` runs, on the
    in-process loopback bus; baselines measured in the same run: python-can's ``virtual``
    bus, and the direct co-simulation (no CAN at all).  Target: >= 5 000 cycles/s.
+1b. The classic device profile against the code before the lockstep speed work (issue 15,
+   deliverable 4): ``--repeats`` runs each of this tree and of ``--reference`` (a git
+   revision, extracted with ``git archive``), alternating, each in a fresh process; the
+   median of each.  Target: >= 10 000 cycles/s.
 2. Real time at 1 kHz for ``--realtime-seconds`` (10 s), ``--realtime-repeats`` runs (3, each
    in a fresh process as ``hfcosim hil`` runs it; the one with the median p99 is reported,
    every run listed): cycle latency (release -> command
@@ -82,6 +86,86 @@ def lockstep(repeats, stop_time):
             "frames_per_cycle": (runs[0]["frames_sent"] + runs[0]["frames_received"]) / runs[0]["hil_cycles"]}
 
 
+#: The revision before the lockstep speed work (chosen as the "before" of issue 15, deliverable 4).
+REFERENCE_REV = "1e3d563"
+
+# One lockstep run; besides the session's cycles/s, the CPU time of the process between the
+# session's first cycle and its end (the same span), which a loaded machine distorts less.
+_CHILD = """
+import json, sys, tempfile, time, warnings
+from hfcosim.hil import run_hil
+from hfcosim.hil.session.base import Session
+cpu = []
+start, finish = Session._start_clock, Session._finish_paced
+def _start(self):
+    cpu.append(time.process_time())
+    start(self)
+def _finish(self, *a, **k):
+    if len(cpu) == 1:
+        cpu.append(time.process_time())
+    finish(self, *a, **k)
+Session._start_clock, Session._finish_paced = _start, _finish
+warnings.simplefilter("ignore")
+with tempfile.TemporaryDirectory() as tmp:
+    o = run_hil(sys.argv[1], mode="lockstep", outdir=tmp, plots=False, stop_time=float(sys.argv[2]),
+                overrides={"hil": {"compare_direct": False}})
+n = o.metrics.get("hil_cycles") or 0
+print(json.dumps({"status": o.status, "cycles_per_s": o.metrics.get("hil_cycles_per_s"),
+                  "cpu_us_per_cycle": 1e6 * (cpu[1] - cpu[0]) / n if len(cpu) == 2 and n else None}))
+"""
+
+
+def _lockstep_process(tree, stop_time, config=CONFIG):
+    """cycles/s of one lockstep run of ``config`` with the code of ``tree``, in a fresh process."""
+    import subprocess
+    env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    res = subprocess.run([sys.executable, "-c", _CHILD, str(Path(tree) / config.relative_to(ROOT)),
+                          str(stop_time)], capture_output=True, text=True, env=env, cwd=str(tree))
+    if res.returncode != 0:
+        raise SystemExit(f"lockstep run of {tree} failed: {res.stderr.strip()[-2000:]}")
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    if out["status"] != "complete":
+        raise SystemExit(f"lockstep run of {tree}: {out['status']}")
+    return out
+
+
+def reference_tree(rev, into):
+    """The files of git revision ``rev`` of this repository extracted into ``into`` (None if git cannot)."""
+    import subprocess
+    import tarfile
+    archive = Path(into) / "ref.tar"
+    res = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), rev],
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        print(f"note: no reference run: git archive {rev}: {res.stderr.strip()}", file=sys.stderr)
+        return None
+    tree = Path(into) / "tree"
+    with tarfile.open(archive) as tar:
+        tar.extractall(tree, filter="data")
+    return tree
+
+
+def classic_against_reference(rev, repeats, stop_time):
+    """PRIC classic lockstep cycles/s of this tree and of revision ``rev``, alternating fresh processes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = reference_tree(rev, tmp) if rev else None
+        now, before = [], []
+        for _ in range(repeats):
+            if tree is not None:
+                before.append(_lockstep_process(tree, stop_time))
+            now.append(_lockstep_process(ROOT, stop_time))
+
+    def med(runs, key):
+        values = [r[key] for r in runs if r[key] is not None]
+        return statistics.median(values) if values else None
+    return {"reference": rev if tree is not None else None,
+            "rates": [r["cycles_per_s"] for r in now], "reference_rates": [r["cycles_per_s"] for r in before],
+            "cpu_us": [r["cpu_us_per_cycle"] for r in now],
+            "reference_cpu_us": [r["cpu_us_per_cycle"] for r in before],
+            "median": med(now, "cycles_per_s"), "reference_median": med(before, "cycles_per_s"),
+            "cpu_us_median": med(now, "cpu_us_per_cycle"), "reference_cpu_us_median": med(before, "cpu_us_per_cycle")}
+
+
 def _realtime_process(seconds, config):
     """One real-time run as its own process, the way ``hfcosim hil`` runs a rehearsal."""
     import subprocess
@@ -126,9 +210,12 @@ def realtime(seconds, priority, cpus, repeats):
     return median
 
 
-def _fig(figure, value, unit, target=None, met=None, baseline=None, baseline_value=None):
-    return {"figure": figure, "value": value, "unit": unit, "target": target, "met": met,
-            "baseline": baseline, "baseline_value": baseline_value}
+def _fig(figure, value, unit, target=None, met=None, baseline=None, baseline_value=None, issue=None):
+    out = {"figure": figure, "value": value, "unit": unit, "target": target, "met": met,
+           "baseline": baseline, "baseline_value": baseline_value}
+    if issue is not None:
+        out["issue"] = issue
+    return out
 
 
 def main(argv=None):
@@ -141,11 +228,15 @@ def main(argv=None):
     parser.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority of the real-time run")
     parser.add_argument("--cpus", type=int, nargs="*", help="CPU affinity of the real-time run")
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--reference", default=REFERENCE_REV,
+                        help=f"git revision run as the 'before' of the classic profile (default {REFERENCE_REV}; "
+                             "empty: none)")
     args = parser.parse_args(argv)
 
     started = time.time()
     direct = direct_us_per_step(args.stop_time)
     ls = lockstep(args.repeats, args.stop_time)
+    ref = classic_against_reference(args.reference, args.repeats, args.stop_time)
     rt = None if args.skip_realtime else realtime(args.realtime_seconds, args.priority, args.cpus,
                                                   args.realtime_repeats)
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
@@ -156,11 +247,26 @@ def main(argv=None):
             f"PRIC case lockstep, {ls['cycles']} cycles, loopback bus: cycles per second (median of "
             f"{args.repeats})", ls["median"], "cycles/s", ">= 5000", ls["median"] >= 5000.0,
             "python-can virtual bus, same run", ls["python_can_virtual"]),
+        "lockstep_classic_cycles_per_s": _fig(
+            f"PRIC case lockstep, classic profile, fresh processes: cycles per second (median of {args.repeats})",
+            ref["median"], "cycles/s", ">= 10000", ref["median"] >= 10000.0,
+            f"the same, code of revision {ref['reference']} (before the speed work), same run"
+            if ref["reference"] else None, ref["reference_median"], issue="#15"),
+        "lockstep_classic_speedup": _fig(
+            "PRIC case lockstep, classic profile: cycles/s against the revision before the speed work",
+            ref["median"] / ref["reference_median"] if ref["reference_median"] else None, "x",
+            issue="#15"),
+        "lockstep_classic_cpu_us_per_cycle": _fig(
+            "PRIC case lockstep, classic profile: CPU time per cycle (median; less distorted by a loaded machine)",
+            ref["cpu_us_median"], "us", None, None,
+            f"the same, revision {ref['reference']}, same run" if ref["reference"] else None,
+            ref["reference_cpu_us_median"], issue="#15"),
         "lockstep_cycles_per_s_best": _fig("PRIC case lockstep: best run", ls["best"], "cycles/s"),
         "lockstep_us_per_cycle": _fig("PRIC case lockstep: time per cycle (median)", 1e6 / ls["median"], "us",
                                       None, None, "direct co-simulation, us per step", direct),
         "lockstep_fd_cycles_per_s": _fig("PRIC case lockstep, CAN FD layouts", ls["fd"], "cycles/s"),
         "lockstep": ls,
+        "classic_against_reference": ref,
     }
     if rt is not None:
         n = rt["hil_cycles"]
@@ -185,6 +291,14 @@ def main(argv=None):
     print(f"  direct co-simulation:          {direct:8.1f} us/step")
     print(f"  lockstep, loopback bus:        {ls['median']:8.0f} cycles/s median  (best {ls['best']:.0f}; "
           f"runs {', '.join(f'{r:.0f}' for r in ls['rates'])})  target >= 5000")
+    print(f"  lockstep, classic, processes:  {ref['median']:8.0f} cycles/s median  (runs "
+          f"{', '.join(f'{r:.0f}' for r in ref['rates'])})  target >= 10000")
+    if ref["reference"]:
+        print(f"  the same, revision {ref['reference']}:  {ref['reference_median']:8.0f} cycles/s median  (runs "
+              f"{', '.join(f'{r:.0f}' for r in ref['reference_rates'])}): "
+              f"{ref['median'] / ref['reference_median']:.2f}x")
+        print(f"  CPU per cycle, this / revision: {ref['cpu_us_median']:8.1f} / "
+              f"{ref['reference_cpu_us_median']:.1f} us")
     print(f"  lockstep, python-can virtual:  {ls['python_can_virtual']:8.0f} cycles/s")
     print(f"  lockstep, CAN FD layouts:      {ls['fd']:8.0f} cycles/s")
     for name, p in ls["profiles"].items():

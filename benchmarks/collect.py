@@ -125,7 +125,7 @@ def rows_hil(d):
     out = []
     for key, value in d.items():
         if isinstance(value, dict) and "value" in value:
-            out.append(_row("HIL", value.get("figure", key), value["value"], value.get("unit", ""),
+            out.append(_row(value.get("issue", "HIL"), value.get("figure", key), value["value"], value.get("unit", ""),
                             value.get("baseline"), value.get("baseline_value"),
                             value.get("target"), value.get("met")))
     return out
