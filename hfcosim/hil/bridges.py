@@ -190,7 +190,8 @@ class HostWriteBridge(_Bridge):
         y = self.y
         y[0] = self.session.k
         if self.efforts:
-            y[1:] = applied
+            for i, v in enumerate(applied, 1):   # (a few scalars: cheaper than a slice from a list)
+                y[i] = v
 
     def close(self) -> None:
         self.session.close()

@@ -155,7 +155,7 @@ class DeviceSide:
         return [e.applied_effort for e in self.effort_emulators]
 
     def driver_efforts(self) -> tuple[float, ...]:
-        return tuple(e.applied_effort for e in self.drivers)
+        return tuple([e.applied_effort for e in self.drivers])
 
     def shutdown(self) -> None:
         self.emus.shutdown()

@@ -168,8 +168,8 @@ class HostSide:
     def sent_efforts(self) -> tuple[float, ...]:
         """The setpoints the host sends now, by driver (safe setpoints in the safe state)."""
         if self.hw.safe_state:
-            return tuple(d.safe_effort for d in self._drivers)
-        return tuple(d.command for d in self._drivers)
+            return tuple([d.safe_effort for d in self._drivers])
+        return tuple([d.command for d in self._drivers])
 
     def _fail(self, exc: BaseException) -> None:
         if len(self.bus_errors) < 20:
