@@ -115,6 +115,50 @@ print(json.dumps({"status": o.status, "cycles_per_s": o.metrics.get("hil_cycles_
 """
 
 
+# The session alone: host, emulators, bus and CAN log of the classic profile, without the master,
+# the FMUs and the controller (plant outputs and commands are fixed sequences); CPU time per cycle.
+_SESSION_CHILD = """
+import json, sys, tempfile, time, warnings
+from pathlib import Path
+import numpy as np
+from hfcosim.hil.config import load_hil_config
+from hfcosim.hil.session import InProcessSession
+warnings.simplefilter("ignore")
+cfg = load_hil_config(sys.argv[1], stop_time=float(sys.argv[2]))
+index = {}
+for d in cfg.devices.values():
+    for _, axes in d.signals:
+        for s in axes:
+            if s.component is not None and (s.component, s.port) not in index:
+                index[(s.component, s.port)] = len(index)
+u = np.linspace(0.1, 0.5, len(index))
+with tempfile.TemporaryDirectory() as tmp:
+    session = InProcessSession(cfg, "lockstep", Path(tmp))
+    session.start(session.t0, session.h, u, index)
+    drivers = list(session.host.actuators)
+    c0 = time.process_time()
+    for k in range(session.n_cycles):
+        t = session.t0 + k * session.h
+        u[0] = 0.1 + 1e-5 * k
+        session.read_cycle(t)
+        session.write_cycle(t, {d: 0.01 * ((k % 50) - 25) for d in drivers})
+    cpu = time.process_time() - c0
+    session.close()
+print(json.dumps({"cpu_us_per_cycle": 1e6 * cpu / session.n_cycles}))
+"""
+
+
+def _session_process(tree, stop_time, config=CONFIG):
+    """CPU time per cycle of the session alone (host, emulators, bus, log) with the code of ``tree``."""
+    import subprocess
+    env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    res = subprocess.run([sys.executable, "-c", _SESSION_CHILD, str(Path(tree) / config.relative_to(ROOT)),
+                          str(stop_time)], capture_output=True, text=True, env=env, cwd=str(tree))
+    if res.returncode != 0:
+        raise SystemExit(f"session run of {tree} failed: {res.stderr.strip()[-2000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])["cpu_us_per_cycle"]
+
+
 def _lockstep_process(tree, stop_time, config=CONFIG):
     """cycles/s of one lockstep run of ``config`` with the code of ``tree``, in a fresh process."""
     import subprocess
@@ -149,11 +193,15 @@ def classic_against_reference(rev, repeats, stop_time):
     """PRIC classic lockstep cycles/s of this tree and of revision ``rev``, alternating fresh processes."""
     with tempfile.TemporaryDirectory() as tmp:
         tree = reference_tree(rev, tmp) if rev else None
-        now, before = [], []
+        now, before, session, session_before = [], [], [], []
         for _ in range(repeats):
             if tree is not None:
                 before.append(_lockstep_process(tree, stop_time))
             now.append(_lockstep_process(ROOT, stop_time))
+        for _ in range(repeats):
+            if tree is not None:
+                session_before.append(_session_process(tree, min(stop_time, 5.0)))
+            session.append(_session_process(ROOT, min(stop_time, 5.0)))
 
     def med(runs, key):
         values = [r[key] for r in runs if r[key] is not None]
@@ -163,7 +211,10 @@ def classic_against_reference(rev, repeats, stop_time):
             "cpu_us": [r["cpu_us_per_cycle"] for r in now],
             "reference_cpu_us": [r["cpu_us_per_cycle"] for r in before],
             "median": med(now, "cycles_per_s"), "reference_median": med(before, "cycles_per_s"),
-            "cpu_us_median": med(now, "cpu_us_per_cycle"), "reference_cpu_us_median": med(before, "cpu_us_per_cycle")}
+            "cpu_us_median": med(now, "cpu_us_per_cycle"), "reference_cpu_us_median": med(before, "cpu_us_per_cycle"),
+            "session_cpu_us": session, "reference_session_cpu_us": session_before,
+            "session_cpu_us_median": statistics.median(session),
+            "reference_session_cpu_us_median": statistics.median(session_before) if session_before else None}
 
 
 def _realtime_process(seconds, config):
@@ -261,6 +312,11 @@ def main(argv=None):
             ref["cpu_us_median"], "us", None, None,
             f"the same, revision {ref['reference']}, same run" if ref["reference"] else None,
             ref["reference_cpu_us_median"], issue="#15"),
+        "session_classic_cpu_us_per_cycle": _fig(
+            "PRIC case, classic profile: the session alone (host, emulators, bus, CAN log; no master, FMUs, "
+            "controller), CPU time per cycle (median)", ref["session_cpu_us_median"], "us", None, None,
+            f"the same, revision {ref['reference']}, same run" if ref["reference"] else None,
+            ref["reference_session_cpu_us_median"], issue="#15"),
         "lockstep_cycles_per_s_best": _fig("PRIC case lockstep: best run", ls["best"], "cycles/s"),
         "lockstep_us_per_cycle": _fig("PRIC case lockstep: time per cycle (median)", 1e6 / ls["median"], "us",
                                       None, None, "direct co-simulation, us per step", direct),
@@ -299,6 +355,10 @@ def main(argv=None):
               f"{ref['median'] / ref['reference_median']:.2f}x")
         print(f"  CPU per cycle, this / revision: {ref['cpu_us_median']:8.1f} / "
               f"{ref['reference_cpu_us_median']:.1f} us")
+        print(f"  session alone, CPU per cycle:   {ref['session_cpu_us_median']:8.1f} / "
+              f"{ref['reference_session_cpu_us_median']:.1f} us  (runs "
+              f"{', '.join(f'{r:.0f}' for r in ref['session_cpu_us'])} / "
+              f"{', '.join(f'{r:.0f}' for r in ref['reference_session_cpu_us'])})")
     print(f"  lockstep, python-can virtual:  {ls['python_can_virtual']:8.0f} cycles/s")
     print(f"  lockstep, CAN FD layouts:      {ls['fd']:8.0f} cycles/s")
     for name, p in ls["profiles"].items():

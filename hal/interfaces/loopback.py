@@ -15,9 +15,10 @@ devices of the benchmark system that halves the time of a lockstep cycle
 across threads (a condition variable is used only while a receiver waits).
 
 It is a python-can interface plugin: the bus implements ``_recv_internal`` and the base
-class applies ``can_filters``; the distribution declares it in the ``can.interface``
-entry-point group and :mod:`hal.interfaces` also adds it to python-can's ``BACKENDS`` on
-import, so ``can.Bus(interface="loopback", channel=...)`` and
+class applies ``can_filters`` (without filters, :meth:`LoopbackBus.recv` takes a waiting
+frame from the queue itself, skipping python-can's receive loop); the distribution
+declares it in the ``can.interface`` entry-point group and :mod:`hal.interfaces` also adds
+it to python-can's ``BACKENDS`` on import, so ``can.Bus(interface="loopback", channel=...)`` and
 ``hal.bus.open_bus({"interface": "loopback"})`` open it.
 
 Examples
