@@ -46,7 +46,12 @@ def model_from_config(cfg: dict[str, Any], where: str, file: str | None = None) 
         model = TwoLinkArm(**cfg["model"])
     except ConfigError as exc:
         raise ConfigError(exc.detail, file=file, key=f"{where}.model.{exc.key}") from None
-    return model.scaled(cfg["mass_scale"], cfg["com_scale"])
+    try:
+        return model.scaled(cfg["mass_scale"], cfg["com_scale"])
+    except ConfigError as exc:   # e.g. a huge parameter that the scale takes past the float range
+        key = f"{where}.model.{exc.key}" if exc.key else f"{where}.mass_scale"
+        raise ConfigError(f"{exc.detail} after the model-error scales mass_scale = {cfg['mass_scale']!r}, "
+                          f"com_scale = {cfg['com_scale']!r}", file=file, key=key) from None
 
 
 def diagonal_gain(doc: str) -> Field:
