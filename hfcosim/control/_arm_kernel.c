@@ -43,6 +43,17 @@
 #define HF_NONFINITE 2         /* a torque is not finite */
 #define HF_FIELD_AT_CENTRE 3   /* "the velocity field is undefined at the circle centre" */
 #define HF_EBAR_BELOW_FIELD 4  /* E_bar - 1/2 V^T M V <= 0 */
+#define HF_UNKNOWN_KIND 5      /* hf_fused.kind names no component struct */
+
+/* hf_fused.kind: the index of the component's struct in hf_tables */
+#define HF_KIND_IMP 2
+#define HF_KIND_RAMP 3
+#define HF_KIND_CONTACT 4
+#define HF_KIND_PIC 5
+#define HF_KIND_PVFC 6
+#define HF_KIND_PASSIVE 7
+#define HF_KIND_AUGM 8
+#define HF_KIND_IMPREF 9
 
 /* ------------------------------------------------------------------ member lists */
 
@@ -107,6 +118,11 @@
     X(double, ref_step, [2][8]) X(double, ref, [4]) X(int, started, ) X(double, sum_sq, ) \
     X(long, n, ) X(double, max_e2, ) X(const double *, u, ) X(double *, y, )
 
+/* a component handed to the FMU stepper (hfcosim.fmu.stepper.Kernel): its struct, which
+ * struct it is (HF_KIND_*: its index in the tables below) and the outputs made so far */
+#define HF_FUSED_MEMBERS(X) \
+    X(void *, state, ) X(int, kind, ) X(long, outputs, )
+
 #define HF_DECLARE(type, name, dims) type name dims;
 
 typedef struct { HF_ARM_MEMBERS(HF_DECLARE) } hf_arm;
@@ -119,6 +135,7 @@ typedef struct { HF_PVFC_MEMBERS(HF_DECLARE) } hf_pvfc;
 typedef struct { HF_PASSIVE_MEMBERS(HF_DECLARE) } hf_passive;
 typedef struct { HF_AUGM_MEMBERS(HF_DECLARE) } hf_augm;
 typedef struct { HF_IMPREF_MEMBERS(HF_DECLARE) } hf_impref;
+typedef struct { HF_FUSED_MEMBERS(HF_DECLARE) } hf_fused;
 
 /* ------------------------------------------------------------------ layout tables */
 
@@ -143,6 +160,7 @@ typedef struct {
 #define HF_ROW_hf_passive(type, name, dims) HF_ROW(hf_passive, name)
 #define HF_ROW_hf_augm(type, name, dims) HF_ROW(hf_augm, name)
 #define HF_ROW_hf_impref(type, name, dims) HF_ROW(hf_impref, name)
+#define HF_ROW_hf_fused(type, name, dims) HF_ROW(hf_fused, name)
 
 HF_TABLE(hf_arm, HF_ARM_MEMBERS)
 HF_TABLE(hf_stats, HF_STATS_MEMBERS)
@@ -154,20 +172,22 @@ HF_TABLE(hf_pvfc, HF_PVFC_MEMBERS)
 HF_TABLE(hf_passive, HF_PASSIVE_MEMBERS)
 HF_TABLE(hf_augm, HF_AUGM_MEMBERS)
 HF_TABLE(hf_impref, HF_IMPREF_MEMBERS)
+HF_TABLE(hf_fused, HF_FUSED_MEMBERS)
 
 static const hf_field *const hf_tables[] = {
     hf_arm_fields, hf_stats_fields, hf_imp_fields, hf_ramp_fields, hf_contact_fields,
     hf_pic_fields, hf_pvfc_fields, hf_passive_fields, hf_augm_fields, hf_impref_fields,
+    hf_fused_fields,
 };
 static const int hf_sizes[] = {
     (int)sizeof(hf_arm), (int)sizeof(hf_stats), (int)sizeof(hf_imp), (int)sizeof(hf_ramp),
     (int)sizeof(hf_contact), (int)sizeof(hf_pic), (int)sizeof(hf_pvfc),
-    (int)sizeof(hf_passive), (int)sizeof(hf_augm), (int)sizeof(hf_impref),
+    (int)sizeof(hf_passive), (int)sizeof(hf_augm), (int)sizeof(hf_impref), (int)sizeof(hf_fused),
 };
 #define HF_N_STRUCTS ((int)(sizeof hf_sizes / sizeof hf_sizes[0]))
 
 /* Number of structs, in the order hf_arm, hf_stats, hf_imp, hf_ramp, hf_contact, hf_pic,
- * hf_pvfc, hf_passive, hf_augm, hf_impref. */
+ * hf_pvfc, hf_passive, hf_augm, hf_impref, hf_fused. */
 int hf_arm_structs(void) { return HF_N_STRUCTS; }
 
 /* Size in bytes of struct `which` (-1 if there is none). */
@@ -748,4 +768,61 @@ int hf_impref_advance(hf_impref *s)
     const double c[2] = {s->u[6], s->u[7]};
     ref_step((const double (*)[8])s->ref_step, s->ref, c, fe);
     return HF_OK;
+}
+
+/* ------------------------------------------------------------------ the FMU stepper's kernels */
+
+/*
+ * The step functions above in the signature of the FMU stepper's kernels
+ * (hf_kernel_t in hfcosim/fmu/_stepper.c): kernel(context, u, y, t, h) with context an
+ * hf_fused.  They do what the component's Python method does around its compiled call:
+ * the output writes the time into the struct of Ramp2D and PIC/RPIC/PRIC (member t)
+ * and counts the outputs (a monitor's grid index); the advance writes the step of
+ * PIC/RPIC/PRIC and PVFC (member step).  u and y are the component's arrays, which the
+ * struct points at already (CompiledStep._repoint keeps them so): they are not used.
+ */
+int hf_fused_output(void *context, const double *u, double *y, double t, double h)
+{
+    hf_fused *f = (hf_fused *)context;
+    int status;
+    (void)u;
+    (void)y;
+    (void)h;
+    switch (f->kind) {
+    case HF_KIND_IMP: status = hf_imp_output((hf_imp *)f->state); break;
+    case HF_KIND_RAMP:
+        ((hf_ramp *)f->state)->t = t;
+        status = hf_ramp_output((hf_ramp *)f->state);
+        break;
+    case HF_KIND_CONTACT: status = hf_contact_output((hf_contact *)f->state); break;
+    case HF_KIND_PIC:
+        ((hf_pic *)f->state)->t = t;
+        status = hf_pic_output((hf_pic *)f->state);
+        break;
+    case HF_KIND_PVFC: status = hf_pvfc_output((hf_pvfc *)f->state); break;
+    case HF_KIND_PASSIVE: status = hf_passive_output((hf_passive *)f->state); break;
+    case HF_KIND_AUGM: status = hf_augm_output((hf_augm *)f->state); break;
+    case HF_KIND_IMPREF: status = hf_impref_output((hf_impref *)f->state); break;
+    default: return HF_UNKNOWN_KIND;
+    }
+    if (status == HF_OK) f->outputs += 1;
+    return status;
+}
+
+int hf_fused_advance(void *context, const double *u, double *y, double t, double h)
+{
+    hf_fused *f = (hf_fused *)context;
+    (void)u;
+    (void)y;
+    (void)t;
+    switch (f->kind) {
+    case HF_KIND_PIC:
+        ((hf_pic *)f->state)->step = h;
+        return hf_pic_advance((hf_pic *)f->state);
+    case HF_KIND_PVFC:
+        ((hf_pvfc *)f->state)->step = h;
+        return hf_pvfc_advance((hf_pvfc *)f->state);
+    case HF_KIND_IMPREF: return hf_impref_advance((hf_impref *)f->state);
+    default: return HF_UNKNOWN_KIND;
+    }
 }

@@ -58,7 +58,7 @@ from ..fmu import compiler
 
 __all__ = ["SOURCE", "KERNELS", "KERNEL_FIELD", "ENV_VAR", "STRUCTS", "load", "compile_library",
            "layout_mismatches", "c_layout", "CompiledStep", "Arm", "Stats", "Impedance", "Ramp",
-           "Contact", "PIC", "PVFC", "Passive", "Augmented", "ImpedanceRef"]
+           "Contact", "PIC", "PVFC", "Passive", "Augmented", "ImpedanceRef", "Fused"]
 
 SOURCE = Path(__file__).with_name("_arm_kernel.c")
 
@@ -74,7 +74,7 @@ KERNEL_FIELD = Field(str, "auto", choices=KERNELS,
                          "always C ('c', error without a compiler) or the Python reference "
                          "('python'); HFCOSIM_KERNEL=python forces Python for 'auto'")
 
-OK, JACOBIAN_SINGULAR, NONFINITE, FIELD_AT_CENTRE, EBAR_BELOW_FIELD = range(5)
+OK, JACOBIAN_SINGULAR, NONFINITE, FIELD_AT_CENTRE, EBAR_BELOW_FIELD, UNKNOWN_KIND = range(6)
 
 _D, _I, _L, _P = ctypes.c_double, ctypes.c_int, ctypes.c_long, ctypes.c_void_p
 _D2 = _D * 2
@@ -162,8 +162,19 @@ class ImpedanceRef(ctypes.Structure):
                 ("n", _L), ("max_e2", _D), ("u", _P), ("y", _P)]
 
 
+class Fused(ctypes.Structure):
+    """Mirror of ``hf_fused``: a component's struct handed to the FMU stepper.
+
+    ``state`` is the address of the component's struct, ``kind`` its index in
+    :data:`STRUCTS`, ``outputs`` the outputs made inside the stepper since the last
+    :meth:`CompiledStep._sync` (a monitor's grid index).
+    """
+
+    _fields_ = [("state", _P), ("kind", _I), ("outputs", _L)]
+
+
 #: The mirrors in the order of the C tables (``hf_arm_field(which, ...)``).
-STRUCTS = (Arm, Stats, Impedance, Ramp, Contact, PIC, PVFC, Passive, Augmented, ImpedanceRef)
+STRUCTS = (Arm, Stats, Impedance, Ramp, Contact, PIC, PVFC, Passive, Augmented, ImpedanceRef, Fused)
 
 #: C function prefix of each component struct.
 PREFIX = {Impedance: "hf_imp", Ramp: "hf_ramp", Contact: "hf_contact", PIC: "hf_pic",
@@ -222,6 +233,9 @@ def _open(path: Path) -> ctypes.CDLL:
         if struct in _ADVANCE:
             fn = getattr(lib, f"{prefix}_advance")
             fn.restype, fn.argtypes = _I, None
+    for phase in ("output", "advance"):  # only their addresses are used (by the FMU stepper)
+        fn = getattr(lib, f"hf_fused_{phase}")
+        fn.restype, fn.argtypes = _I, [_P, _P, _P, _D, _D]
     lib.hf_arm_structs.restype, lib.hf_arm_structs.argtypes = _I, []
     lib.hf_arm_struct_size.restype, lib.hf_arm_struct_size.argtypes = _I, [_I]
     lib.hf_arm_field.restype = ctypes.c_char_p
@@ -339,6 +353,7 @@ class CompiledStep:
     _c_ref = None
     _c_out = None
     _c_adv = None
+    _c_fused = None     # the Fused struct while the FMU stepper runs the compiled step
     kernel = "auto"
 
     # u and y: the struct points at them, so an assignment moves the pointer
@@ -384,6 +399,7 @@ class CompiledStep:
 
     def _detach(self) -> None:
         self._ck = self._c_ref = self._c_out = self._c_adv = None
+        self._c_fused = None
 
     def _attach(self) -> None:
         """Choose the step (compiled or Python) for this run; called at the end of setup."""
@@ -428,23 +444,64 @@ class CompiledStep:
         """Copy the C state into the Python attributes (no-op on the Python step)."""
         if self._ck is not None:
             self._c_sync(self._ck)
+        fused = self._c_fused
+        if fused is not None and fused.outputs:  # the grid index of the outputs made in the stepper
+            if hasattr(self, "_k"):
+                self._k += fused.outputs
+            fused.outputs = 0
+
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (:class:`hfcosim.fmu.stepper.Kernel`), or None.
+
+        Not None while the component runs its compiled step (:attr:`compiled`), its
+        ``output`` and ``advance`` are the class's own (a wrapper set on the instance keeps
+        the Python call), and the stepper is compiled and not switched off
+        (``HFCOSIM_FMU_STEPPER=off``): the master then runs the step inside the stepper's
+        one call per phase with its FMU neighbours (``hf_fused_output`` /
+        ``hf_fused_advance`` in ``_arm_kernel.c``, which also write the time or the step
+        into the struct as ``output`` / ``advance`` do); a nonzero status raises the
+        exception the component raises (:meth:`_c_error`).
+        """
+        self._c_fused = None
+        if self._ck is None or "output" in self.__dict__ or "advance" in self.__dict__:
+            return None
+        from ..fmu import stepper
+        lib = load()
+        if lib is None or not stepper.enabled() or stepper.load() is None:
+            return None
+        fused = Fused()
+        fused.state = ctypes.addressof(self._ck)
+        fused.kind = STRUCTS.index(self._c_struct)
+        fused.outputs = 0
+        self._c_fused = fused
+        address = {phase: ctypes.cast(getattr(lib, f"hf_fused_{phase}"), _P).value
+                   for phase in ("output", "advance")}
+        advance = address["advance"] if self._c_struct in _ADVANCE else None
+        handle = stepper.Kernel(self, address["output"], advance, ctypes.addressof(fused),
+                                lambda status, t, h: self._c_error(status, t))
+        handle.keep = (fused, self._ck, self._c_keep)  # what the C side points into, alive with the plan
+        return handle
 
     def _c_fail(self, status: int, t: float) -> None:
         """Raise the exception the Python step raises for a nonzero status."""
+        raise self._c_error(status, t)
+
+    def _c_error(self, status: int, t: float) -> Exception:
+        """The exception the Python step raises for a nonzero status (the C state synced first)."""
         self._sync()
-        q1, q2 = float(self._u_arr[0]), float(self._u_arr[1])
-        where = f"at q = ({q1:.4f}, {q2:.4f}) rad"
+        u = self._u_arr
+        where = f"at q = ({float(u[0]):.4f}, {float(u[1]):.4f}) rad" if len(u) >= 2 else ""
         if status == JACOBIAN_SINGULAR:
-            raise SimulationError(f"component {self.name!r}: arm Jacobian singular {where}")
+            return SimulationError(f"component {self.name!r}: arm Jacobian singular {where}")
         if status == NONFINITE:
-            raise SimulationError(f"component {self.name!r}: non-finite torque at t = {t:g} s")
+            return SimulationError(f"component {self.name!r}: non-finite torque at t = {t:g} s")
         if status == FIELD_AT_CENTRE:
-            raise SimulationError(f"component {self.name!r}: the velocity field is undefined at "
-                                  f"the circle centre {where}")
+            return SimulationError(f"component {self.name!r}: the velocity field is undefined at "
+                                   f"the circle centre {where}")
         if status == EBAR_BELOW_FIELD:
             E_bar, margin = self._ck.E_bar, self._ck.margin
-            raise ConfigError(f"E_bar = {E_bar} J is below the field's kinetic energy "
-                              f"1/2 V^T M V = {E_bar - margin:.6g} J {where}: raise E_bar",
-                              file=getattr(self, "_file", None),
-                              key=f"components.{self.name}.E_bar")
-        raise SimulationError(f"component {self.name!r}: C step status {status}")
+            return ConfigError(f"E_bar = {E_bar} J is below the field's kinetic energy "
+                               f"1/2 V^T M V = {E_bar - margin:.6g} J {where}: raise E_bar",
+                               file=getattr(self, "_file", None),
+                               key=f"components.{self.name}.E_bar")
+        return SimulationError(f"component {self.name!r}: C step status {status}")
