@@ -94,7 +94,9 @@ def test_stepper_fmi3_and_jacobi_equal_python_path(variant, call_path, monkeypat
         config = {**config, "components": comps}
     reference, _ = run(config, "off", monkeypatch)
     fused, batches = run(config, "auto", monkeypatch)
-    assert ("output", ["arm", "wall"]) in batches and ("advance", ["arm", "wall"]) in batches
+    # the compiled ramp, controller and monitor run inside the FMUs' call (CompiledStep.step_batch)
+    assert ("output", ["arm", "wall", "centre", "ctrl", "contact"]) in batches
+    assert ("advance", ["arm", "wall"]) in batches
     assert reference.status == "complete", reference.error
     assert_same(fused, reference)
 
