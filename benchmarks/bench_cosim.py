@@ -8,18 +8,19 @@ keep the FMUs on the Python path, so it shows the Python path's costs).
 
 Side by side in the same run (interleaved, best of ``--repeat`` each):
 
-- the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``) and
-  the master's Python path (``HFCOSIM_FMU_STEPPER=off``);
+- the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``), in which
+  the compiled ramp, controller and contact monitor (``hfcosim/control/_arm_kernel.c``) run
+  as kernels inside the FMUs' call (``CompiledStep.step_batch``: one foreign call per phase);
+  the same with those three called one by one, each from its own ``output`` (one Python
+  method call and one ctypes call each: ``step_batch`` switched off on the instances, the
+  master before the compiled components joined the stepper; its results are checked equal
+  to the default's); and the master's Python path (``HFCOSIM_FMU_STEPPER=off``);
 - baseline: the loop a user would write with fmpy alone (``FMU2Slave.setReal`` /
   ``getReal`` / ``doStep`` for the two FMUs, the same controller and ramp called
   directly, no monitor, no recording);
 - the C floor: ``benchmarks/c_floor.c``, the same two FMU binaries loaded with dlopen and
   the same ramp and controller in C, no monitor, no recording (its trajectory is checked
   against the master's: the largest difference of the outputs at the end is reported);
-- a variant, for what compiled components would bring: the master with the stepper and
-  c_floor.c's ramp and controller handed to it as kernels (``hfcosim.fmu.stepper.Kernel``,
-  built with ``-DC_FLOOR_KERNELS``), so that they run inside the FMUs' call; its results
-  are checked equal to the master's;
 - ``--before REV``: the same master loop with the code of git revision REV (exported
   into a temporary folder and run in a subprocess, its FMUs built from its own sources);
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
@@ -33,7 +34,6 @@ Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV
 """
 
 import argparse
-import ctypes
 import json
 import os
 import statistics
@@ -195,52 +195,17 @@ def c_floor_spec(config, folder):
     return " ".join(words) + "\n", names
 
 
-class _CFloorParams(ctypes.Structure):
-    """Mirror of ``ctrl_t`` in c_floor.c: the controller's model and gains, the ramp."""
-
-    _fields_ = [(name, ctypes.c_double) for name in (
-        "m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity", "md1", "md2", "dd1", "dd2", "kd1", "kd2",
-        "x0", "y0", "x1", "y1", "t_start", "duration")]
-
-
-def build_c_kernels(folder):
-    """c_floor.c's ramp and controller as a library of stepper kernels (-DC_FLOOR_KERNELS)."""
-    target = Path(folder) / f"c_floor_kernels{compiler.library_suffix()}"
-    result = compiler.compile_shared_library([C_FLOOR], target, include_dirs=[ROOT / "fmus" / "common"],
-                                             defines=["C_FLOOR_KERNELS=1"])
-    assert result.returncode == 0, result.stderr
-    return ctypes.CDLL(str(target))
-
-
-def with_c_kernels(system, lib):
-    """Hand the ramp and the controller of a built impedance_wall system to the FMU stepper as C
-    kernels (a benchmark-only stand-in for compiled components): they run inside the FMUs' call."""
-    from hfcosim.errors import SimulationError
-
-    centre, ctrl = system["centre"], system["ctrl"]
-    m = ctrl.model
-    p = _CFloorParams(*(float(getattr(m, k)) for k in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity")),
-                      *map(float, (*ctrl.Md, *ctrl.Dd, *ctrl.Kd, *centre.start, *centre.end)),
-                      float(centre.t_start), float(centre.duration))
-    system.bench_kernel_params = p  # alive as long as the system
-
-    def handle(comp, function):
-        def error(status, t, h):
-            return SimulationError(f"component {comp.name!r}: C kernel status {status} at t = {t:g} s")
-        address = ctypes.cast(function, ctypes.c_void_p).value
-        return lambda: stepper.Kernel(comp, address, None, ctypes.addressof(p), error)
-    centre.step_batch = handle(centre, lib.c_floor_ramp_output)
-    ctrl.step_batch = handle(ctrl, lib.c_floor_impedance_output)
-    return system
-
-
-def kernels_run(config, lib):
-    """(wall us, CPU us per step, result) of the master with the stepper and the C kernels."""
+def unfused_run(config):
+    """(wall us, CPU us per step, result) of the master with the FMU stepper and the compiled
+    components called one by one (their ``step_batch`` switched off on the instances)."""
     with build_system(config) as system:
-        result = with_c_kernels(system, lib).run()
+        for comp in system.components:
+            if getattr(comp, "compiled", False):
+                comp.step_batch = lambda: None
+        result = system.run()
         batches = system.batches
     assert result.status == "complete", result.error
-    assert ("output", ["arm", "wall", "centre", "ctrl"]) in batches, batches
+    assert ("output", ["arm", "wall"]) in batches, batches
     return 1e6 * result.wall_time_s / result.steps, 1e6 * result.cpu_time_s / result.steps, result
 
 
@@ -303,15 +268,18 @@ def stepper_comparison(config, repeat):
     Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
     time of the process (steadier on a loaded machine).
     """
-    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_c_kernels": []}
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_unfused": []}
     cpu = {k: [] for k in wall}
     controller = []
     check = timed_run(config)
     assert check.status == "complete", check.error
+    with build_system(config) as system:  # the compiled components in the FMUs' call
+        system.run()
+        fused = [names for phase, names in system.batches if phase == "output" and "arm" in names]
+    assert fused and {"centre", "ctrl", "contact"} <= set(fused[0]), system.batches
     with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
         exe = build_c_floor(folder)
         spec = c_floor_spec(config, folder)
-        kernels = build_c_kernels(folder)
         finals, same = {}, True
         for _ in range(repeat):
             for key, mode in (("stepper", "auto"), ("python", "off")):
@@ -325,9 +293,9 @@ def stepper_comparison(config, repeat):
             wall["c_floor"].append(w)
             cpu["c_floor"].append(c)
             controller.append(ctrl_us)
-            w, c, result = kernels_run(config, kernels)
-            wall["stepper_c_kernels"].append(w)
-            cpu["stepper_c_kernels"].append(c)
+            w, c, result = unfused_run(config)
+            wall["stepper_unfused"].append(w)
+            cpu["stepper_unfused"].append(c)
             same = same and np.array_equal(result.data, check.data)
     last = check.data[-1]
     diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
@@ -345,10 +313,11 @@ def stepper_comparison(config, repeat):
         "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
         "python_path_to_bare_fmpy": best["python"] / best["bare"],
         "stepper_to_c_floor": best["stepper"] / best["c_floor"],
-        "master_stepper_c_kernels_us_per_step_best": best["stepper_c_kernels"],
-        "stepper_c_kernels_results_equal": bool(same),
-        "stepper_c_kernels_to_c_floor": best["stepper_c_kernels"] / best["c_floor"],
-        "stepper_c_kernels_to_bare_fmpy": best["stepper_c_kernels"] / best["bare"],
+        "fused_batch": fused[0],
+        "master_stepper_unfused_us_per_step_best": best["stepper_unfused"],
+        "stepper_unfused_results_equal": bool(same),
+        "stepper_unfused_to_bare_fmpy": best["stepper_unfused"] / best["bare"],
+        "stepper_unfused_to_c_floor": best["stepper_unfused"] / best["c_floor"],
         "cpu_us_per_step_best": best_cpu,
         "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
         "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
@@ -422,10 +391,10 @@ def main(argv=None):
           f"us/step (FMU calls {cmp['c_floor_fmu_calls_us_per_step']:.2f}, ramp + controller "
           f"{cmp['c_floor_controller_us_per_step']:.2f}); C floor vs master at the end: "
           f"max |difference| {cmp['c_floor_max_abs_difference_vs_master']:.3g}")
-    print(f"    variant (benchmark only): the ramp and the controller as C kernels inside the stepper's call "
-          f"{cmp['master_stepper_c_kernels_us_per_step_best']:.2f} us/step "
-          f"({cmp['stepper_c_kernels_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_c_kernels_to_c_floor']:.2f}x "
-          f"the C floor; results equal to the master's: {cmp['stepper_c_kernels_results_equal']})")
+    print(f"    the stepper's call: {' + '.join(cmp['fused_batch'])}; with the compiled components called one by one "
+          f"{cmp['master_stepper_unfused_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_unfused_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_unfused_to_c_floor']:.2f}x "
+          f"the C floor; results equal: {cmp['stepper_unfused_results_equal']})")
     print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
           f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
           f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")

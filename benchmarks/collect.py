@@ -52,11 +52,11 @@ def rows_stepper(s):
         _row("15", "the same ratio by CPU time of the loop (steadier on a loaded machine)",
              s["cpu_stepper_to_bare_fmpy"], "x", "bare fmpy loop, CPU us/step", s["cpu_us_per_step_best"]["bare"],
              None, None),
-        _row("15", "variant (benchmark only): ramp and controller as C kernels in the stepper's call / C floor",
-             s["stepper_c_kernels_to_c_floor"], "x", "C floor, us/step", s["c_floor_us_per_step_best"], None, None),
-        _row("15", "the same variant / bare fmpy loop (results equal to the master's: "
-             f"{'yes' if s['stepper_c_kernels_results_equal'] else 'NO'})",
-             s["stepper_c_kernels_to_bare_fmpy"], "x", "bare fmpy loop, us/step",
+        _row("15", "the same ratio to the C floor by CPU time", s["cpu_stepper_to_c_floor"], "x",
+             "C floor, CPU us/step", s["cpu_us_per_step_best"]["c_floor"], None, None),
+        _row("15", "master loop with the stepper, compiled ramp, controller and monitor called one by one "
+             f"(not in the stepper's call; results equal: {'yes' if s['stepper_unfused_results_equal'] else 'NO'})"
+             " / bare fmpy loop", s["stepper_unfused_to_bare_fmpy"], "x", "bare fmpy loop, us/step",
              s["bare_fmpy_loop_us_per_step_best"], None, None),
         _row("15", "impedance_wall master loop with the stepper: time per step",
              s["master_stepper_us_per_step_best"], "us", "master, Python path (HFCOSIM_FMU_STEPPER=off)",
