@@ -198,9 +198,11 @@ def c_floor_spec(config, folder):
 def unfused_run(config):
     """(wall us, CPU us per step, result) of the master with the FMU stepper and the compiled
     components called one by one (their ``step_batch`` switched off on the instances)."""
+    from hfcosim.control._arm_kernel import CompiledStep
+
     with build_system(config) as system:
         for comp in system.components:
-            if getattr(comp, "compiled", False):
+            if isinstance(comp, CompiledStep):
                 comp.step_batch = lambda: None
         result = system.run()
         batches = system.batches

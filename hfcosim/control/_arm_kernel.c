@@ -22,6 +22,9 @@
  * Every entry point takes the struct alone (hf_X_output(s), hf_X_advance(s)): a call with
  * one pointer argument is the cheapest ctypes call.  The time of an output (Ramp2D, PIC)
  * is the member t and the step of an advance the member step, both written by the caller.
+ * hf_fused_output and hf_fused_advance (at the end) are the same steps in the signature of
+ * the FMU stepper's kernels (hfcosim/fmu/_stepper.c, hf_kernel_t), so that the stepper
+ * runs them inside its one call per phase beside the FMUs (CompiledStep.step_batch).
  *
  * Each struct is declared once by an X-macro list of its members; the same list gives the
  * table of (name, offset, size) that hf_arm_field returns, so that the ctypes mirrors in

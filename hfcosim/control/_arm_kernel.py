@@ -32,6 +32,12 @@ Python setup has run, and copies its parameters and initial state into its C str
 - ``kernel = "auto"`` (default) without a library: the Python step, and one line on
   stderr (once per process) saying so; ``kernel = "c"`` without a library: ConfigError.
 
+When the FMU stepper (:mod:`hfcosim.fmu.stepper`) is compiled and on, a compiled
+component answers :meth:`CompiledStep.step_batch` with a stepper ``Kernel``
+(``hf_fused_output`` / ``hf_fused_advance``, the steps in the stepper's kernel
+signature, context a :class:`Fused`): the master then runs it inside the stepper's one
+call per phase with its FMU neighbours, with the same values as the ctypes calls.
+
 While compiled, the state lives in the C struct: ``metrics()`` first copies it back into
 the Python attributes (:meth:`CompiledStep._sync`), so the figures come from the Python
 code either way.  The struct points at the component's ``u`` and ``y`` arrays; assigning
