@@ -9,10 +9,13 @@
    the compiled step (``hfcosim/control/_arm_kernel.c``, the default): the controllers, the
    impedance_wall ramp and contact monitor, the passivity / augmented-energy monitors and
    the impedance reference; the median call of each method (robust to preemption on a
-   busy machine) minus the median cost of timing an empty call.
+   busy machine) minus the median cost of timing an empty call.  The timer is a wrapper
+   on the instance, which keeps a component out of the FMU stepper's call: these are the
+   costs of a compiled step called on its own (one Python method call and one ctypes call).
 3. Realtime factor (simulated s per wall-clock s) and us per step of every configs/ch4
    scenario and impedance_wall, the best of ``--repeat`` runs (FMUs, controller, monitors,
-   recording), with the Python steps and with the compiled steps, interleaved; next to it
+   recording), with the Python steps and with the compiled steps (which run inside the FMU
+   stepper's one call per phase with the FMUs, ``CompiledStep.step_batch``), interleaved; next to it
    the realtime factor on CPU time (simulated s per CPU s of the process), which a
    machine shared with other jobs does not dilute.
 
