@@ -2,9 +2,37 @@
 
 from pathlib import Path
 
+import _vm
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_collection_modifyitems(config, items):
+    """The SocketCAN VM tests run last: the VM, started after collection, works meanwhile."""
+    vm = [item for item in items if item.get_closest_marker(_vm.MARKER)]
+    if vm:
+        items[:] = [item for item in items if not item.get_closest_marker(_vm.MARKER)] + vm
+
+
+def pytest_collection_finish(session):
+    """Start the VM of tests/test_socketcan_vm.py in the background when its tests are selected."""
+    if session.config.option.collectonly or not any(i.get_closest_marker(_vm.MARKER) for i in session.items):
+        return
+    share = session.config._tmp_path_factory.mktemp("vm")    # pytest's tmp_path_factory
+    session.config.stash[_vm.STASH_KEY] = _vm.VMRun(share).start()
+
+
+def pytest_sessionfinish(session):
+    vm = session.config.stash.get(_vm.STASH_KEY, None)
+    if vm is not None:
+        vm.stop()
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    vm = config.stash.get(_vm.STASH_KEY, None)
+    if vm is not None:
+        terminalreporter.write_line(vm.summary())
 
 
 class _BuiltFMUs(dict):

@@ -1,19 +1,29 @@
-"""The checks that run inside the test VM (tests/test_socketcan_vm.py boots it once).
+"""The checks that run inside the test VM (tests/_vm.py boots it, tests/test_socketcan_vm.py judges).
 
 ``python tests/vm/inside.py OUTDIR``: on the VM's vcan0 (a real Linux CAN stack), runs
 
-* the lockstep HIL of the PRIC case over SocketCAN (classic) and over the in-process bus,
-  with candump (can-utils) recording vcan0 as an independent reader,
+* the lockstep HIL of the PRIC case over SocketCAN (classic frames) and over the in-process
+  bus,
 * the lockstep HIL of the cable arm over SocketCAN with CAN FD frames,
-* the two-process ``hfcosim emulate`` / ``hfcosim control`` pair over vcan0,
+* ``hfcosim emulate`` and ``hfcosim control`` as two processes over vcan0,
 
-and writes what the host-side tests compare into OUTDIR (results.json and the run folders).
+with candump (can-utils) recording vcan0 as an independent reader during both one-process
+SocketCAN runs, and writes what the host-side tests compare into OUTDIR (results.json,
+written after each check, and the run folders).
+
+The work is cut to what an emulated CPU does in minutes: one Python interpreter imports the
+package once (most of the VM's time: a fresh interpreter takes minutes there), runs of 51
+and 21 cycles, and the two processes are forked from this one after its imports, each
+running the command's entry point ``hfcosim.cli.main`` (the ``python -m hfcosim`` start of
+the same pair is tested on the host, tests/test_hil_processes.py).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,15 +34,127 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-STOP = 0.05          # s of simulated time per run (51 cycles): short in an emulated CPU
+PRIC_STOP = 0.05     # s of simulated time: 51 cycles (chosen: a few seconds in an emulated CPU)
+CABLE_STOP = 0.02    # 21 cycles
+SENTINEL_ID = 0x7FF  # no CANopen service or project frame uses it; marks candump's window
+START, END = b"\xaa", b"\x55"
+WAIT = 300.0         # s: the longest wait for anything inside (candump, the two processes)
 
 
-def socketcan(fd: bool = False) -> dict:
+def socketcan() -> dict:
     return {"hal": {"bus": {"interface": "socketcan", "channel": "vcan0"}}, "hil": {"compare_direct": False}}
+
+
+def _seen(log: Path, data: bytes) -> bool:
+    want = f"{SENTINEL_ID:03X}#{data.hex().upper()}"
+    return log.is_file() and any(line.endswith(want) for line in log.read_text().splitlines())
+
+
+@contextlib.contextmanager
+def candump(log: Path):
+    """candump -L on vcan0 into ``log``, from before the block's first frame to after its last.
+
+    The window is marked by sentinel frames the block does not send: a start frame sent
+    (again) until candump has written it, an end frame after the block, and candump is
+    stopped only once it has written that one; no sleeps that an emulated CPU could outrun.
+    """
+    import can  # noqa: PLC0415
+
+    stdbuf = ["stdbuf", "-oL"] if shutil.which("stdbuf") else []   # line-buffered: the file shows each frame
+    with open(log, "w") as stream:
+        dump = subprocess.Popen([*stdbuf, "candump", "-L", "vcan0"], stdout=stream)
+    bus = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+    try:
+        deadline = time.monotonic() + WAIT
+        while not _seen(log, START):
+            if time.monotonic() > deadline or dump.poll() is not None:
+                raise RuntimeError(f"candump did not start recording vcan0 (rc {dump.poll()})")
+            bus.send(can.Message(arbitration_id=SENTINEL_ID, data=START, is_extended_id=False))
+            time.sleep(1.0)
+        yield
+        bus.send(can.Message(arbitration_id=SENTINEL_ID, data=END, is_extended_id=False))
+        deadline = time.monotonic() + WAIT
+        while not _seen(log, END):
+            if time.monotonic() > deadline:
+                raise RuntimeError("candump did not record the end frame")
+            time.sleep(0.2)
+    finally:
+        bus.shutdown()
+        dump.send_signal(signal.SIGINT)
+        try:
+            dump.wait(WAIT)
+        except subprocess.TimeoutExpired:
+            dump.kill()
+
+
+def _fork_cli(argv: list[str], log: Path) -> int:
+    """Run ``hfcosim.cli.main(argv)`` in a forked child, its output into ``log``; the child's pid."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        rc = 1
+        try:
+            fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            os.dup2(fd, 1)
+            os.dup2(fd, 2)
+            from hfcosim.cli import main as cli_main  # noqa: PLC0415
+            rc = cli_main(argv)
+        except BaseException:  # noqa: BLE001 - the child reports and exits
+            traceback.print_exc()
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(rc if isinstance(rc, int) else 1)
+    return pid
+
+
+def _wait_pid(pid: int, deadline: float) -> int:
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status)
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return -9
+        time.sleep(0.2)
+
+
+def _wait_listening(pid: int, deadline: float) -> float:
+    """Wait until the forked ``hfcosim emulate`` has a socket open and sits idle (in its receive loop).
+
+    The host's start-up probe sends NMT start and SYNCs and, when a device has not answered
+    within 0.5 s, NMT pre-operational and again start; an emulator that reads that backlog
+    late takes the first pre-operational for the end of the probe and the two sides fall
+    out of step (seen in this VM when both sides started at once).  So the emulator gets
+    to its receive loop first, as a powered device would be: a socket among its files and
+    less than 0.05 s of CPU time used in the last second.  Returns the seconds waited.
+    """
+    begin = time.monotonic()
+
+    def cpu() -> float:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    def has_socket() -> bool:
+        return any(os.readlink(f).startswith("socket:") for f in Path(f"/proc/{pid}/fd").iterdir())
+
+    last = cpu()
+    while time.monotonic() < deadline:
+        time.sleep(1.0)
+        if os.waitpid(pid, os.WNOHANG)[0]:
+            raise RuntimeError("hfcosim emulate ended before the control side started")
+        now = cpu()
+        if has_socket() and now - last < 0.05:
+            return time.monotonic() - begin
+        last = now
+    raise RuntimeError("hfcosim emulate did not reach its receive loop")
 
 
 def main(out: Path) -> int:
     results: dict = {"started_s": time.monotonic()}
+    from hfcosim.cli import main as _cli  # noqa: F401, PLC0415 - imported here, before the forks
     from hfcosim.hil.runner import run_hil  # noqa: PLC0415
     results["imported_s"] = time.monotonic()
     pric = ROOT / "configs" / "hil" / "pric_case4.toml"
@@ -48,41 +170,39 @@ def main(out: Path) -> int:
         (out / "results.json").write_text(json.dumps(results, indent=1))
 
     def pric_socketcan():
-        dump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=open(out / "candump.log", "w"))
-        time.sleep(0.5)
-        try:
-            o = run_hil(pric, mode="lockstep", outdir=out / "pric_socketcan", plots=False, stop_time=STOP,
+        with candump(out / "candump_pric.log"):
+            o = run_hil(pric, mode="lockstep", outdir=out / "pric_socketcan", plots=False, stop_time=PRIC_STOP,
                         overrides=socketcan())
-        finally:
-            time.sleep(0.3)
-            dump.send_signal(signal.SIGINT)
-            dump.wait(5)
         return {"status": o.status, "error": str(o.error) if o.error else None}
 
     def pric_loopback():
-        o = run_hil(pric, mode="lockstep", outdir=out / "pric_loopback", plots=False, stop_time=STOP,
+        o = run_hil(pric, mode="lockstep", outdir=out / "pric_loopback", plots=False, stop_time=PRIC_STOP,
                     overrides={"hil": {"compare_direct": False}})
         return {"status": o.status}
 
     def cable_fd():
-        o = run_hil(cable, mode="lockstep", outdir=out / "cable_socketcan", plots=False, stop_time=0.02,
-                    overrides=socketcan(fd=True))
+        with candump(out / "candump_cable.log"):
+            o = run_hil(cable, mode="lockstep", outdir=out / "cable_socketcan", plots=False, stop_time=CABLE_STOP,
+                        overrides=socketcan())
         return {"status": o.status, "error": str(o.error) if o.error else None}
 
     def two_processes():
-        # an emulated CPU imports for minutes: each side waits that long for the other
+        # each side waits for the other's frames as long as an emulated CPU, where the two
+        # share one virtual CPU, may need (lockstep: the waits do not change the run)
         slow = out / "pric_two_processes.toml"
-        slow.write_text(f'extends = "{pric}"\n[hil]\nstartup_timeout_s = 600.0\nsync_timeout_s = 600.0\n')
-        cmd = [sys.executable, "-m", "hfcosim"]
+        slow.write_text(f'extends = "{pric}"\n[hil]\nstartup_timeout_s = {WAIT}\nsync_timeout_s = {WAIT}\n'
+                        f'read_timeout_s = {WAIT / 10}\ncommand_timeout_s = {WAIT / 10}\n')
         common = [str(slow), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
-        env = {**os.environ, "PYTHONPATH": str(ROOT)}
-        emu = subprocess.Popen(cmd + ["emulate", *common, "-o", str(out / "emulate")], env=env,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        ctl = subprocess.run(cmd + ["control", *common, "--mode", "lockstep", "-o", str(out / "control")],
-                             env=env, capture_output=True, text=True, timeout=420)
-        emu_out, _ = emu.communicate(timeout=120)
-        return {"control_rc": ctl.returncode, "emulate_rc": emu.returncode,
-                "control_output": ctl.stdout[-2000:] + ctl.stderr[-2000:], "emulate_output": emu_out[-2000:]}
+        emu = _fork_cli(["emulate", *common, "-o", str(out / "emulate")], out / "emulate.txt")
+        waited = _wait_listening(emu, time.monotonic() + WAIT)
+        ctl = _fork_cli(["control", *common, "--mode", "lockstep", "-o", str(out / "control")], out / "control.txt")
+        deadline = time.monotonic() + 2 * WAIT
+        ctl_rc = _wait_pid(ctl, deadline)
+        emu_rc = _wait_pid(emu, deadline)
+        return {"control_rc": ctl_rc, "emulate_rc": emu_rc, "control_pid": ctl, "emulate_pid": emu,
+                "checker_pid": os.getpid(), "emulate_listening_after_s": waited,
+                "control_output": (out / "control.txt").read_text()[-3000:],
+                "emulate_output": (out / "emulate.txt").read_text()[-3000:]}
 
     step("pric_socketcan", pric_socketcan)
     step("pric_loopback", pric_loopback)
