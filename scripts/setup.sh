@@ -23,8 +23,13 @@ fi
 .venv/bin/python -m pip install --quiet ".${extras}"
 .venv/bin/hfcosim fmus build >/dev/null
 if [ "${1:-}" = "--test" ]; then
-    # the SocketCAN tests boot a small VM (tests/test_socketcan_vm.py); without it they skip
-    bash scripts/vm/build.sh --install >/dev/null 2>&1 \
-        || echo "setup: the VM for the SocketCAN tests could not be built; those tests will skip" >&2
+    # the SocketCAN tests boot a small VM (tests/test_socketcan_vm.py): install what it
+    # needs from Debian's packages when missing (apt-get, as root or with sudo -n) and build
+    # its image into ~/.cache/hfcosim/vm (nothing to do when it is up to date); without
+    # apt-get or the packages the setup goes on and those tests skip with the reason
+    if ! vm_log="$(bash scripts/vm/build.sh --install 2>&1)"; then
+        echo "setup: the VM for the SocketCAN tests was not built ($(printf '%s\n' "$vm_log" | tail -1));" \
+             "those tests will skip" >&2
+    fi
 fi
 echo "setup: hfcosim installed in .venv ($(.venv/bin/python --version))" >&2
