@@ -61,7 +61,7 @@ def _kvm_usable(images: Path) -> bool:
 def qemu_command(images: Path, share: Path, accel: str) -> list[str]:
     """The qemu command line: no network, this machine's root read-only and ``share`` writable over 9p."""
     cpu = ["-cpu", "host"] if accel == "kvm" else ["-cpu", "max"]
-    return ["qemu-system-x86_64", "-machine", f"accel={accel}", *cpu, "-m", "1536", "-smp", "1",
+    return ["qemu-system-x86_64", "-machine", f"accel={accel}", *cpu, "-m", "1536", "-smp", "2",
             "-nographic", "-no-reboot", "-nic", "none",
             "-kernel", str(images / "vmlinuz"), "-initrd", str(images / "initrd.img"),
             "-append", "console=ttyS0 quiet panic=-1",

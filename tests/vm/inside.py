@@ -87,14 +87,21 @@ def candump(log: Path):
             dump.kill()
 
 
-def _fork_cli(argv: list[str], log: Path) -> int:
-    """Run ``hfcosim.cli.main(argv)`` in a forked child, its output into ``log``; the child's pid."""
+def _pin(cpu: int) -> None:
+    """Run on one virtual CPU: vcan0 queues a frame on its sender's CPU, so one sender's frames
+    reach candump in the order sent; the two processes get one CPU each."""
+    os.sched_setaffinity(0, {cpu % os.cpu_count()})
+
+
+def _fork_cli(argv: list[str], log: Path, cpu: int) -> int:
+    """Run ``hfcosim.cli.main(argv)`` in a forked child on ``cpu``, its output into ``log``; the child's pid."""
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()
     if pid == 0:
         rc = 1
         try:
+            _pin(cpu)
             fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
             os.dup2(fd, 1)
             os.dup2(fd, 2)
@@ -153,7 +160,8 @@ def _wait_listening(pid: int, deadline: float) -> float:
 
 
 def main(out: Path) -> int:
-    results: dict = {"started_s": time.monotonic()}
+    results: dict = {"started_s": time.monotonic(), "cpus": os.cpu_count()}
+    _pin(0)
     from hfcosim.cli import main as _cli  # noqa: F401, PLC0415 - imported here, before the forks
     from hfcosim.hil.runner import run_hil  # noqa: PLC0415
     results["imported_s"] = time.monotonic()
@@ -193,9 +201,10 @@ def main(out: Path) -> int:
         slow.write_text(f'extends = "{pric}"\n[hil]\nstartup_timeout_s = {WAIT}\nsync_timeout_s = {WAIT}\n'
                         f'read_timeout_s = {WAIT / 10}\ncommand_timeout_s = {WAIT / 10}\n')
         common = [str(slow), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
-        emu = _fork_cli(["emulate", *common, "-o", str(out / "emulate")], out / "emulate.txt")
+        emu = _fork_cli(["emulate", *common, "-o", str(out / "emulate")], out / "emulate.txt", cpu=1)
         waited = _wait_listening(emu, time.monotonic() + WAIT)
-        ctl = _fork_cli(["control", *common, "--mode", "lockstep", "-o", str(out / "control")], out / "control.txt")
+        ctl = _fork_cli(["control", *common, "--mode", "lockstep", "-o", str(out / "control")], out / "control.txt",
+                        cpu=0)
         deadline = time.monotonic() + 2 * WAIT
         ctl_rc = _wait_pid(ctl, deadline)
         emu_rc = _wait_pid(emu, deadline)
