@@ -23,6 +23,12 @@ from .outputs import fault_report, fault_summary, plot_latency, rows_array, writ
 
 __all__ = ["ControlSession"]
 
+#: How long one start-up probe waits for every device before it sends NMT again, s.  An
+#: emulator that answers after the probe has given up takes the next NMT for the end of the
+#: probe and the two sides fall out of step, so this is generous: a busy machine (or an
+#: emulated CPU) may take a second or more to answer the first time.
+_PROBE_S = 2.0
+
 
 class ControlSession(Session):
     """The host side alone (``hfcosim control``), on a bus shared with another process.
@@ -62,7 +68,7 @@ class ControlSession(Session):
         while True:
             try:
                 self.host.activate()   # CiA 402 drives: the SDO configure step, which times out while none answers
-                hw.wait_for_devices(timeout=0.5)
+                hw.wait_for_devices(timeout=_PROBE_S)
                 break
             except (HalTimeoutError, HILError) as exc:
                 if isinstance(exc, HILError) and not isinstance(exc.__cause__, HalTimeoutError):
