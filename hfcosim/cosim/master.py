@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import ConfigError, HfcosimError, SimulationError, WiringError
 from .component import Component
+from .recorder import MemoryRecord, Record, Recorder, decimate
 
 __all__ = ["Connection", "System", "RunResult", "parse_connection", "ALGORITHMS", "MAX_STEPS",
            "MAX_RECORDED_VALUES"]
@@ -106,7 +107,6 @@ def parse_connection(item: str | dict[str, Any], where: str = "connections") -> 
     raise ConfigError(f"a connection is a string 'a.x -> b.y' or a table, got {item!r}", key=where)
 
 
-@dataclass
 class RunResult:
     """What a run produced.
 
@@ -114,10 +114,14 @@ class RunResult:
     ----------
     names : list of str
         Recorded signal names (``component.port``), without time.
+    record : Record
+        The recorded rows (:mod:`hfcosim.cosim.recorder`): in memory, or in a run
+        folder's spill file when the run streamed its results to disk.
     time : ndarray
         Recorded times, s.
     data : ndarray
-        Recorded values, shape ``(len(time), len(names))``.
+        Recorded values, shape ``(len(time), len(names))`` (every column: for a streamed
+        record, :meth:`column` reads one signal without loading the rest).
     steps : int
         Macro steps completed.
     wall_time_s : float
@@ -130,15 +134,38 @@ class RunResult:
         Merged ``metrics()`` of all components.
     """
 
-    names: list[str]
-    time: np.ndarray
-    data: np.ndarray
-    steps: int
-    wall_time_s: float
-    simulated_time_s: float
-    status: str = "complete"
-    error: str = ""
-    metrics: dict[str, Any] = field(default_factory=dict)
+    def __init__(self, names: Sequence[str], time: np.ndarray | None = None, data: np.ndarray | None = None,
+                 steps: int = 0, wall_time_s: float = 0.0, simulated_time_s: float = 0.0,
+                 status: str = "complete", error: str = "", metrics: dict[str, Any] | None = None, *,
+                 record: Record | None = None) -> None:
+        self.names = list(names)
+        if record is None:
+            time = np.empty(0) if time is None else np.asarray(time, dtype=float)
+            data = np.empty((len(time), len(self.names))) if data is None else np.asarray(data, dtype=float)
+            record = MemoryRecord(self.names, time, data)
+        self.record = record
+        self.steps, self.wall_time_s, self.simulated_time_s = steps, wall_time_s, simulated_time_s
+        self.status, self.error = status, error
+        self.metrics = {} if metrics is None else metrics
+
+    def __repr__(self) -> str:
+        return (f"RunResult({len(self.names)} signals, {self.record.rows} rows, steps={self.steps}, "
+                f"status={self.status!r})")
+
+    @property
+    def time(self) -> np.ndarray:
+        """Recorded times, s."""
+        return self.record.time
+
+    @property
+    def data(self) -> np.ndarray:
+        """Recorded values, shape ``(len(time), len(names))``."""
+        return self.record.data
+
+    @property
+    def rows(self) -> int:
+        """Number of recorded rows."""
+        return self.record.rows
 
     @property
     def partial(self) -> bool:
@@ -153,9 +180,20 @@ class RunResult:
     def column(self, name: str) -> np.ndarray:
         """Recorded values of signal ``name`` (``component.port``)."""
         try:
-            return self.data[:, self.names.index(name)]
+            index = self.names.index(name)
         except ValueError:
             raise SimulationError(f"signal {name!r} was not recorded") from None
+        return self.record.column(index)
+
+    def decimated(self, buckets: int) -> RunResult:
+        """The same run with the rows a line plot at ``buckets`` points needs
+        (:func:`hfcosim.cosim.recorder.decimate`); itself when it has at most ``4 * buckets`` rows."""
+        record = decimate(self.record, buckets)
+        if record is self.record:
+            return self
+        return RunResult(self.names, steps=self.steps, wall_time_s=self.wall_time_s,
+                         simulated_time_s=self.simulated_time_s, status=self.status, error=self.error,
+                         metrics=self.metrics, record=record)
 
 
 class System:
@@ -361,7 +399,7 @@ class System:
     # -- running ----------------------------------------------------------------
 
     def run(self, progress: Callable[[float, float], Any] | None = None, progress_every: float = 0.5,
-            log_path: str | Path | None = None) -> RunResult:
+            log_path: str | Path | None = None, recorder: Recorder | None = None) -> RunResult:
         """Run from ``start_time`` to the stop time.
 
         Parameters
@@ -372,6 +410,9 @@ class System:
         log_path : str or Path, optional
             Where to write the components' own log messages (an FMU's logger callback,
             one line per message: ``component [status] category: message``), if any.
+        recorder : Recorder, optional
+            Where the recorded rows go (:mod:`hfcosim.cosim.recorder`): default in memory;
+            a :class:`~hfcosim.cosim.recorder.StreamRecorder` writes them to disk in chunks.
 
         Returns
         -------
@@ -381,9 +422,10 @@ class System:
         """
         t0, h, n = self.start_time, self.step, self.n_steps
         n_rec = n // self.record_every + 1
-        rec = np.empty((n_rec, len(self._record_idx)))
-        times = np.empty(n_rec)
-        status, error, k, j = "complete", "", 0, 0
+        recorder = Recorder() if recorder is None else recorder
+        rec, times = recorder.start(self.record_names, n_rec, self._undefined_allowed())
+        last = len(times) - 1     # the buffers hold rows base .. base + last of the run
+        status, error, k, j, base = "complete", "", 0, 0, 0
         signals, rec_idx, every = self.signals, self._record_idx, self.record_every
         plan, stateful = self._output_plan, self._stateful
         # Jacobi: after t0 every component computes its outputs from the inputs copied
@@ -406,9 +448,12 @@ class System:
                     c.output(t)
                 plan = step_plan
                 if k % every == 0:
-                    rec[j] = signals[rec_idx]
-                    times[j] = t
+                    r = j - base
+                    rec[r] = signals[rec_idx]
+                    times[r] = t
                     j += 1
+                    if r == last:
+                        base = recorder.flush(j)
                 if k == n:
                     break
                 signals[all_dst] = signals[all_src]
@@ -434,8 +479,8 @@ class System:
         except Exception as exc:  # any component error keeps the data recorded so far
             status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
                                        f"{exc}")
-        self.undefined_samples = {}
-        j, status, error = self._finite_rows(rec, times, j, status, error)
+        record, status, error = recorder.finish(j, status, error)
+        self.undefined_samples = dict(recorder.undefined_samples)
         wall = time.perf_counter() - wall0
         metrics = {}
         for c in self.components:
@@ -451,8 +496,8 @@ class System:
         if self.undefined_samples:
             metrics["undefined_samples"] = dict(self.undefined_samples)
         steps = k
-        return RunResult(list(self.record_names), times[:j].copy(), rec[:j].copy(), steps,
-                         wall, steps * h, status, error, metrics)
+        return RunResult(self.record_names, steps=steps, wall_time_s=wall, simulated_time_s=steps * h,
+                         status=status, error=error, metrics=metrics, record=record)
 
     def log_lines(self) -> list[str]:
         """The log messages the components kept (an FMU's ``log``), one line each."""
@@ -472,29 +517,14 @@ class System:
             Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
         return bool(lines)
 
-    def _finite_rows(self, rec, times, j, status, error):
-        """Keep only the recorded rows before the first non-finite value (named in the error)."""
-        finite = np.isfinite(rec[:j])
-        if finite.all():
-            return j, status, error
-        # a component may document outputs as undefined at times (undefined_outputs: port names, or "*"):
-        # their non-finite samples are counted in the metrics, not a failure
+    def _undefined_allowed(self):
+        """Per recorded signal: may it be non-finite (its component's ``undefined_outputs``)?"""
         allowed = np.zeros(len(self.record_names), dtype=bool)
         for i, name in enumerate(self.record_names):
             comp, port = name.split(".", 1)
             marks = getattr(self._by_name[comp], "undefined_outputs", ())
             allowed[i] = marks == "*" or port in marks
-        if allowed.any():
-            counts = (~finite[:, allowed]).sum(axis=0)
-            self.undefined_samples = {n: int(c) for n, c in zip(np.array(self.record_names)[allowed], counts) if c}
-        ok = (finite | allowed).all(axis=1)
-        if ok.all():
-            return j, status, error
-        first = int(np.argmin(ok))
-        col = int(np.argmin(np.isfinite(rec[first])))
-        what = (f"non-finite value {rec[first, col]!r} of {self.record_names[col]} at t = {times[first]:g} s; "
-                f"the rows from there on are not written")
-        return first, "failed", f"{error}; {what}" if error else what
+        return allowed
 
     def _check_finite(self, t):
         signals = self.signals

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping
 from ..config import dump_toml
 from ..cosim.builder import build_system
 from ..cosim.interrupts import RunLock, deferred_interrupts, interrupt_for
-from ..cosim.recorder import undefined_metrics, write_metrics, write_results_csv, write_text_atomic
+from ..cosim.recorder import StreamRecorder, undefined_metrics, write_metrics, write_text_atomic
 from ..cosim.plugins import Registry
 from ..errors import ConfigError
 
@@ -113,15 +113,20 @@ def _record_failure(outdir, config, exc):
 
 
 def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
-                 progress: Callable[[float, float], Any] | None = None, plots: bool = True) -> RunOutcome:
+                 progress: Callable[[float, float], Any] | None = None, plots: bool = True,
+                 parquet: bool = False) -> RunOutcome:
     """Run a resolved config and write its run folder.
 
-    Writes ``config.toml`` (the resolved config), ``results.csv``, ``metrics.json``
-    and PNG plots into ``outdir``.  metrics.json says ``"status": "building"`` while the
-    system is built and checked and ``"running"`` once the simulation starts, so a killed
-    process leaves a marked-partial folder; a run that fails to build, in its kind's
-    checks or in its kind's metrics records ``"failed"`` and the reason before the
-    error propagates.
+    Writes ``config.toml`` (the resolved config), ``results.csv`` (and ``results.parquet``
+    if ``parquet``), ``metrics.json`` and PNG plots into ``outdir``.  The rows are streamed
+    to disk in chunks while the run goes (:class:`~hfcosim.cosim.recorder.StreamRecorder`),
+    so memory does not grow with simulated time; the kind's metrics and plots read the
+    columns they use back from a spill file that is deleted afterwards.
+
+    metrics.json says ``"status": "building"`` while the system is built and checked and
+    ``"running"`` once the simulation starts, so a killed process leaves a marked-partial
+    folder; a run that fails to build, in its kind's checks or in its kind's metrics
+    records ``"failed"`` and the reason before the error propagates.
 
     Returns
     -------
@@ -136,10 +141,10 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
     except OSError as exc:
         raise ConfigError(f"cannot create run folder {outdir}: {exc.strerror}", key="--output") from None
     with RunLock(outdir):
-        return _run_in(config, outdir, progress, plots)
+        return _run_in(config, outdir, progress, plots, parquet)
 
 
-def _run_in(config, outdir, progress, plots):
+def _run_in(config, outdir, progress, plots, parquet=False):
     saved = {k: v for k, v in config.items() if not k.startswith("_")}
     write_text_atomic(outdir / "config.toml", dump_toml(saved))
     name = config["scenario"]["name"]
@@ -151,39 +156,48 @@ def _run_in(config, outdir, progress, plots):
         raise
     with system:
         write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
-        result = system.run(progress=progress, log_path=outdir / "fmu.log")
-        with deferred_interrupts(reraise=False) as caught:  # an interrupt waits for a complete file
-            write_results_csv(outdir / "results.csv", result)
-        metrics = {
-            "scenario": config["scenario"]["name"],
-            "status": result.status,
-            "partial": result.partial,
-            "steps": result.steps,
-            "recorded_rows": len(result.time),
-            "simulated_time_s": result.simulated_time_s,
-            "wall_time_s": result.wall_time_s,
-            "realtime_factor": result.realtime_factor,
-            "us_per_step": 1e6 * result.wall_time_s / max(result.steps, 1),
-            **result.metrics,
-        }
-        if result.error:
-            metrics["error"] = result.error
-        if caught:
-            stop = interrupt_for(caught[0])
-            write_metrics(outdir / "metrics.json", {**metrics, "status": "interrupted", "partial": True,
-                                                    "error": str(stop) or "interrupted after the results"})
-            raise stop
-        if len(result.time):
-            try:
-                metrics.update(kind.metrics(config, system, result))
-            except BaseException as exc:
-                write_metrics(outdir / "metrics.json", {
-                    **metrics, "status": "failed", "partial": True,
-                    "error": f"metrics of scenario kind {config['scenario']['kind']!r} failed: "
-                             f"{exc or type(exc).__name__}"})
-                raise
-        # a metric that is not a finite number is named, never written silently
-        metrics["undefined_metrics"] = undefined_metrics(metrics)
-        write_metrics(outdir / "metrics.json", metrics)
-        written = kind.plots(config, system, result, outdir) if plots and len(result.time) else []
+        recorder = StreamRecorder(outdir / "results.csv", outdir / "results.parquet" if parquet else None)
+        try:
+            result = system.run(progress=progress, log_path=outdir / "fmu.log", recorder=recorder)
+            with deferred_interrupts(reraise=False) as caught:  # an interrupt waits for a complete file
+                recorder.commit()
+            return _evaluate(config, outdir, plots, kind, system, result, caught)
+        finally:
+            recorder.discard()   # the spill file (and temporary files of a run that did not finish)
+
+
+def _evaluate(config, outdir, plots, kind, system, result, caught):
+    """metrics.json and the plots of a finished run (``caught``: interrupts held back)."""
+    metrics = {
+        "scenario": config["scenario"]["name"],
+        "status": result.status,
+        "partial": result.partial,
+        "steps": result.steps,
+        "recorded_rows": result.rows,
+        "simulated_time_s": result.simulated_time_s,
+        "wall_time_s": result.wall_time_s,
+        "realtime_factor": result.realtime_factor,
+        "us_per_step": 1e6 * result.wall_time_s / max(result.steps, 1),
+        **result.metrics,
+    }
+    if result.error:
+        metrics["error"] = result.error
+    if caught:
+        stop = interrupt_for(caught[0])
+        write_metrics(outdir / "metrics.json", {**metrics, "status": "interrupted", "partial": True,
+                                                "error": str(stop) or "interrupted after the results"})
+        raise stop
+    if result.rows:
+        try:
+            metrics.update(kind.metrics(config, system, result))
+        except BaseException as exc:
+            write_metrics(outdir / "metrics.json", {
+                **metrics, "status": "failed", "partial": True,
+                "error": f"metrics of scenario kind {config['scenario']['kind']!r} failed: "
+                         f"{exc or type(exc).__name__}"})
+            raise
+    # a metric that is not a finite number is named, never written silently
+    metrics["undefined_metrics"] = undefined_metrics(metrics)
+    write_metrics(outdir / "metrics.json", metrics)
+    written = kind.plots(config, system, result, outdir) if plots and result.rows else []
     return RunOutcome(outdir, metrics, result.status, result.error, written)

@@ -17,11 +17,31 @@ one hal -> hfcosim error boundary) and :mod:`.cli` (the ``hil``, ``emulate`` and
 registry.  The in-process bus is hal's ``loopback`` interface (:mod:`hal.interfaces`).
 
 See docs/hil.md.
+
+The names below are loaded on first use, so the ``hfcosim`` command line (which adds the
+HIL subcommands from :mod:`.cli`) does not import hal and python-can for other commands.
 """
 
-from .config import HILConfig, check_against_system, load_hil_config
-from .errors import HILConfigError, HILError, HostStoppedError, hal_errors
-from .runner import run_control, run_emulate, run_hil
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __all__ = ["run_hil", "run_emulate", "run_control", "load_hil_config", "check_against_system", "HILConfig",
            "HILError", "HILConfigError", "HostStoppedError", "hal_errors"]
+
+_HOME = {"run_hil": "runner", "run_emulate": "runner", "run_control": "runner", "load_hil_config": "config",
+         "check_against_system": "config", "HILConfig": "config", "HILError": "errors",
+         "HILConfigError": "errors", "HostStoppedError": "errors", "hal_errors": "errors"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOME:
+        value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
