@@ -139,6 +139,11 @@ def rows_sweep(d):
                  "fraction", None, None, None, None)]
 
 
+def rows_memory(d):
+    return [_row("issue 15", v["figure"], v["value"], v["unit"], v.get("baseline"), v.get("baseline_value"),
+                 v.get("target"), v.get("met")) for v in d.values() if isinstance(v, dict) and "value" in v]
+
+
 # name: (script, arguments (JSON path appended as PATH placeholder), quick arguments, adapter)
 BENCHMARKS = [
     ("cosim", "bench_cosim.py", ["--json", "{json}"], ["--repeat", "2"], rows_cosim),
@@ -149,6 +154,7 @@ BENCHMARKS = [
     ("hal", "bench_hal.py", ["--json"], ["--cycles", "2000", "--repeats", "1"], rows_hal),
     ("hil", "bench_hil.py", ["--json", "{json}"], [], rows_hil),
     ("sweep", "bench_sweep.py", ["--json", "{json}"], [], rows_sweep),
+    ("memory", "bench_memory.py", ["--json", "{json}"], ["--simulated", "360", "--repeat", "2"], rows_memory),
 ]
 
 

@@ -164,7 +164,7 @@ class Scenario:
     # -- running ---------------------------------------------------------------------
 
     def run(self, outdir: str | Path | None = None, *, progress: bool | Callable[[float, float], Any] = False,
-            plots: bool = False, stop_time: float | None = None) -> Result:
+            plots: bool = False, stop_time: float | None = None, parquet: bool = False) -> Result:
         """Run the scenario.
 
         Parameters
@@ -179,10 +179,14 @@ class Scenario:
             Write the kind's PNG plots (only with ``outdir``).
         stop_time : float, optional
             Replaces the stop time for this run, s.
+        parquet : bool, optional
+            Also write ``results.parquet`` (only with ``outdir``).
 
         Returns
         -------
         Result
+            With ``outdir``, the run folder's results are streamed to disk while the run
+            goes and read back from results.csv; without it the record stays in memory.
         """
         config = self.config()
         if stop_time is not None:
@@ -192,7 +196,7 @@ class Scenario:
         callback = _progress(progress, self.name)
         if outdir is not None:
             from .experiments.run import run_scenario
-            outcome = run_scenario(config, outdir, progress=callback, plots=plots)
+            outcome = run_scenario(config, outdir, progress=callback, plots=plots, parquet=parquet)
             return read_run(outcome.outdir)
         from .experiments.run import prepare
         kind, system = prepare(config)

@@ -33,7 +33,7 @@ def _cmd_run(args):
                                "sets them in [scenario]")
         config = load_config(args.config)
     progress = None if args.quiet else Progress(config["scenario"]["name"])
-    outcome = run_scenario(config, args.output, progress=progress, plots=not args.no_plots)
+    outcome = run_scenario(config, args.output, progress=progress, plots=not args.no_plots, parquet=args.parquet)
     if progress:
         progress.done()
     m = outcome.metrics
@@ -165,13 +165,16 @@ def _parser():
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     run = sub.add_parser("run", help="run a scenario config and write its run folder",
-                         description="Run a scenario TOML file. Writes results.csv, metrics.json, "
-                                     "PNG plots and the resolved config.toml into OUTDIR.")
+                         description="Run a scenario TOML file. Writes results.csv (streamed to disk "
+                                     "while the run goes), metrics.json, PNG plots and the resolved "
+                                     "config.toml into OUTDIR.")
     run.add_argument("config", help="scenario TOML file, e.g. configs/impedance_wall.toml, or an SSP "
                                     "system (.ssp archive or .ssd file)")
     run.add_argument("-o", "--output", metavar="OUTDIR",
                      help="run folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument("--parquet", action="store_true",
+                     help="also write results.parquet (the same rows in full float64 precision)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     run.add_argument("--step", type=float, metavar="H",
                      help="SSP: communication step, s (default: the archive's)")

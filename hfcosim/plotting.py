@@ -94,7 +94,7 @@ def save(fig: Figure, path: str | Path) -> str | Path:
 def plot_rows(result: RunResult) -> RunResult:
     """``result`` itself, or for a run of more than :data:`DECIMATE_ABOVE` rows its
     decimated rows (``result.decimated(PLOT_BUCKETS)``), for plots over the whole run."""
-    if result.rows <= DECIMATE_ABOVE:
+    if result.rows <= DECIMATE_ABOVE or getattr(result, "decimated_rows", False):
         return result
     return result.decimated(PLOT_BUCKETS)
 

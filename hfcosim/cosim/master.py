@@ -147,6 +147,8 @@ class RunResult:
         self.steps, self.wall_time_s, self.simulated_time_s = steps, wall_time_s, simulated_time_s
         self.status, self.error = status, error
         self.metrics = {} if metrics is None else metrics
+        #: True for the rows :meth:`decimated` kept (for plots), not every recorded row.
+        self.decimated_rows = False
 
     def __repr__(self) -> str:
         return (f"RunResult({len(self.names)} signals, {self.record.rows} rows, steps={self.steps}, "
@@ -191,9 +193,11 @@ class RunResult:
         record = decimate(self.record, buckets)
         if record is self.record:
             return self
-        return RunResult(self.names, steps=self.steps, wall_time_s=self.wall_time_s,
-                         simulated_time_s=self.simulated_time_s, status=self.status, error=self.error,
-                         metrics=self.metrics, record=record)
+        out = RunResult(self.names, steps=self.steps, wall_time_s=self.wall_time_s,
+                        simulated_time_s=self.simulated_time_s, status=self.status, error=self.error,
+                        metrics=self.metrics, record=record)
+        out.decimated_rows = True
+        return out
 
 
 class System:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ...fmu.component import parameter_value
 from ...errors import ConfigError
-from ...plotting import plt, save, signals_by_component
+from ...plotting import plot_rows, plt, save, signals_by_component
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -71,8 +71,10 @@ def metrics(config: Mapping[str, Any], system: System, result: RunResult) -> dic
 
 
 def plots(config: Mapping[str, Any], system: System, result: RunResult, outdir: Path) -> list[str | Path]:
-    """trajectory.png (path, centre, wall), contact_force.png, and per-component signals."""
+    """trajectory.png (path, centre, wall), contact_force.png, and per-component signals
+    (a long run from its decimated rows: :func:`hfcosim.plotting.plot_rows`)."""
     check(config, system)
+    result = plot_rows(result)
     nx, ny, c, ke = _wall(system)
     col = result.column
     x, y = col("arm.x"), col("arm.y")
