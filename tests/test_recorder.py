@@ -201,3 +201,41 @@ def test_run_without_plots_imports_no_matplotlib_dask_or_can(tmp_path, fmu_paths
     code, heavy = out.stdout.strip().splitlines()[-1].split("|")
     assert code == "0"
     assert heavy == ("matplotlib" if plots else ""), "only the plots load matplotlib; nothing loads dask or CAN"
+
+
+def _pixels(time, values):
+    """The line of ``values`` against ``time`` drawn as the signal plots draw it (RGB array)."""
+    from hfcosim.plotting import pyplot
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 2.2))
+    ax.plot(time, values, lw=1)
+    ax.set_xlim(time[0], time[-1])
+    ax.set_ylim(-3.5, 3.5)
+    ax.set_axis_off()
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+    plt.close(fig)
+    return image
+
+
+def test_a_decimated_line_draws_the_same_pixels():
+    """Drawn at the plots' size, the decimated rows of a noisy 200,000-row signal differ from
+    every row in a small fraction of the pixels the line covers; keeping every k-th row
+    (the same number of rows) misses the envelope and differs in many more."""
+    rng = np.random.default_rng(3)
+    n = 200_000
+    time = np.arange(n) * 1e-3
+    values = np.sin(time / 7) * 2 + rng.normal(scale=0.3, size=n) + (np.abs(time - 120) < 0.05) * 1.2
+    record = MemoryRecord(["s"], time, values[:, None])
+    small = decimate(record, 2048)
+    stride = np.arange(0, n, -(-n // small.rows))
+    full = _pixels(time, values)
+    ink = (np.abs(full - 255).sum(axis=2) > 60).sum()
+
+    def differing(t, v):
+        return (np.abs(_pixels(t, v) - full).sum(axis=2) > 60).sum() / ink
+
+    ours, naive = differing(small.time, small.column(0)), differing(time[stride], values[stride])
+    assert small.rows < n / 20
+    assert ours < 0.02, ours
+    assert naive > 5 * ours, (naive, ours)
