@@ -7,8 +7,11 @@ Figures (each command runs in its own process, one after the other):
   next to the same command for 10 simulated seconds measured in the same run; the
   recorder streams to disk, so the two should be close (target: the hour below 150 MB);
 * wall time of ``hfcosim run --no-plots`` of the 5 s impedance_wall scenario (best of
-  ``--repeat``), next to the bare interpreter importing numpy and fmpy (the floor of
-  any run); target below 1 s on an idle machine;
+  ``--repeat``, after one warm-up run, with compiled bytecode cached as an installed
+  package has it: ``PYTHONPYCACHEPREFIX`` in the temporary folder), next to the bare
+  interpreter importing numpy and fmpy (the floor of any run); target below 1 s on an
+  idle machine.  The CPU time (user + system) of the same runs is reported too: on a
+  shared machine it is the closer figure to the wall time of an idle one;
 * time of the impedance_wall plots of a 10 s run with the fixed layout, next to the same
   plots with ``tight_layout`` before each save (what ``plotting.save`` did before);
 * time of the plots of a long run (``--plot-seconds``) from its decimated rows, next to
@@ -39,9 +42,14 @@ def _config(folder, stop_time):
     return path
 
 
-def _child(args):
-    """(exit status, wall time s, peak RSS MB) of one child process."""
+def _child(args, pycache=None, cpu=False):
+    """(wall time s, peak RSS MB) of one child process, or (wall, CPU s) with ``cpu``.
+
+    ``pycache``: a folder for cached bytecode (else the environment decides)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    if pycache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
     with tempfile.TemporaryFile() as err:
         start = time.perf_counter()
         proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=err, cwd=ROOT)
@@ -52,13 +60,15 @@ def _child(args):
             err.seek(0)
             text = err.read().decode(errors="replace").strip()[-500:]
             raise SystemExit(f"{' '.join(map(str, args))} exited {proc.returncode}: {text}")
+    if cpu:
+        return wall, usage.ru_utime + usage.ru_stime
     return wall, usage.ru_maxrss / 1024.0   # Linux: kilobytes
 
 
-def _run(folder, stop_time, plots, tag):
+def _run(folder, stop_time, plots, tag, **child):
     out = Path(folder) / f"run_{tag}"
     args = [sys.executable, "-m", "hfcosim", "run", str(_config(folder, stop_time)), "-o", str(out), "-q"]
-    return _child(args + ([] if plots else ["--no-plots"]))
+    return _child(args + ([] if plots else ["--no-plots"]), **child)
 
 
 _PLOTS = r"""
@@ -127,13 +137,23 @@ def main(argv=None):
     args = parser.parse_args(argv)
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
-        floor = min(_child([sys.executable, "-c", "import numpy, fmpy"])[0] for _ in range(args.repeat))
-        start = min(_run(tmp, 5.0, False, f"start{i}")[0] for i in range(args.repeat))
+        cache = Path(tmp) / "pycache"
+        _child([sys.executable, "-c", "import numpy, fmpy"], pycache=cache)
+        _run(tmp, 5.0, False, "warm", pycache=cache)
+        floor = [_child([sys.executable, "-c", "import numpy, fmpy"], pycache=cache, cpu=True)
+                 for _ in range(args.repeat)]
+        start = [_run(tmp, 5.0, False, f"start{i}", pycache=cache, cpu=True) for i in range(args.repeat)]
         figures["start_up"] = {
             "figure": "hfcosim run --no-plots, impedance_wall 5 s simulated: wall time (best of "
-                      f"{args.repeat}; machine shared)", "value": start, "unit": "s",
-            "baseline": "python -c 'import numpy, fmpy' (best of the same count)", "baseline_value": floor,
-            "target": "< 1 s on an idle machine", "met": start < 1.0}
+                      f"{args.repeat}; machine shared)", "value": min(w for w, _ in start), "unit": "s",
+            "baseline": "python -c 'import numpy, fmpy' (best of the same count)",
+            "baseline_value": min(w for w, _ in floor), "target": "< 1 s on an idle machine",
+            "met": min(w for w, _ in start) < 1.0}
+        figures["start_up_cpu"] = {
+            "figure": "hfcosim run --no-plots, impedance_wall 5 s simulated: CPU time, user + system "
+                      f"(best of {args.repeat})", "value": min(c for _, c in start), "unit": "s",
+            "baseline": "python -c 'import numpy, fmpy'", "baseline_value": min(c for _, c in floor),
+            "target": None, "met": None}
         plots = _plot_times(tmp, 10.0, ["tight", "fixed", "tight", "fixed"])
         figures["plots_layout"] = {
             "figure": "impedance_wall 10 s: time of its plots, fixed layout", "value": plots["fixed"], "unit": "s",
