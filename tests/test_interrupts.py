@@ -79,13 +79,19 @@ def test_signal_during_the_loop_keeps_the_data(tmp_path, fmu_paths, signum):
     assert metrics["steps"] > 0
 
 
-def test_signal_while_results_are_written_leaves_a_complete_file(tmp_path, fmu_paths):
+def test_signal_while_results_are_streamed_leaves_a_complete_file(tmp_path, fmu_paths):
+    """The rows go to results.csv in chunks while the run goes; a signal once several
+    chunks are out (one may be being written) leaves every counted row, each once, whole."""
     out = tmp_path / "run"
-    proc, tmp = _start(tmp_path, _long_config(tmp_path, 60.0), out)  # 60,001 rows: about 0.5 s to write
-    assert _wait_for(lambda: (out / ".results.csv.tmp").exists(), proc), proc.communicate()[1]
+    proc, tmp = _start(tmp_path, _long_config(tmp_path, 3000.0), out)
+    partial = out / ".results.csv.tmp"
+    assert _wait_for(lambda: partial.exists() and partial.stat().st_size > 500_000, proc), proc.communicate()[1]
     proc.send_signal(signal.SIGTERM)
     metrics = _assert_survived(proc, out, tmp)
-    assert metrics["recorded_rows"] == 60_001
+    assert metrics["recorded_rows"] > 5_000
+    rows = (out / "results.csv").read_text().splitlines()[1:]
+    times = [float(r.split(",", 1)[0]) for r in rows]
+    assert times == [round(k * 1e-3, 10) for k in range(len(rows))], "each row once, in order"
 
 
 def test_deferred_interrupts_hold_a_real_signal_until_the_block_ends():

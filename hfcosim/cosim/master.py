@@ -483,9 +483,9 @@ class System:
         except Exception as exc:  # any component error keeps the data recorded so far
             status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
                                        f"{exc}")
+        wall = time.perf_counter() - wall0 - recorder.busy_s   # stepping, not the recorder's writes
         record, status, error = recorder.finish(j, status, error)
         self.undefined_samples = dict(recorder.undefined_samples)
-        wall = time.perf_counter() - wall0
         metrics = {}
         for c in self.components:
             try:

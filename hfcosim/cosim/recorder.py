@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time as _clock
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterator, Mapping, Sequence
 
@@ -299,11 +300,14 @@ class Recorder:
 
     The master calls :meth:`start`, writes row ``j`` (counted from 0 over the whole run)
     at index ``j - base`` of the buffers it got, calls ``base = flush(j + 1)`` when it has
-    filled the buffers' last row, and ends with :meth:`finish`.
+    filled the buffers' last row, and ends with :meth:`finish`.  :attr:`busy_s` is the
+    wall time the recorder spent writing to disk during the run (the master leaves it out
+    of the run's ``wall_time_s``, which stays the time of the stepping itself).
     """
 
     def __init__(self) -> None:
         self.undefined_samples: dict[str, int] = {}
+        self.busy_s = 0.0
         self._first_bad: tuple[int, int, float, float] | None = None
 
     def start(self, names: Sequence[str], capacity: int,
@@ -321,6 +325,7 @@ class Recorder:
         self.kept = 0          # rows kept: those before the first non-finite value
         self._first_bad = None
         self.undefined_samples = {}
+        self.busy_s = 0.0
         return self._buffers()
 
     def _buffers(self):
@@ -338,7 +343,7 @@ class Recorder:
         if self._first_bad or ok.all():
             return 0 if self._first_bad else len(data)
         first = int(np.argmin(ok))
-        col = int(np.argmin(finite[first] | self._allowed))   # the first signal that is not allowed to be
+        col = int(np.argmin(finite[first] | self._allowed))   # the first one that may not be non-finite
         self._first_bad = (self.written + first, col, data[first, col], time[first])
         return first
 
@@ -349,8 +354,8 @@ class Recorder:
 
     def finish(self, rows: int, status: str = "complete", error: str = "") -> tuple[Record, str, str]:
         """The run ended after ``rows`` rows: the record and the final ``(status, error)``."""
-        self.written = rows
         self.kept = self._check(self._time[:rows], self._data[:rows])
+        self.written = rows
         record = self._record()
         return record, *self._verdict(status, error)
 
@@ -426,6 +431,13 @@ class StreamRecorder(Recorder):
         """Write the first ``rows`` buffered rows (those kept) to every output."""
         if self._fd is None:
             raise SimulationError(f"{self.csv_path}: the recorder is closed")
+        started = _clock.perf_counter()
+        try:
+            self._write_rows(rows)
+        finally:
+            self.busy_s += _clock.perf_counter() - started
+
+    def _write_rows(self, rows):
         count = rows - self.written
         keep = self._check(self._time[:count], self._data[:count])
         if keep:

@@ -161,6 +161,7 @@ def _run_in(config, outdir, progress, plots, parquet=False):
             result = system.run(progress=progress, log_path=outdir / "fmu.log", recorder=recorder)
             with deferred_interrupts(reraise=False) as caught:  # an interrupt waits for a complete file
                 recorder.commit()
+            result.metrics["results_write_s"] = recorder.busy_s
             return _evaluate(config, outdir, plots, kind, system, result, caught)
         finally:
             recorder.discard()   # the spill file (and temporary files of a run that did not finish)
