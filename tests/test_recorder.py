@@ -239,3 +239,16 @@ def test_a_decimated_line_draws_the_same_pixels():
     assert small.rows < n / 20
     assert ours < 0.02, ours
     assert naive > 5 * ours, (naive, ours)
+
+
+def test_a_folder_the_results_cannot_be_written_to_fails_in_one_line(tmp_path, fmu_paths):
+    config = _config("impedance_wall.toml", 0.2)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".results.f64").mkdir()      # the spill file's name is taken by a folder
+    from hfcosim.errors import SimulationError
+    with pytest.raises(SimulationError, match="cannot write the run's results"):
+        run_scenario(config, out, plots=False)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and "cannot write" in metrics["error"]
+    assert not (out / ".results.csv.tmp").exists()

@@ -407,6 +407,7 @@ class StreamRecorder(Recorder):
         self._pq_tmp = (self.parquet_path.with_name(f".{self.parquet_path.name}.tmp")
                         if self.parquet_path is not None else None)
         self._csv = self._fd = self._pq = None
+        self._created: list[Path] = []
 
     def _buffers(self):
         rows = self.chunk_rows or _block_rows(len(self.names))
@@ -414,15 +415,18 @@ class StreamRecorder(Recorder):
         self._data, self._time = np.empty((size, len(self.names))), np.empty(size)
         try:
             self._csv = open(self._csv_tmp, "w", encoding="utf-8", newline="\n")
+            self._created.append(self._csv_tmp)
             self._csv.write(_csv_header(self.names))
             self._fd = os.open(self.spill_path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o600)
+            self._created.append(self.spill_path)
             if self._pq_tmp is not None:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
                 schema = pa.schema([(n, pa.float64()) for n in ["time", *self.names]])
+                self._created.append(self._pq_tmp)
                 self._pq = pq.ParquetWriter(self._pq_tmp, schema)
         except OSError as exc:
-            self._close_files()
+            self.discard()
             raise SimulationError(f"cannot write the run's results beside {self.csv_path}: "
                                   f"{exc.strerror or exc}") from None
         return self._data, self._time
@@ -489,12 +493,18 @@ class StreamRecorder(Recorder):
     def commit(self) -> None:
         """Rename results.csv (and results.parquet) from their temporary names into place."""
         os.replace(self._csv_tmp, self.csv_path)
+        self._created.remove(self._csv_tmp)
         if self._pq_tmp is not None:
             os.replace(self._pq_tmp, self.parquet_path)
+            self._created.remove(self._pq_tmp)
 
     def discard(self) -> None:
-        """Remove the temporary files and the spill file (a run that never finished)."""
+        """Remove the files this recorder created and still holds: the spill file, and the
+        temporary results of a run that did not reach :meth:`commit`."""
         self._close_files()
-        for path in (self._csv_tmp, self._pq_tmp, self.spill_path):
-            if path is not None:
+        for path in self._created:
+            try:
                 path.unlink(missing_ok=True)
+            except OSError:   # cleaning up never hides the error that brought us here
+                pass
+        self._created = []

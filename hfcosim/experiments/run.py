@@ -158,7 +158,11 @@ def _run_in(config, outdir, progress, plots, parquet=False):
         write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
         recorder = StreamRecorder(outdir / "results.csv", outdir / "results.parquet" if parquet else None)
         try:
-            result = system.run(progress=progress, log_path=outdir / "fmu.log", recorder=recorder)
+            try:
+                result = system.run(progress=progress, log_path=outdir / "fmu.log", recorder=recorder)
+            except BaseException as exc:  # the results could not be opened (the run keeps its errors)
+                _record_failure(outdir, config, exc)
+                raise
             with deferred_interrupts(reraise=False) as caught:  # an interrupt waits for a complete file
                 recorder.commit()
             result.metrics["results_write_s"] = recorder.busy_s
