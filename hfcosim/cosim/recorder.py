@@ -282,13 +282,16 @@ def decimate(record: Record, buckets: int) -> Record:
     kept, start = [], 0
     for t, d in record.chunks(block):
         m = len(t)
-        for lo in range(0, m, size):
-            part = d[lo:lo + size]
-            bad = ~np.isfinite(part)
-            picks = np.concatenate([[0, len(part) - 1], np.argmax(bad, 0),
-                                    np.argmin(np.where(bad, np.inf, part), 0),
-                                    np.argmax(np.where(bad, -np.inf, part), 0)])
-            kept.append(start + lo + np.unique(picks))
+        full = m // size
+        for lo, parts in ((0, d[:full * size].reshape(full, size, d.shape[1])), (full * size, d[full * size:][None])):
+            if not parts.size:
+                continue
+            bad = ~np.isfinite(parts)
+            picks = np.concatenate([np.zeros((len(parts), 1), np.intp), np.full((len(parts), 1), parts.shape[1] - 1),
+                                    np.argmax(bad, 1), np.argmin(np.where(bad, np.inf, parts), 1),
+                                    np.argmax(np.where(bad, -np.inf, parts), 1)], axis=1)
+            picks += (start + lo + parts.shape[1] * np.arange(len(parts)))[:, None]
+            kept.append(np.unique(picks))
         start += m
     return record.take(np.concatenate(kept))
 
