@@ -95,17 +95,18 @@ class Ramp(Component):
 
 
 class Holes(Component):
-    """Declares its output possibly undefined and plays NaN every third step."""
+    """Declares its outputs possibly undefined and plays NaN every third and fifth step."""
 
     undefined_outputs = "*"
     stateful = False
 
     def __init__(self, name):
-        super().__init__(name, [], ["u"], feedthrough=False)
+        super().__init__(name, [], ["u", "w"], feedthrough=False)
         self.k = 0
 
     def output(self, t):
         self.y[0] = math.nan if self.k % 3 == 0 else t
+        self.y[1] = math.inf if self.k % 5 == 1 else -t
         self.k += 1
 
 
@@ -123,7 +124,7 @@ def test_cut_rows_interrupts_and_undefined_counts_are_the_in_memory_ones(tmp_pat
     recorder = StreamRecorder(tmp_path / "results.csv", chunk_rows=8)
     with _system(**ramp) as s:
         streamed = s.run(recorder=recorder)
-        assert s.undefined_samples == counts and counts["h.u"] > 0
+        assert s.undefined_samples == counts and counts["h.u"] > counts["h.w"] > 0
     recorder.commit()
     assert (streamed.status, streamed.error, streamed.rows) == (memory.status, memory.error, memory.rows)
     assert (tmp_path / "results.csv").read_bytes() == _savetxt(memory)

@@ -341,7 +341,7 @@ class Recorder:
         if finite.all():
             return 0 if self._first_bad else len(data)
         if self._allowed.any():
-            self._undefined += (~finite[:, self._allowed]).sum(axis=0)
+            self._undefined[self._allowed] += (~finite[:, self._allowed]).sum(axis=0)
         ok = (finite | self._allowed).all(axis=1)
         if self._first_bad or ok.all():
             return 0 if self._first_bad else len(data)
