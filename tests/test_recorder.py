@@ -253,3 +253,44 @@ def test_a_folder_the_results_cannot_be_written_to_fails_in_one_line(tmp_path, f
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "failed" and "cannot write" in metrics["error"]
     assert not (out / ".results.csv.tmp").exists()
+
+
+@pytest.mark.parametrize("at_chunk", [3, "last"])
+def test_a_signal_while_a_chunk_is_written_waits_for_the_whole_chunk(tmp_path, at_chunk):
+    """Ctrl-C arriving inside a chunk's write (mid-run, or the last chunk after the loop)
+    is held until the chunk is out: the run says interrupted and results.csv holds every
+    row it counts, each once."""
+    import os
+    import signal
+
+    class Writer:
+        def __init__(self, f):
+            self.f, self.chunks = f, 0
+
+        def write(self, text):
+            if text.startswith("time,"):
+                return self.f.write(text)
+            self.chunks += 1
+            if self.chunks == at_chunk or (at_chunk == "last" and text.count("\n") < 8):
+                os.kill(os.getpid(), signal.SIGINT)
+            return self.f.write(text)
+
+        def close(self):
+            self.f.close()
+
+    class Signalled(StreamRecorder):
+        def _buffers(self):
+            out = super()._buffers()
+            self._csv = Writer(self._csv)
+            return out
+
+    with _system() as s:
+        memory = s.run()
+    recorder = Signalled(tmp_path / "results.csv", chunk_rows=8)
+    with _system() as s:
+        streamed = s.run(recorder=recorder)
+    recorder.commit()
+    assert streamed.status == "interrupted"
+    rows = (tmp_path / "results.csv").read_bytes()
+    assert rows.count(b"\n") - 1 == streamed.rows == (24 if at_chunk == 3 else memory.rows)
+    assert _savetxt(memory).startswith(rows)

@@ -480,6 +480,9 @@ class StreamRecorder(Recorder):
                 self._write(rows)
         except SimulationError as exc:
             status, error = "failed", f"{error}; {exc}" if error else str(exc)
+        except KeyboardInterrupt as exc:   # held back until the last chunk was written whole
+            if status == "complete":
+                status, error = "interrupted", str(exc)
         finally:
             self._close_files()
         record = SpillRecord(self.names, self.spill_path, self.kept, self.capacity)
