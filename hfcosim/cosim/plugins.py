@@ -25,7 +25,6 @@ registry's ``check`` before it is used.
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
 import re
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -153,6 +152,7 @@ class Registry:
         if self._entry_points_read:
             return
         self._entry_points_read = True
+        import importlib.metadata   # only when a name is not a built-in or registered: a scan of every package
         for ep in importlib.metadata.entry_points(group=self.group):
             if ep.name in self._entries:
                 continue    # a built-in or an explicit registration wins over a plugin
@@ -188,8 +188,10 @@ class Registry:
             raise ConfigError(f"{name!r} is not a {self.what} name; {self._listing()}", file=file, key=key)
         if name in self._loaded:
             return self._loaded[name]
-        self._read_entry_points()
-        entry = self._entries.get(name)
+        entry = self._entries.get(name)   # a built-in or a registration wins over an entry point
+        if entry is None:
+            self._read_entry_points()
+            entry = self._entries.get(name)
         if entry is None and is_import_path(name):
             entry = Entry(name, name, "import path")
         if entry is None:
