@@ -12,10 +12,11 @@ Figures (each command runs in its own process, one after the other):
   interpreter importing numpy and fmpy (the floor of any run); target below 1 s on an
   idle machine.  The CPU time (user + system) of the same runs is reported too: on a
   shared machine it is the closer figure to the wall time of an idle one;
-* time of the impedance_wall plots of a 10 s run with the fixed layout, next to the same
-  plots with ``tight_layout`` before each save (what ``plotting.save`` did before);
-* time of the plots of a long run (``--plot-seconds``) from its decimated rows, next to
-  the same plots from every row.
+* CPU time of the impedance_wall plots of a 10 s run with the fixed layout, next to the
+  same plots with ``tight_layout`` before each save (what ``plotting.save`` did before),
+  best of two, interleaved;
+* CPU time of the plots of a long run (``--plot-seconds``) from its decimated rows (the
+  decimation included), next to the same plots from every row.
 
 Usage: python benchmarks/bench_memory.py [--json PATH] [--simulated 3600] [--repeat 3]
 """
@@ -98,9 +99,9 @@ with system:
         plotting.DECIMATE_ABOVE = plotting.DECIMATE_ABOVE if decimate else float("inf")
         folder = out / label
         folder.mkdir(parents=True, exist_ok=True)
-        start = time.perf_counter()
+        start = time.process_time()   # CPU time of this process: less shaken by other jobs than the wall
         kind.plots(config, system, result, folder)
-        return time.perf_counter() - start
+        return time.process_time() - start
 
     above = plotting.DECIMATE_ABOVE
     times = {}
@@ -156,13 +157,13 @@ def main(argv=None):
             "target": None, "met": None}
         plots = _plot_times(tmp, 10.0, ["tight", "fixed", "tight", "fixed"])
         figures["plots_layout"] = {
-            "figure": "impedance_wall 10 s: time of its plots, fixed layout", "value": plots["fixed"], "unit": "s",
+            "figure": "impedance_wall 10 s: CPU time of its plots, fixed layout", "value": plots["fixed"], "unit": "s",
             "baseline": "the same plots with tight_layout (the previous save)", "baseline_value": plots["tight"],
             "target": "faster than tight_layout", "met": plots["fixed"] < plots["tight"]}
-        long_plots = _plot_times(tmp, args.plot_seconds, ["decimated", "every_row"])
+        long_plots = _plot_times(tmp, args.plot_seconds, ["decimated", "every_row", "decimated", "every_row"])
         figures["plots_long_run"] = {
             "figure": f"impedance_wall {args.plot_seconds:g} s ({long_plots['rows']} rows): time of its plots "
-                      "from the decimated rows", "value": long_plots["decimated"], "unit": "s",
+                      "from the decimated rows (CPU time)", "value": long_plots["decimated"], "unit": "s",
             "baseline": "the same plots from every row", "baseline_value": long_plots["every_row"],
             "target": "faster than every row", "met": long_plots["decimated"] < long_plots["every_row"]}
         short_wall, short_rss = _run(tmp, 10.0, True, "short")
