@@ -33,6 +33,9 @@ from ._checks import InvalidInput, frozen, nonnegative, points, positive, vec3
 from .frames import EstimationInputError
 from collections.abc import Sequence
 
+_sqrt = math.sqrt
+_isfinite = math.isfinite
+
 __all__ = ["CylinderObject", "THESIS_CYLINDER", "CogEstimate", "estimate_cog"]
 
 
@@ -137,24 +140,116 @@ def _invalid(reason):
     return CogEstimate(*([None] * 13), False, reason)
 
 
-def _axis_points(pts, frc, radius, fmin, side):
-    """Per-contact axis points c_j = p_j - R F_j/|F_j| and their load-weighted mean."""
-    if pts.shape != frc.shape:
-        raise InvalidInput(f"{side} arm: {pts.shape[0]} contact points but {frc.shape[0]} forces")
-    mags = np.sqrt((frc * frc).sum(axis=1))
-    for j, mag in enumerate(mags):
+def _arm(pts, frc, radius, fmin, side):
+    """One arm's per-contact axis points c_j = p_j - R F_j/|F_j|, their load-weighted mean A, the
+    resultant force and its magnitude (tuples of floats); raises InvalidInput as the checks say."""
+    if len(pts) != len(frc):
+        raise InvalidInput(f"{side} arm: {len(pts)} contact points but {len(frc)} forces")
+    centres = []
+    sx = sy = sz = 0.0  # sum of |F_j| c_j
+    tx = ty = tz = 0.0  # resultant force
+    wsum = 0.0
+    for j, (p, f) in enumerate(zip(pts, frc)):
+        fx, fy, fz = f
+        mag = _sqrt(fx * fx + fy * fy + fz * fz)
         if not mag > fmin:
             raise InvalidInput(
                 f"{side} arm, contact {j}: force {mag:.3g} N is not above min_force = {fmin:.3g} N "
                 "(no contact normal; drop the contact)"
             )
-    centres = pts - radius * frc / mags[:, None]
-    centre = (mags[:, None] * centres).sum(axis=0) / mags.sum()
-    total = frc.sum(axis=0)
-    load = float(np.sqrt(total @ total))
+        cx = p[0] - radius * fx / mag
+        cy = p[1] - radius * fy / mag
+        cz = p[2] - radius * fz / mag
+        centres.append((cx, cy, cz))
+        sx += mag * cx
+        sy += mag * cy
+        sz += mag * cz
+        wsum += mag
+        tx += fx
+        ty += fy
+        tz += fz
+    centre = (sx / wsum, sy / wsum, sz / wsum)
+    load = _sqrt(tx * tx + ty * ty + tz * tz)
     if not load > fmin:
         raise InvalidInput(f"{side} arm: resultant force {load:.3g} N is not above min_force = {fmin:.3g} N")
-    return centres, centre, total, load
+    return centres, centre, (tx, ty, tz), load
+
+
+def _rows(x, name):
+    """``x`` as a list of finite 3-tuples of floats (fast for lists of 3-lists of floats)."""
+    if type(x) is list and x and type(x[0]) is list:
+        rows = []
+        for row in x:
+            if type(row) is not list or len(row) != 3:
+                break
+            a, b, c = row
+            if not (type(a) is float and type(b) is float and type(c) is float and _isfinite(a + b + c)):
+                break
+            rows.append((a, b, c))
+        else:
+            return rows
+    return [tuple(row) for row in points(x, name).tolist()]
+
+
+def _cog_values(p_r, f_r, p_l, f_l, cylinder, g, fmin, smin):
+    """The estimate of :func:`estimate_cog` in plain floats (the components' per-step path).
+
+    ``p_r, f_r, p_l, f_l``: lists of finite 3-tuples (k >= 1 rows each), origin frame; ``g``:
+    gravity 3-tuple or None; ``fmin``, ``smin``: checked thresholds.  Returns
+    ``(reason, values)``: ``reason`` is ``""`` when valid, ``values`` then is
+    ``(point, by_right, by_left, by_contact_right, by_contact_left, axis, lever_right,
+    lever_left, load_right, load_left, separation, moment_residual, force_residual)`` with
+    tuples for vectors and lists of tuples for the per-contact points.
+    """
+    big_r = cylinder.radius
+    try:
+        c_r, a_r, tot_r, w_r = _arm(p_r, f_r, big_r, fmin, "right")
+        c_l, a_l, tot_l, w_l = _arm(p_l, f_l, big_r, fmin, "left")
+    except InvalidInput as exc:
+        return str(exc), None
+    if not _isfinite(a_r[0] + a_r[1] + a_r[2] + a_l[0] + a_l[1] + a_l[2] + w_r + w_l):
+        return "numerical overflow: contact data too large for float64", None
+    dx, dy, dz = a_l[0] - a_r[0], a_l[1] - a_r[1], a_l[2] - a_r[2]
+    sep = _sqrt(dx * dx + dy * dy + dz * dz)
+    if not sep > smin:
+        return (f"the two arms' contact sections are {sep:.3g} m apart (min_separation = {smin:.3g} m): "
+                "the object axis is undetermined"), None
+    ux, uy, uz = dx / sep, dy / sep, dz / sep
+    l_rl = sep if cylinder.contact_distance is None else cylinder.contact_distance
+    lever_r = w_l / (w_r + w_l) * l_rl
+    lever_l = w_r / (w_r + w_l) * l_rl
+    by_r = (a_r[0] + lever_r * ux, a_r[1] + lever_r * uy, a_r[2] + lever_r * uz)
+    by_l = (a_l[0] - lever_l * ux, a_l[1] - lever_l * uy, a_l[2] - lever_l * uz)
+    gx, gy, gz = 0.5 * (by_r[0] + by_l[0]), 0.5 * (by_r[1] + by_l[1]), 0.5 * (by_r[2] + by_l[2])
+    per_r = [(c[0] + lever_r * ux, c[1] + lever_r * uy, c[2] + lever_r * uz) for c in c_r]
+    per_l = [(c[0] - lever_l * ux, c[1] - lever_l * uy, c[2] - lever_l * uz) for c in c_l]
+    mx = my = mz = 0.0  # sum_j (p_j - G) x F_j
+    for pts, frc in ((p_r, f_r), (p_l, f_l)):
+        for p, f in zip(pts, frc):
+            rx, ry, rz = p[0] - gx, p[1] - gy, p[2] - gz
+            mx += ry * f[2] - rz * f[1]
+            my += rz * f[0] - rx * f[2]
+            mz += rx * f[1] - ry * f[0]
+    mres = _sqrt(mx * mx + my * my + mz * mz)
+    fres = None
+    check = gx + gy + gz + sum(by_r) + sum(by_l) + mres
+    for c in per_r + per_l:
+        check += c[0] + c[1] + c[2]
+    if g is not None and cylinder.mass is not None:
+        mass = cylinder.mass
+        ex = tot_r[0] + tot_l[0] - mass * g[0]
+        ey = tot_r[1] + tot_l[1] - mass * g[1]
+        ez = tot_r[2] + tot_l[2] - mass * g[2]
+        fres = _sqrt(ex * ex + ey * ey + ez * ez)
+        check += fres
+    if not _isfinite(check):
+        return "numerical overflow: contact data too large for float64", None
+    if cylinder.length is not None:
+        half = 0.5 * cylinder.length
+        if max(lever_r, lever_l) > half * (1.0 + 1e-9):
+            return (f"levers L_R = {lever_r:.4g} m, L_L = {lever_l:.4g} m: a contact would lie beyond an end of "
+                    f"the object (L/2 = {half:.4g} m); the loads are inconsistent with a uniform cylinder"), None
+    return "", ((gx, gy, gz), by_r, by_l, per_r, per_l, (ux, uy, uz), lever_r, lever_l, w_r, w_l, sep, mres, fres)
 
 
 def estimate_cog(
@@ -199,7 +294,7 @@ def estimate_cog(
     """
     if not isinstance(cylinder, CylinderObject):
         return _invalid(f"cylinder must be a CylinderObject, got {type(cylinder).__name__}")
-    with np.errstate(all="ignore"):  # overflow of huge finite data is caught below as non-finite
+    with np.errstate(all="ignore"):  # input conversion; float overflow is caught as non-finite
         return _estimate(points_right, forces_right, points_left, forces_left, cylinder, gravity, min_force,
                          min_separation)
 
@@ -209,53 +304,18 @@ def _estimate(points_right, forces_right, points_left, forces_left, cylinder, gr
     try:
         fmin = nonnegative(min_force, "min_force")
         smin = nonnegative(min_separation, "min_separation")
-        p_r = points(points_right, "points_right")
-        f_r = points(forces_right, "forces_right")
-        p_l = points(points_left, "points_left")
-        f_l = points(forces_left, "forces_left")
-        g = None if gravity is None else np.array(vec3(gravity, "gravity"))
-        big_r = cylinder.radius
-        c_r, a_r, tot_r, w_r = _axis_points(p_r, f_r, big_r, fmin, "right")
-        c_l, a_l, tot_l, w_l = _axis_points(p_l, f_l, big_r, fmin, "left")
+        p_r = _rows(points_right, "points_right")
+        f_r = _rows(forces_right, "forces_right")
+        p_l = _rows(points_left, "points_left")
+        f_l = _rows(forces_left, "forces_left")
+        g = None if gravity is None else vec3(gravity, "gravity")
     except InvalidInput as exc:
         return _invalid(str(exc))
-    if not (np.isfinite(a_r).all() and np.isfinite(a_l).all() and math.isfinite(w_r + w_l)):
-        return _invalid("numerical overflow: contact data too large for float64")
-    diff = a_l - a_r
-    sep = float(np.sqrt(diff @ diff))
-    if not sep > smin:
-        return _invalid(
-            f"the two arms' contact sections are {sep:.3g} m apart (min_separation = {smin:.3g} m): "
-            "the object axis is undetermined"
-        )
-    u = diff / sep
-    l_rl = sep if cylinder.contact_distance is None else cylinder.contact_distance
-    lever_r = w_l / (w_r + w_l) * l_rl
-    lever_l = w_r / (w_r + w_l) * l_rl
-    by_r = a_r + lever_r * u
-    by_l = a_l - lever_l * u
-    cog = 0.5 * (by_r + by_l)
-    per_r = c_r + lever_r * u
-    per_l = c_l - lever_l * u
-    all_p = np.vstack((p_r, p_l))
-    all_f = np.vstack((f_r, f_l))
-    mres = float(np.linalg.norm(np.cross(all_p - cog, all_f).sum(axis=0)))
-    fres = None
-    if g is not None and cylinder.mass is not None:
-        fres = float(np.linalg.norm(tot_r + tot_l - cylinder.mass * g))
-    arrays = (cog, by_r, by_l, per_r, per_l)
-    if not all(np.isfinite(a).all() for a in arrays) or not math.isfinite(mres) or (
-        fres is not None and not math.isfinite(fres)
-    ):
-        return _invalid("numerical overflow: contact data too large for float64")
-    if cylinder.length is not None:
-        half = 0.5 * cylinder.length
-        if max(lever_r, lever_l) > half * (1.0 + 1e-9):
-            return _invalid(
-                f"levers L_R = {lever_r:.4g} m, L_L = {lever_l:.4g} m: a contact would lie beyond an end of "
-                f"the object (L/2 = {half:.4g} m); the loads are inconsistent with a uniform cylinder"
-            )
+    reason, values = _cog_values(p_r, f_r, p_l, f_l, cylinder, g, fmin, smin)
+    if reason:
+        return _invalid(reason)
+    cog, by_r, by_l, per_r, per_l, u, lever_r, lever_l, w_r, w_l, sep, mres, fres = values
     return CogEstimate(
         frozen(cog), frozen(by_r), frozen(by_l), frozen(per_r), frozen(per_l), frozen(u),
-        float(lever_r), float(lever_l), w_r, w_l, sep, mres, fres, True, "",
+        lever_r, lever_l, w_r, w_l, sep, mres, fres, True, "",
     )

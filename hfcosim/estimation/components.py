@@ -34,8 +34,9 @@ import numpy as np
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError
-from .cog import CylinderObject, estimate_cog
-from .contact import contact_normals, estimate_contact, estimate_two_contacts
+from ._checks import InvalidInput, nonnegative, positive, unit3, vec3
+from .cog import _cog_values, CylinderObject, estimate_cog
+from .contact import _contact_values, _two_contact_values, contact_normals, estimate_contact, estimate_two_contacts
 from .kalman import MODELS, KalmanBank, design_filter, rts_smooth
 from .sensor import WRENCH_PORTS
 from collections.abc import Sequence
@@ -331,6 +332,23 @@ def _mv(m, v):
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2])
 
 
+#: ``axial_tol`` of the contact estimates (their default).
+_AXIAL_TOL = 1e-9
+
+
+def _fast_contact_inputs(radius, object_radius, min_force, normals):
+    """Whether the fixed inputs pass the estimators' checks (then the per-step path skips them) and the
+    unit normals as the checks return them."""
+    try:
+        positive(radius, "radius")
+        positive(object_radius, "object_radius")
+        nonnegative(min_force, "min_force")
+        units = None if normals is None else (unit3(normals[0], "normal_a"), unit3(normals[1], "normal_b"))
+    except InvalidInput:
+        return False, None
+    return True, units
+
+
 class ContactEstimator(Component):
     """Contact point(s) and force(s) of one arm from its sensor wrench (``contact_estimator``).
 
@@ -408,6 +426,7 @@ class ContactEstimator(Component):
             except Exception as exc:  # EstimationInputError: e.g. reference parallel to the axis
                 raise ConfigError(f"component {name!r}: {exc}") from None
             self.normals = (tuple(na.tolist()), tuple(nb.tolist()))
+        self._fast, self._units = _fast_contact_inputs(self.radius, self.object_radius, self.min_force, self.normals)
         self._q = None
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 2)
@@ -457,23 +476,36 @@ class ContactEstimator(Component):
         m_h = (m_h[0] + p_hs[1] * f_h[2] - p_hs[2] * f_h[1],
                m_h[1] + p_hs[2] * f_h[0] - p_hs[0] * f_h[2],
                m_h[2] + p_hs[0] * f_h[1] - p_hs[1] * f_h[0])
+        fast = self._fast and math.isfinite(f_h[0] + f_h[1] + f_h[2] + m_h[0] + m_h[1] + m_h[2])
         if self.contacts == 1:
-            est = estimate_contact(f_h, m_h, self.radius, min_force=self.min_force)
-            if not est.valid:
-                return False, est.reason, None, 0.0
-            p = _mv(r_oh, est.point.tolist())
+            if fast:
+                reason, point, _, residual, _ = _contact_values(*f_h, *m_h, self.radius, self.min_force,
+                                                                _AXIAL_TOL)
+            else:  # the public function names the bad input
+                est = estimate_contact(f_h, m_h, self.radius, min_force=self.min_force)
+                reason, point, residual = est.reason, est.valid and est.point.tolist(), est.residual
+            if reason:
+                return False, reason, None, 0.0
+            p = _mv(r_oh, point)
             f = _mv(r_oh, f_h)
             values = [p[0] + p_oh[0], p[1] + p_oh[1], p[2] + p_oh[2], *f]
-            return True, "", values, est.residual
-        est = estimate_two_contacts(f_h, m_h, self.radius, normal_a=self.normals[0], normal_b=self.normals[1],
-                                    object_radius=self.object_radius, min_force=self.min_force)
-        if not est.valid:
-            return False, est.reason, None, 0.0
-        values = []
-        for point, force in ((est.point_a, est.force_a), (est.point_b, est.force_b)):
-            p = _mv(r_oh, point.tolist())
-            values += [p[0] + p_oh[0], p[1] + p_oh[1], p[2] + p_oh[2], *_mv(r_oh, force.tolist())]
-        return True, "", values, est.residual
+            return True, "", values, residual
+        if fast:
+            reason, found = _two_contact_values(f_h, m_h, self.radius, self.object_radius, self._units[0],
+                                                self._units[1], self.min_force, _AXIAL_TOL)
+        else:
+            est = estimate_two_contacts(f_h, m_h, self.radius, normal_a=self.normals[0], normal_b=self.normals[1],
+                                        object_radius=self.object_radius, min_force=self.min_force)
+            reason = est.reason
+            found = est.valid and (est.point_a.tolist(), est.point_b.tolist(), est.force_a.tolist(),
+                                   est.force_b.tolist(), est.case, est.residual, est.force_residual)
+        if reason:
+            return False, reason, None, 0.0
+        p_a, p_b, force_a, force_b, _, residual, _ = found
+        pa = _mv(r_oh, p_a)
+        pb = _mv(r_oh, p_b)
+        return True, "", [pa[0] + p_oh[0], pa[1] + p_oh[1], pa[2] + p_oh[2], *_mv(r_oh, force_a),
+                          pb[0] + p_oh[0], pb[1] + p_oh[1], pb[2] + p_oh[2], *_mv(r_oh, force_b)], residual
 
     def output(self, t: float) -> None:
         u = self.u.tolist()
@@ -488,6 +520,10 @@ class ContactEstimator(Component):
 
     def metrics(self) -> dict[str, Any]:
         return self._validity.metrics(self.name)
+
+
+#: ``min_separation`` of the CoG estimate (its default), m.
+_MIN_SEPARATION = 1e-6
 
 
 def _estimate_groups(contacts):
@@ -553,6 +589,12 @@ class CogEstimator(Component):
         self.gravity = tuple(float(v) for v in gravity)
         self.min_force = float(min_force)
         self._per_arm = 6 * contacts + 1
+        try:  # the checks estimate_cog makes on every call, made once for the per-step path
+            vec3(self.gravity, "gravity")
+            nonnegative(self.min_force, "min_force")
+            self._fast = True
+        except InvalidInput:
+            self._fast = False
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 1)
 
@@ -580,16 +622,32 @@ class CogEstimator(Component):
         (valid, reason, values)
             ``values``: the numeric outputs in port order, or None.
         """
-        pr, fr = self._split(right, self.contacts)
-        pl, fl = self._split(left, self.contacts)
-        est = estimate_cog(pr, fr, pl, fl, self.cylinder, gravity=self.gravity, min_force=self.min_force)
-        if not est.valid:
-            return False, est.reason, None
-        values = est.point.tolist() + est.by_right.tolist() + est.by_left.tolist()
-        if self.contacts == 2:
-            values += est.by_contact_right.ravel().tolist() + est.by_contact_left.ravel().tolist()
-        values += [est.lever_right, est.lever_left, est.load_right, est.load_left, est.moment_residual,
-                   est.force_residual if est.force_residual is not None else 0.0]
+        k = self.contacts
+        if self._fast and len(right) == len(left) == 6 * k and math.isfinite(sum(right) + sum(left)):
+            pr = [tuple(right[6 * j:6 * j + 3]) for j in range(k)]
+            fr = [tuple(right[6 * j + 3:6 * j + 6]) for j in range(k)]
+            pl = [tuple(left[6 * j:6 * j + 3]) for j in range(k)]
+            fl = [tuple(left[6 * j + 3:6 * j + 6]) for j in range(k)]
+            reason, found = _cog_values(pr, fr, pl, fl, self.cylinder, self.gravity, self.min_force, _MIN_SEPARATION)
+            if reason:
+                return False, reason, None
+            cog, by_r, by_l, per_r, per_l, _, lever_r, lever_l, w_r, w_l, _, mres, fres = found
+            values = [*cog, *by_r, *by_l]
+            if k == 2:
+                for c in per_r + per_l:
+                    values += c
+        else:  # the public function names the bad input
+            pr, fr = self._split(right, k)
+            pl, fl = self._split(left, k)
+            est = estimate_cog(pr, fr, pl, fl, self.cylinder, gravity=self.gravity, min_force=self.min_force)
+            if not est.valid:
+                return False, est.reason, None
+            values = est.point.tolist() + est.by_right.tolist() + est.by_left.tolist()
+            if k == 2:
+                values += est.by_contact_right.ravel().tolist() + est.by_contact_left.ravel().tolist()
+            lever_r, lever_l, w_r, w_l = est.lever_right, est.lever_left, est.load_right, est.load_left
+            mres, fres = est.moment_residual, est.force_residual
+        values += [lever_r, lever_l, w_r, w_l, mres, fres if fres is not None else 0.0]
         return True, "", values
 
     def output(self, t: float) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 from ._checks import InvalidInput, frozen, nonnegative, positive, scalar, unit3, vec3
 from .frames import EstimationInputError
 from collections.abc import Sequence
+from typing import Any
 
 __all__ = [
     "ContactEstimate",
@@ -128,8 +129,16 @@ def _invalid_contact(reason):
     return ContactEstimate(None, INVALID, None, False, reason, None)
 
 
+def _no_contact(reason):
+    return reason, None, INVALID, 0.0, 0.0
+
+
 def _invalid_two(reason):
     return TwoContactEstimate(None, None, None, None, INVALID, None, None, False, reason)
+
+
+def _no_two(reason):
+    return reason, None
 
 
 def estimate_contact(force: Sequence[float] | np.ndarray, moment: Sequence[float] | np.ndarray,
@@ -182,17 +191,30 @@ def estimate_contact(force: Sequence[float] | np.ndarray, moment: Sequence[float
     except InvalidInput as exc:
         return _invalid_contact(str(exc))
 
+    reason, point, case, res, lam = _contact_values(fx, fy, fz, mx, my, mz, r, fmin, atol)
+    if reason:
+        return _invalid_contact(reason)
+    return ContactEstimate(frozen(point), case, res, True, "", lam)
+
+
+def _contact_values(fx: float, fy: float, fz: float, mx: float, my: float, mz: float, r: float, fmin: float,
+                   atol: float) -> tuple[str, tuple[float, float, float] | None, str, float, float]:
+    """The closed form of :func:`estimate_contact` on checked plain floats (the per-step path).
+
+    Returns ``(reason, point, case, residual, multiplier)``; ``reason`` is ``""`` when valid,
+    else the others are ``None, "invalid", 0.0, 0.0``.
+    """
     ff = fx * fx + fy * fy + fz * fz
     if ff == math.inf:
-        return _invalid_contact("numerical overflow: force too large for float64")
+        return _no_contact("numerical overflow: force too large for float64")
     fn = _sqrt(ff)
     if not fn > fmin:
-        return _invalid_contact(
+        return _no_contact(
             f"force magnitude {fn:.3g} N is not above min_force = {fmin:.3g} N: no line of action"
         )
     sf2 = fx * fx + fy * fy
     if sf2 == 0.0 or sf2 <= atol * atol * ff:
-        return _invalid_contact(
+        return _no_contact(
             f"force ({fx:.3g}, {fy:.3g}, {fz:.3g}) N is parallel to the cylinder axis "
             f"(||S F|| = {_sqrt(sf2):.3g} N): the contact height is unobservable"
         )
@@ -227,10 +249,9 @@ def estimate_contact(force: Sequence[float] | np.ndarray, moment: Sequence[float
     ez = fx * py - fy * px + mz
     res = _sqrt(ex * ex + ey * ey + ez * ez)
     if not (_isfinite(px) and _isfinite(py) and _isfinite(pz) and _isfinite(res) and _isfinite(lam)):
-        return _invalid_contact("numerical overflow: force or moment too large for float64")
-    point = np.array((px, py, pz))
-    point.flags.writeable = False
-    return ContactEstimate(point, case, res, True, "", lam)
+        return _no_contact("numerical overflow: force or moment too large for float64")
+    return "", (px, py, pz), case, res, lam
+
 
 
 # --------------------------------------------------------------------------------------
@@ -433,26 +454,43 @@ def estimate_two_contacts(
         atol = nonnegative(axial_tol, "axial_tol")
     except InvalidInput as exc:
         return _invalid_two(str(exc))
+    reason, values = _two_contact_values(f, m, r, big_r, na, nb, fmin, atol)
+    if reason:
+        return _invalid_two(reason)
+    p_a, p_b, force_a, force_b, case, residual, fres = values
+    return TwoContactEstimate(
+        frozen(p_a), frozen(p_b), frozen(force_a), frozen(force_b), case, residual, fres, True, ""
+    )
+
+
+def _two_contact_values(f: tuple[float, float, float], m: tuple[float, float, float], r: float, big_r: float,
+                       na: tuple[float, float, float], nb: tuple[float, float, float], fmin: float,
+                       atol: float) -> tuple[str, tuple[Any, ...] | None]:
+    """:func:`estimate_two_contacts` on checked plain floats (unit normals; the per-step path).
+
+    Returns ``(reason, values)``: ``reason`` is ``""`` when valid and ``values`` is
+    ``(point_a, point_b, force_a, force_b, case, residual, force_residual)`` with tuples.
+    """
     fx, fy, fz = f
     ff = fx * fx + fy * fy + fz * fz
     if ff == math.inf:
-        return _invalid_two("numerical overflow: force too large for float64")
+        return _no_two("numerical overflow: force too large for float64")
     fn = _sqrt(ff)
     if not fn > fmin:
-        return _invalid_two(f"force magnitude {fn:.3g} N is not above min_force = {fmin:.3g} N")
+        return _no_two(f"force magnitude {fn:.3g} N is not above min_force = {fmin:.3g} N")
     sf2 = fx * fx + fy * fy
     if sf2 == 0.0 or sf2 <= atol * atol * ff:
-        return _invalid_two("total force is parallel to the cylinder axis: the height of B is unobservable")
+        return _no_two("total force is parallel to the cylinder axis: the height of B is unobservable")
     c = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]
     det = 1.0 - c * c
     if not det > 1e-9:
-        return _invalid_two("normal_a and normal_b are (anti)parallel: the two magnitudes are not separable")
+        return _no_two("normal_a and normal_b are (anti)parallel: the two magnitudes are not separable")
     fa_proj = fx * na[0] + fy * na[1] + fz * na[2]
     fb_proj = fx * nb[0] + fy * nb[1] + fz * nb[2]
     mag_a = (fa_proj - c * fb_proj) / det
     mag_b = (fb_proj - c * fa_proj) / det
     if mag_a < -fmin or mag_b < -fmin:
-        return _invalid_two(
+        return _no_two(
             f"fitted normal forces f_A = {mag_a:.3g} N, f_B = {mag_b:.3g} N: a contact would pull, "
             "the wrench is not explained by two pushing contacts with these normals"
         )
@@ -477,8 +515,7 @@ def estimate_two_contacts(
                      f[2] - force_a[2] - force_b[2])
     fres = _sqrt(dfx * dfx + dfy * dfy + dfz * dfz)
     values = p_a + p_b + force_a + force_b + (residual, fres)
-    if not all(_isfinite(v) for v in values):
-        return _invalid_two("numerical overflow: force or moment too large for float64")
-    return TwoContactEstimate(
-        frozen(p_a), frozen(p_b), frozen(force_a), frozen(force_b), case, residual, fres, True, ""
-    )
+    if not _isfinite(sum(values)):  # NaN and inf propagate; a finite sum of finite terms cannot be inf
+        if not all(_isfinite(v) for v in values):
+            return _no_two("numerical overflow: force or moment too large for float64")
+    return "", (p_a, p_b, force_a, force_b, case, residual, fres)

@@ -211,6 +211,7 @@ class KalmanBank:
         self._converged = [False] * len(self._groups)
         self.steps_to_converge = None
         self._k = 0
+        self._steady = None
 
     @property
     def converged(self) -> bool:
@@ -264,6 +265,20 @@ class KalmanBank:
             The filtered values (a-posteriori estimates of x), m entries.
         """
         present = valid and z is not None
+        if present and self._steady is not None:  # every group at the steady gain: the update alone
+            self._k += 1
+            x = self.x
+            if self.n == 1:
+                for i, k0 in enumerate(self._steady):
+                    x[i] += k0 * (z[i] - x[i])
+            else:
+                v, dt = self.v, self.dt
+                for i, (k0, k1) in enumerate(self._steady):
+                    xp = x[i] + dt * v[i]
+                    innovation = z[i] - xp
+                    x[i] = xp + k0 * innovation
+                    v[i] += k1 * innovation
+            return x[:]
         if not self.initialised:
             if present:
                 self.x = [float(v) for v in z]
@@ -283,6 +298,9 @@ class KalmanBank:
                     self._update_covariance(g)
         if present and self.steps_to_converge is None and self.converged:
             self.steps_to_converge = self._k
+        # per channel, the steady gain once every group has converged (None while one has not)
+        self._steady = ([self._gain[g][0] for g in self._group_of] if self.n == 1 else
+                        [tuple(self._gain[g]) for g in self._group_of]) if self.converged else None
         x, v, dt = self.x, self.v, self.dt
         gain, group_of = self._gain, self._group_of
         if self.n == 1:

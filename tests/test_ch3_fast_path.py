@@ -1,0 +1,198 @@
+"""The chapter-3 per-step path (plain floats) against the reference implementation it replaced.
+
+``hfcosim.estimation._reference`` keeps the former code callable: the CoG estimate on numpy
+arrays, the components that called the public functions and converted their results, and the
+Kalman bank with its per-sample group loop. Both must agree to 1e-12 on random inputs (valid
+and invalid, with the same reasons) and on every chapter-3 scenario (the recorded signals
+and the kind's metrics, the offline RTS chain included).
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hfcosim.cosim.builder import build_system, load_config
+from hfcosim.estimation import THESIS_CYLINDER, CylinderObject, estimate_cog
+from hfcosim.estimation._reference import (
+    ReferenceCogEstimator,
+    ReferenceContactEstimator,
+    ReferenceKalmanBank,
+    estimate_cog_reference,
+    use_reference,
+)
+from hfcosim.estimation.components import CogEstimator, ContactEstimator
+from hfcosim.estimation.kalman import KalmanBank, design_filter
+from hfcosim.experiments.kinds import ch3 as ch3_kind
+
+TOL = 1e-12
+CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs" / "ch3").glob("*.toml"))
+
+
+def close(a, b, tol=TOL):
+    """Recursive comparison: numbers to ``tol`` (absolute below 1, else relative), the rest equal."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(close(a[k], b[k], tol) for k in a)
+    if isinstance(a, (list, tuple, np.ndarray)):
+        a, b = list(np.asarray(a, dtype=object).ravel()), list(np.asarray(b, dtype=object).ravel())
+        return len(a) == len(b) and all(close(x, y, tol) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        if a is None or b is None:
+            return a is b
+        if math.isnan(a) or math.isnan(b):
+            return math.isnan(a) and math.isnan(b)
+        return abs(a - b) <= tol * max(1.0, abs(a), abs(b))
+    return a == b
+
+
+FIELDS = ("point", "by_right", "by_left", "by_contact_right", "by_contact_left", "axis", "lever_right",
+          "lever_left", "load_right", "load_left", "separation", "moment_residual", "force_residual", "valid",
+          "reason")
+
+
+def random_arms(rng, k):
+    """Contact points and pushing forces of a cylinder held by two arms, with noise (k contacts per arm)."""
+    g = np.array([0.0, 9.8, 0.0])
+    axis = np.array([rng.normal(0.1), rng.normal(0.1), 1.0])
+    axis /= np.linalg.norm(axis)
+    centre = rng.normal(scale=0.2, size=3)
+    arms = []
+    for side in (-1.0, 1.0):
+        pts, frc = [], []
+        for _ in range(k):
+            n = np.cross(axis, rng.normal(size=3))
+            n /= np.linalg.norm(n)
+            pts.append(centre + side * rng.uniform(0.2, 0.4) * axis + 0.0825 * n + rng.normal(scale=1e-3, size=3))
+            frc.append(rng.uniform(1.0, 20.0) * n + rng.normal(scale=0.2, size=3))
+        arms += [np.array(pts), np.array(frc)]
+    return arms, g
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_cog_estimate_equals_the_numpy_reference_on_random_inputs(k):
+    rng = np.random.default_rng(k)
+    cylinders = (THESIS_CYLINDER, CylinderObject(0.0825), CylinderObject(0.0825, 3.8, 0.5, None))
+    invalid = 0
+    for i in range(300):
+        (p_r, f_r, p_l, f_l), g = random_arms(rng, k)
+        if i % 10 == 1:
+            f_l = f_l * 1e-9                              # below min_force
+        if i % 10 == 2:
+            p_r = p_r.copy()
+            p_r[0, 1] = np.nan                            # not finite
+        if i % 10 == 3:
+            p_l, f_l = p_r, f_r                           # no separation
+        cyl = cylinders[i % 3]
+        args = [x.tolist() if i % 2 else x for x in (p_r, f_r, p_l, f_l)]
+        new = estimate_cog(*args, cyl, gravity=g, min_force=1e-3)
+        ref = estimate_cog_reference(*args, cyl, gravity=g, min_force=1e-3)
+        invalid += not ref.valid
+        for name in FIELDS:
+            assert close(getattr(new, name), getattr(ref, name)), (i, name, getattr(new, name), getattr(ref, name))
+    assert 50 < invalid < 250  # both branches exercised
+
+
+def test_cog_estimate_rejects_malformed_input_as_the_reference():
+    good = [[0.0, 0.0, -0.3]], [[0.0, 5.0, 0.0]], [[0.0, 0.0, 0.3]], [[0.0, 5.0, 0.0]]
+    cases = [
+        (good[0], [[0.0, 5.0, 0.0], [0.0, 1.0, 0.0]], good[2], good[3]),   # 1 point, 2 forces
+        ([[0.0, 0.0]], good[1], good[2], good[3]),                         # shape
+        (good[0], good[1], [["a", "b", "c"]], good[3]),                    # type
+        (good[0], good[1], good[2], [[0.0, math.inf, 0.0]]),               # not finite
+        ([[1e300, 0.0, 0.0]], [[1e300, 1e300, 0.0]], good[2], good[3]),    # overflow
+    ]
+    for args in cases:
+        new = estimate_cog(*args, THESIS_CYLINDER, gravity=(0.0, 9.8, 0.0))
+        ref = estimate_cog_reference(*args, THESIS_CYLINDER, gravity=(0.0, 9.8, 0.0))
+        assert not new.valid and new.reason == ref.reason, (args, new.reason, ref.reason)
+
+
+def random_wrench(rng):
+    f = rng.normal(scale=8.0, size=3) + (0.0, 6.0, 0.0)
+    m = rng.normal(scale=1.0, size=3)
+    return f.tolist() + m.tolist()
+
+
+@pytest.mark.parametrize("contacts", [1, 2])
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_contact_component_equals_the_reference_on_random_wrenches(contacts, arm):
+    rng = np.random.default_rng(contacts + 7 * (arm == "left"))
+    new = ContactEstimator("c", arm, contacts=contacts)
+    ref = ReferenceContactEstimator("c", arm, contacts=contacts)
+    outcomes = set()
+    for i in range(400):
+        w = random_wrench(rng)
+        q = (rng.normal(scale=1.0, size=5)).tolist()
+        if i % 25 == 3:
+            w[4] = math.nan
+        if i % 25 == 4:
+            w = [1e-3 * v for v in w]
+        if i % 25 == 5:
+            q[2] = math.inf
+        a, b = new.estimate(w, q), ref.estimate(w, q)
+        outcomes.add(b[0])
+        assert a[0] == b[0] and a[1] == b[1], (i, a, b)
+        assert close(a[2], b[2]) and close(a[3], b[3]), (i, a, b)
+    assert outcomes == {True, False}
+
+
+@pytest.mark.parametrize("contacts", [1, 2])
+def test_cog_component_equals_the_reference(contacts):
+    rng = np.random.default_rng(10 + contacts)
+    new, ref = CogEstimator("g", contacts=contacts), ReferenceCogEstimator("g", contacts=contacts)
+    outcomes = set()
+    for i in range(300):
+        (p_r, f_r, p_l, f_l), _ = random_arms(rng, contacts)
+        right = np.hstack([p_r, f_r]).ravel().tolist()
+        left = np.hstack([p_l, f_l]).ravel().tolist()
+        if i % 20 == 1:
+            left[3] = math.nan
+        if i % 20 == 2:
+            right = [1e-3 * v for v in right]
+        a, b = new.estimate(right, left), ref.estimate(right, left)
+        outcomes.add(b[0])
+        assert a[0] == b[0] and a[1] == b[1] and close(a[2], b[2]), (i, a, b)
+    assert outcomes == {True, False}
+
+
+@pytest.mark.parametrize("model", ["random_walk", "constant_velocity"])
+def test_kalman_bank_equals_the_reference_with_gaps(model):
+    var = [0.05 ** 2 + 0.02 ** 2 / 12] * 3 + [0.0025 ** 2 + 0.001 ** 2 / 12] * 3
+    design = design_filter(model, 1e-3, var, 0.05)
+    new, ref = KalmanBank(design), ReferenceKalmanBank(design)
+    rng = np.random.default_rng(3)
+    for k in range(6000):
+        z = (rng.normal(size=6) * np.sqrt(var) + np.sin(1e-3 * k) * np.arange(1, 7)).tolist()
+        missing = k in (0, 1) or 2500 <= k < 2503 or k == 4000
+        a = new.update(None if missing else z)
+        b = ref.update(None if missing else z)
+        assert close(a, b), (k, a, b)
+        assert new.converged == ref.converged
+    assert new.steps_to_converge == ref.steps_to_converge is not None
+    assert new._steady is not None  # the steady-state path ran at the end
+
+
+def short_run(path, reference):
+    config = load_config(path)
+    config["scenario"]["stop_time"] = 1.3
+    system = build_system(config)
+    changed = use_reference(system) if reference else []
+    with system:
+        result = system.run()
+        assert result.status == "complete", result.error
+        metrics = ch3_kind.metrics(config, system, result)
+    return result, metrics, changed
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_every_ch3_scenario_equals_the_reference(path):
+    new, new_metrics, _ = short_run(path, reference=False)
+    ref, ref_metrics, changed = short_run(path, reference=True)
+    assert any(c.startswith("cog") for c in changed) and any(c.startswith("contact") for c in changed)
+    assert new.names == ref.names
+    for name in new.names:
+        np.testing.assert_allclose(new.column(name), ref.column(name), rtol=TOL, atol=TOL, err_msg=name)
+    assert close(new_metrics, ref_metrics), (new_metrics, ref_metrics)
+    assert close(new.metrics, ref.metrics), (new.metrics, ref.metrics)
+    assert ref.column("cog_kf.valid")[-1] == 1.0
