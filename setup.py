@@ -24,5 +24,6 @@ setup(
                  CONFIGS: "configs", **{f"{CONFIGS}.{d}": f"configs/{d}" for d in CONFIG_DIRS}},
     package_data={f"{SOURCES}.{d}": ["*.c", "*.h", "*.xml", "*.md"] for d in FMU_DIRS}
     | {CONFIGS: ["*.toml"]} | {f"{CONFIGS}.{d}": ["*.toml"] for d in CONFIG_DIRS}
-    | {"hal.dbc": ["*.dbc"]} | {"hfcosim.control": ["*.c"]},  # the compiled PVFC step
+    | {"hal.dbc": ["*.dbc"]} | {"hfcosim.control": ["*.c"]}  # the compiled PVFC step
+    | {"hfcosim.estimation": ["*.c"]},  # the compiled chapter-3 estimator step
 )

@@ -196,3 +196,99 @@ def test_every_ch3_scenario_equals_the_reference(path):
     assert close(new_metrics, ref_metrics), (new_metrics, ref_metrics)
     assert close(new.metrics, ref.metrics), (new.metrics, ref.metrics)
     assert ref.column("cog_kf.valid")[-1] == 1.0
+
+
+# -- the compiled step ----------------------------------------------------------------------
+
+
+def bound(component):
+    component.bind(np.zeros(len(component.inputs)), np.zeros(len(component.outputs)))
+    component.setup(0.0, 1e-3)
+    return component
+
+
+def contact_inputs(rng, i, q):
+    u = random_wrench(rng) + [1.0] + list(q)
+    if i % 30 == 3:
+        u[4] = math.nan          # not finite: the Python path names it
+    if i % 30 == 4:
+        u = [1e-3 * v for v in u[:6]] + u[6:]   # below min_force
+    if i % 30 == 5:
+        u[6] = 0.0               # input flagged invalid
+    return u
+
+
+@pytest.mark.parametrize("contacts", [1, 2])
+def test_compiled_contact_step_equals_the_reference_outputs(contacts):
+    new = bound(ContactEstimator("c", "right", contacts=contacts, kernel="c"))
+    ref = bound(ReferenceContactEstimator("c", "right", contacts=contacts, kernel="python"))
+    assert new._ck is not None and ref._ck is None
+    rng = np.random.default_rng(20 + contacts)
+    q = rng.normal(size=5).tolist()
+    for i in range(600):
+        if i % 50 == 0:
+            q = rng.normal(size=5).tolist()        # a new posture: the kernel asks for the poses
+        new.u[:] = ref.u[:] = contact_inputs(rng, i, q)
+        new.output(i * 1e-3)
+        ref.output(i * 1e-3)
+        np.testing.assert_allclose(new.y, ref.y, rtol=TOL, atol=TOL, err_msg=str(i))
+    assert new.metrics() == ref.metrics() and ref.metrics()["c.invalid_samples"] > 40
+
+
+@pytest.mark.parametrize("contacts", [1, 2])
+def test_compiled_cog_step_equals_the_reference_outputs(contacts):
+    new = bound(CogEstimator("g", contacts=contacts, kernel="c"))
+    ref = bound(ReferenceCogEstimator("g", contacts=contacts, kernel="python"))
+    assert new._ck is not None and ref._ck is None
+    rng = np.random.default_rng(30 + contacts)
+    for i in range(600):
+        (p_r, f_r, p_l, f_l), _ = random_arms(rng, contacts)
+        right = np.hstack([p_r, f_r]).ravel().tolist()
+        left = np.hstack([p_l, f_l]).ravel().tolist()
+        r_valid = l_valid = 1.0
+        if i % 20 == 1:
+            left[3] = math.nan
+        if i % 20 == 2:
+            right = [1e-3 * v for v in right]
+        if i % 20 == 3:
+            l_valid = 0.0
+        new.u[:] = ref.u[:] = right + [r_valid] + left + [l_valid]
+        new.output(i * 1e-3)
+        ref.output(i * 1e-3)
+        np.testing.assert_allclose(new.y, ref.y, rtol=TOL, atol=TOL, err_msg=str(i))
+    assert new.metrics() == ref.metrics() and ref.metrics()["g.invalid_samples"] > 60
+
+
+def test_without_a_compiler_the_estimators_fall_back_with_one_line(monkeypatch, capsys):
+    from hfcosim.errors import CompilerNotFoundError, ConfigError
+    from hfcosim.estimation import _kernel
+    from hfcosim.fmu import compiler
+
+    def no_compiler():
+        raise CompilerNotFoundError("no C compiler found (tried cc, gcc, clang)")
+
+    monkeypatch.setattr(compiler, "find_compiler", no_compiler)
+    monkeypatch.setattr(_kernel, "_TRIED", False)
+    monkeypatch.setattr(_kernel, "_LIBRARY", None)
+    auto = bound(ContactEstimator("c", "left", contacts=2))
+    cog = bound(CogEstimator("g", contacts=2))
+    assert auto._ck is None and cog._ck is None
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no C compiler found" in err and "Python path" in err
+    with pytest.raises(ConfigError, match='kernel = "c"'):
+        bound(CogEstimator("g", contacts=1, kernel="c"))
+    assert capsys.readouterr().err == ""  # said once per process
+    ref = bound(ReferenceContactEstimator("c", "left", contacts=2, kernel="python"))
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=5).tolist()
+    for i in range(50):
+        auto.u[:] = ref.u[:] = contact_inputs(rng, i, q)
+        auto.output(0.0)
+        ref.output(0.0)
+        np.testing.assert_allclose(auto.y, ref.y, rtol=TOL, atol=TOL)
+
+
+def test_the_kernel_layout_matches_the_library():
+    from hfcosim.estimation import _kernel
+    lib = _kernel.compile_library()
+    assert lib is not None and _kernel.layout_mismatches(lib) == []

@@ -12,9 +12,14 @@ arms' contacts into the CoG of a held cylinder; every result carries ``valid`` a
 Also owns the Kalman design and smoothing (:mod:`.kalman`) and the components that run
 them in a scenario (:mod:`.sensor`, :mod:`.components`).
 
+The components' per-step path for valid estimates is compiled from ``_ch3_kernel.c``
+(:mod:`._kernel`, built and cached like the FMUs); the Python functions stay the reference
+and the fallback without a compiler.
+
 May import: numpy, scipy, filterpy, :mod:`hfcosim.errors`; the component modules also
 :mod:`hfcosim.config` (``Field``), :mod:`hfcosim.cosim.component` and hal's sensor model
-(:mod:`hal.ftmodel`).
+(:mod:`hal.ftmodel`); the kernel loader :mod:`hfcosim.fmu.compiler` and
+:mod:`hfcosim.fmu.build` (the cache folder).
 """
 
 from .cog import THESIS_CYLINDER, CogEstimate, CylinderObject, estimate_cog

@@ -207,7 +207,8 @@ def _cog_values(p_r, f_r, p_l, f_l, cylinder, g, fmin, smin):
         c_l, a_l, tot_l, w_l = _arm(p_l, f_l, big_r, fmin, "left")
     except InvalidInput as exc:
         return str(exc), None
-    if not _isfinite(a_r[0] + a_r[1] + a_r[2] + a_l[0] + a_l[1] + a_l[2] + w_r + w_l):
+    if not _isfinite(a_r[0] + a_r[1] + a_r[2] + a_l[0] + a_l[1] + a_l[2] + w_r + w_l) and not (
+            all(_isfinite(v) for v in a_r + a_l) and _isfinite(w_r + w_l)):  # the sum may overflow alone
         return "numerical overflow: contact data too large for float64", None
     dx, dy, dz = a_l[0] - a_r[0], a_l[1] - a_r[1], a_l[2] - a_r[2]
     sep = _sqrt(dx * dx + dy * dy + dz * dz)
@@ -242,8 +243,10 @@ def _cog_values(p_r, f_r, p_l, f_l, cylinder, g, fmin, smin):
         ez = tot_r[2] + tot_l[2] - mass * g[2]
         fres = _sqrt(ex * ex + ey * ey + ez * ez)
         check += fres
-    if not _isfinite(check):
-        return "numerical overflow: contact data too large for float64", None
+    if not _isfinite(check):  # a NaN or inf, or a sum of large finite values
+        parts = [gx, gy, gz, *by_r, *by_l, mres] + [v for c in per_r + per_l for v in c]
+        if not all(_isfinite(v) for v in parts) or (fres is not None and not _isfinite(fres)):
+            return "numerical overflow: contact data too large for float64", None
     if cylinder.length is not None:
         half = 0.5 * cylinder.length
         if max(lever_r, lever_l) > half * (1.0 + 1e-9):

@@ -64,6 +64,7 @@ THESIS_POSTURES = {
 SHOULDER_OFFSET_DEG = 10.0
 
 _DEG = math.pi / 180.0
+_OK, _POSES = 0, 2  # status codes of the compiled step (hfcosim.estimation._kernel.OK, POSES)
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
@@ -269,7 +270,8 @@ class WrenchFilter(Component):
             self.updates += 1
             self._out = x + [1.0 if (valid and bank.initialised) else 0.0]
             if self.smoother == "rts":
-                self._samples.extend([(z, False)] * skipped)
+                if skipped:
+                    self._samples.extend([(z, False)] * skipped)
                 self._samples.append((z, valid))
         if self.smoother == "rts":
             self._grid_index.append(len(self._samples) - 1)
@@ -334,6 +336,33 @@ def _mv(m, v):
 
 #: ``axial_tol`` of the contact estimates (their default).
 _AXIAL_TOL = 1e-9
+#: Implementations of the estimators' per-step path: compiled C (:mod:`._kernel`), or Python.
+KERNELS = ("auto", "c", "python")
+_KERNEL_FIELD = Field(str, "auto", choices=KERNELS,
+                      doc="per-step path: compiled C when it builds (auto), required (c), or Python")
+
+
+def _check_kernel(name, kernel):
+    if kernel not in KERNELS:
+        raise ConfigError(f"component {name!r}: kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    return kernel
+
+
+def _build_kernel(component, make):
+    """The compiled step of ``component`` (``make(lib)``), or None for the Python path."""
+    if component.kernel == "python" or not component._fast:
+        kernel = None
+    else:
+        from ._kernel import load
+        lib = load()
+        kernel = None if lib is None else make(lib)
+        if kernel is not None and not kernel.usable:
+            kernel = None
+    if kernel is None and component.kernel == "c":
+        raise ConfigError(f"component {component.name!r}: kernel = \"c\" but the compiled chapter-3 kernel is not "
+                          "available (no C compiler, or inputs the kernel does not take); allowed: \"auto\" or "
+                          "\"python\"", key=f"components.{component.name}.kernel")
+    return kernel
 
 
 def _fast_contact_inputs(radius, object_radius, min_force, normals):
@@ -390,6 +419,7 @@ class ContactEstimator(Component):
         "nominal_angles": Field("vector", [], doc="joint angles A, B, D, E, H (deg) in which theta_a/b hold; "
                                               "default: Table 3.2 posture (2) of this arm"),
         "min_force": Field(float, 0.5, ge=0.0, doc="forces at or below this are no contact, N"),
+        "kernel": _KERNEL_FIELD,
         **_KINEMATIC_FIELDS,
     }
     stateful = False
@@ -400,7 +430,7 @@ class ContactEstimator(Component):
                  object_axis: Sequence[float] = (0.0, 0.0, 1.0),
                  nominal_angles: Sequence[float] | None = None, min_force: float = 0.5,
                  links: Sequence[float] = THESIS_LINKS, shoulder_offset: float = SHOULDER_OFFSET_DEG,
-                 sensor_roll: float = 0.0) -> None:
+                 sensor_roll: float = 0.0, kernel: str = "auto") -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         outputs = _CONTACT_OUTPUTS[contacts] + ("valid", "residual")
@@ -427,6 +457,9 @@ class ContactEstimator(Component):
                 raise ConfigError(f"component {name!r}: {exc}") from None
             self.normals = (tuple(na.tolist()), tuple(nb.tolist()))
         self._fast, self._units = _fast_contact_inputs(self.radius, self.object_radius, self.min_force, self.normals)
+        self.kernel = _check_kernel(name, kernel)
+        self._ck = None
+        self._held_in_y = False
         self._q = None
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 2)
@@ -435,12 +468,15 @@ class ContactEstimator(Component):
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ContactEstimator:
         keys = ("arm", "contacts", "arm_radius", "object_radius", "theta_a", "theta_b", "reference",
                 "object_axis", "nominal_angles", "min_force", "links", "shoulder_offset", "sensor_roll")
-        return cls(name, **{k: cfg[k] for k in keys})
+        return cls(name, **{k: cfg[k] for k in keys}, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
+        from ._kernel import ContactKernel
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 2)
         self._q = None
+        self._held_in_y = False
+        self._ck = _build_kernel(self, lambda lib: ContactKernel(self, lib, _AXIAL_TOL))
 
     def _poses(self, q):
         if q != self._q:
@@ -508,6 +544,20 @@ class ContactEstimator(Component):
                           pb[0] + p_oh[0], pb[1] + p_oh[1], pb[2] + p_oh[2], *_mv(r_oh, force_b)], residual
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: valid estimates only, else the Python path below
+            rc = ck.fn(*ck.args)
+            if rc == _POSES:
+                q = tuple(self.u[7:12].tolist())
+                ck.set_poses(q, *self._poses(q))
+                rc = ck.fn(*ck.args)
+            if rc == _OK:
+                self._validity.samples += 1
+                self._held_in_y = True
+                return
+            if self._held_in_y:  # the last valid estimate, written by the kernel
+                self._held = self.y[:len(self._held)].tolist()
+                self._held_in_y = False
         u = self.u.tolist()
         if u[6] < 0.5:
             valid, reason, values, residual = False, "input not valid (sensor or filter)", None, 0.0
@@ -560,12 +610,14 @@ class CogEstimator(Component):
                                   doc="known L_RL, m (Table 3.1 arms: 0.6; thesis text: 0.597); 0: measured"),
         "gravity": Field("vector", [0.0, 9.8, 0.0], length=3, doc="gravity in the origin frame, m/s^2"),
         "min_force": Field(float, 0.5, ge=0.0, doc="contact and arm forces must exceed this, N"),
+        "kernel": _KERNEL_FIELD,
     }
     stateful = False
 
     def __init__(self, name: str, contacts: int = 1, object_radius: float = 0.0825,
                  object_mass: float = 3.8, object_length: float = 1.0, contact_distance: float = 0.6,
-                 gravity: Sequence[float] = (0.0, 9.8, 0.0), min_force: float = 0.5) -> None:
+                 gravity: Sequence[float] = (0.0, 9.8, 0.0), min_force: float = 0.5,
+                 kernel: str = "auto") -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         inputs = []
@@ -595,6 +647,9 @@ class CogEstimator(Component):
             self._fast = True
         except InvalidInput:
             self._fast = False
+        self.kernel = _check_kernel(name, kernel)
+        self._ck = None
+        self._held_in_y = False
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 1)
 
@@ -602,11 +657,14 @@ class CogEstimator(Component):
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CogEstimator:
         keys = ("contacts", "object_radius", "object_mass", "object_length", "contact_distance", "gravity",
                 "min_force")
-        return cls(name, **{k: cfg[k] for k in keys})
+        return cls(name, **{k: cfg[k] for k in keys}, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
+        from ._kernel import CogKernel
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 1)
+        self._held_in_y = False
+        self._ck = _build_kernel(self, lambda lib: CogKernel(self, lib, _MIN_SEPARATION))
 
     @staticmethod
     def _split(values, contacts):
@@ -651,6 +709,15 @@ class CogEstimator(Component):
         return True, "", values
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: valid estimates only, else the Python path below
+            if ck.fn(*ck.args) == _OK:
+                self._validity.samples += 1
+                self._held_in_y = True
+                return
+            if self._held_in_y:  # the last valid estimate, written by the kernel
+                self._held = self.y[:len(self._held)].tolist()
+                self._held_in_y = False
         u = self.u.tolist()
         n = self._per_arm
         right, left = u[:n - 1], u[n:2 * n - 1]

@@ -244,10 +244,11 @@ class KalmanBank:
             gain = [k0, k1]
         old, ss = self._gain[g], self._k_ss[g]
         self._gain[g] = gain
-        if all(abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, ss)) and all(
-                abs(x - y) <= 1e-12 * abs(y) for x, y in zip(gain, old)):
-            self._converged[g] = True
-            self._gain[g] = list(ss)
+        for x, y, o in zip(gain, ss, old):  # converged: within 1e-12 of the steady gain and of the last one
+            if not (abs(x - y) <= 1e-12 * abs(y) and abs(x - o) <= 1e-12 * abs(o)):
+                return
+        self._converged[g] = True
+        self._gain[g] = list(ss)
 
     def update(self, z: Sequence[float], valid: bool = True) -> list[float]:
         """Process one sample.
