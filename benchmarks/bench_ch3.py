@@ -14,13 +14,21 @@
    reported in kHz. The filter row also gives filterpy's ``KalmanFilter``, one per
    channel, as a baseline from the same run.
 
+4. Every shipped ``configs/ch3`` scenario through the master (``build_system`` and
+   ``System.run``, no plots, no metrics): the realtime factor (simulated over wall-clock
+   time of the stepping loop) and the CPU time per step, with the per-step path of today
+   (compiled contact and CoG steps, float Kalman bank) and, in the same run, with the
+   former implementation (:func:`hfcosim.estimation._reference.use_reference`) over the
+   first ``--reference-time`` seconds.
+
 Targets: closed form >= 100x faster than the optimiser and <= 20 us per estimate; the
-two-sensor chain >= 5 kHz on one core. Not a test: it prints a table and writes JSON
-(to stdout, or to ``--json PATH``).
+two-sensor chain >= 5 kHz on one core; every chapter-3 scenario >= 20x real time (issue
+15). Not a test: it prints a table and writes JSON (to stdout, or to ``--json PATH``).
 
 Usage::
 
     python benchmarks/bench_ch3.py [--json results.json] [--repeat 5] [--steps 4000]
+        [--scenario-time T] [--reference-time 2]
 """
 
 import argparse
@@ -50,6 +58,8 @@ from hfcosim.estimation.sensor import WRENCH_PORTS, ForceTorqueSensor  # noqa: E
 TARGET_RATIO = bench_estimation.TARGET_RATIO
 TARGET_US = bench_estimation.TARGET_US
 TARGET_CHAIN_KHZ = 5.0
+TARGET_REALTIME = 20.0
+CH3_CONFIGS = sorted((HERE.parent / "configs" / "ch3").glob("*.toml"))
 JOINTS = ("qA", "qB", "qD", "qE", "qH")
 VARIANCE = [0.05 ** 2 + 0.02 ** 2 / 12] * 3 + [0.0025 ** 2 + 0.001 ** 2 / 12] * 3
 
@@ -203,6 +213,36 @@ def bench_chain_master(contacts, values, repeat, steps):
     return best * 1e6
 
 
+def run_scenario_timed(path, stop_time, reference):
+    """(realtime factor, wall us per step, CPU us per step) of one run of a ch3 config."""
+    from hfcosim.cosim.builder import build_system, load_config
+    from hfcosim.estimation._reference import use_reference
+
+    config = load_config(path)
+    if stop_time is not None:
+        config["scenario"]["stop_time"] = min(stop_time, config["scenario"]["stop_time"])
+    system = build_system(config)
+    if reference:
+        use_reference(system)
+    with system:
+        cpu0 = time.process_time()
+        result = system.run()
+        cpu = time.process_time() - cpu0
+    assert result.status == "complete", result.error
+    return {"realtime_factor": result.realtime_factor, "wall_us_per_step": result.wall_time_s / result.steps * 1e6,
+            "cpu_us_per_step": cpu / result.steps * 1e6, "simulated_s": result.simulated_time_s}
+
+
+def bench_scenarios(stop_time, reference_time):
+    out = {}
+    for path in CH3_CONFIGS:
+        fast = run_scenario_timed(path, stop_time, reference=False)
+        ref = run_scenario_timed(path, reference_time, reference=True)
+        out[path.stem] = {"current": fast, "former": ref,
+                          "speedup_cpu": ref["cpu_us_per_step"] / fast["cpu_us_per_step"]}
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", metavar="PATH", help="write the results as JSON to PATH (default: stdout)")
@@ -210,6 +250,11 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=4000, help="samples per chain / filter timing")
     parser.add_argument("--n-closed", type=int, default=1000)
     parser.add_argument("--n-optimiser", type=int, default=100)
+    parser.add_argument("--scenario-time", type=float, default=None,
+                        help="simulated seconds of each ch3 scenario (default: its stop time)")
+    parser.add_argument("--reference-time", type=float, default=2.0,
+                        help="simulated seconds of the former implementation's run of each scenario")
+    parser.add_argument("--no-scenarios", action="store_true", help="skip the ch3 scenario runs")
     args = parser.parse_args(argv)
 
     single = bench_single_contact(args.repeat, args.n_closed, args.n_optimiser)
@@ -224,6 +269,7 @@ def main(argv=None):
                                         "master_us": master, "master_khz": 1e3 / master,
                                         "direct_without_cog_us": no_cog, "direct_without_cog_khz": 1e3 / no_cog}
     slowest_khz = min(min(c["direct_khz"], c["master_khz"]) for c in chain.values())
+    scenarios = {} if args.no_scenarios else bench_scenarios(args.scenario_time, args.reference_time)
     rows = {  # one row each of benchmarks/collect.py's table
         "row_closed_form": {
             "figure": "single-contact estimate, closed form (bench_estimation inputs)",
@@ -244,6 +290,16 @@ def main(argv=None):
             "value": c["master_khz"], "unit": "kHz", "baseline": "the same chain by direct calls",
             "baseline_value": c["direct_khz"], "target": f">= {TARGET_CHAIN_KHZ:g} kHz",
             "met": bool(c["master_khz"] >= TARGET_CHAIN_KHZ)}
+    for name, sc in scenarios.items():
+        cur, old = sc["current"], sc["former"]
+        rows[f"row_scenario_{name}"] = {
+            "figure": f"ch3/{name}: realtime factor (wall; CPU {cur['cpu_us_per_step']:.1f} us/step, "
+                      f"{sc['speedup_cpu']:.1f}x less than the former path)",
+            "value": cur["realtime_factor"], "unit": "x",
+            "baseline": f"the former per-step path, first {old['simulated_s']:g} s, same run "
+                        f"(CPU {old['cpu_us_per_step']:.1f} us/step)",
+            "baseline_value": old["realtime_factor"], "target": f">= {TARGET_REALTIME:g}x",
+            "met": bool(cur["realtime_factor"] >= TARGET_REALTIME)}
     results = {
         "benchmark": "chapter 3 estimation chain",
         "python": platform.python_version(),
@@ -252,6 +308,7 @@ def main(argv=None):
         "single_contact_estimate": single,
         "filtered_sample": filt,
         "two_sensor_chain": chain,
+        "scenarios": scenarios,
         **rows,
         "targets": {"ratio_min": TARGET_RATIO, "closed_form_us_max": TARGET_US, "chain_khz_min": TARGET_CHAIN_KHZ},
         "targets_met": {
@@ -276,6 +333,12 @@ def main(argv=None):
                      f"{c['master_khz']:.1f} kHz"))
         rows.append((f"2-sensor chain to contacts only, {key.replace('_', ' ')}, direct",
                      c["direct_without_cog_us"], f"{c['direct_without_cog_khz']:.1f} kHz"))
+    for name, sc in scenarios.items():
+        cur, old = sc["current"], sc["former"]
+        rows.append((f"ch3/{name}: us per step (CPU), former path", old["cpu_us_per_step"],
+                     f"{old['realtime_factor']:.1f}x real time (wall)"))
+        rows.append((f"ch3/{name}: us per step (CPU), this code", cur["cpu_us_per_step"],
+                     f"{cur['realtime_factor']:.1f}x real time (wall), {sc['speedup_cpu']:.1f}x less CPU"))
     print(f"{'measurement':<52} {'us':>9}  note", file=out)
     for name, us, note in rows:
         print(f"{name:<52} {us:>9.2f}  {note}", file=out)

@@ -292,3 +292,30 @@ def test_the_kernel_layout_matches_the_library():
     from hfcosim.estimation import _kernel
     lib = _kernel.compile_library()
     assert lib is not None and _kernel.layout_mismatches(lib) == []
+
+
+def test_ideal_sensor_pass_through_equals_the_sensor_model():
+    from hal.ftmodel import FTSensorModel
+    from hfcosim.estimation.sensor import ForceTorqueSensor
+
+    options = dict(sigma_force=0.0, sigma_moment=0.0, quantise=False)
+    sensor = bound(ForceTorqueSensor("s", **options))
+    ranged = bound(ForceTorqueSensor("r", **options, force_range=5.0))   # rated range: the model decides
+    model = FTSensorModel(**options, block=1024)
+    assert sensor._pass and not ranged._pass
+    rng = np.random.default_rng(8)
+    for i in range(300):
+        u = (rng.normal(scale=10.0, size=6)).tolist()
+        if i % 10 == 1:
+            u[2] = math.nan
+        if i % 10 == 2:
+            u[5] = -math.inf
+        if i % 10 == 3:
+            u = [1e308, 1e308, -0.0, 0.0, 1e308, 1e308]   # the sum overflows, each value is finite
+        sensor.u[:] = ranged.u[:] = u
+        sensor.output(i * 1e-3)
+        ranged.output(i * 1e-3)
+        wrench, saturated, error = model.measure_values(u)
+        expected = wrench + [0.0 if error else 1.0, float(i + 1), 1.0 if saturated else 0.0]
+        assert sensor.y.tolist() == expected, (i, sensor.y.tolist(), expected)
+    assert sensor.metrics() == {"s.samples": 300, "s.error_samples": 60, "s.saturated_samples": 0}

@@ -11,6 +11,10 @@ the noise-free reference path of the chapter-3 scenarios.
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError
@@ -21,6 +25,7 @@ __all__ = ["ForceTorqueSensor", "WRENCH_PORTS"]
 #: Port names of a wrench: force (N) and moment (N m) along the sensor axes.
 WRENCH_PORTS = ("fx", "fy", "fz", "mx", "my", "mz")
 
+_isfinite = math.isfinite
 _COUNT_LIMITS = {0: None, 16: (-32768, 32767), 32: (-2147483648, 2147483647)}
 
 
@@ -94,6 +99,9 @@ class ForceTorqueSensor(Component):
         return not m.sigma.any() and not m.bias.any() and not m.quantise
 
     def setup(self, t0: float, h: float) -> None:
+        # an ideal sensor without a rated range passes finite wrenches through unchanged
+        # (the model adds zero bias and zero noise): the per-sample path skips the model
+        self._pass = self.ideal and bool(np.isinf(self.model.rated).all())
         self._t0 = t0
         self._last_index = None
         self.samples = 0
@@ -105,7 +113,11 @@ class ForceTorqueSensor(Component):
         index = self.model.sample_index(t, self._t0)
         if index != self._last_index:
             self._last_index = index
-            wrench, saturated, error = self.model.measure_values(self.u.tolist())
+            values = self.u.tolist()
+            if self._pass and _isfinite(values[0] + values[1] + values[2] + values[3] + values[4] + values[5]):
+                wrench, saturated, error = [v + 0.0 for v in values], False, False
+            else:
+                wrench, saturated, error = self.model.measure_values(values)
             self.samples += 1
             self.error_samples += error
             self.saturated_samples += saturated
