@@ -157,20 +157,28 @@ def test_cog_component_equals_the_reference(contacts):
 
 
 @pytest.mark.parametrize("model", ["random_walk", "constant_velocity"])
-def test_kalman_bank_equals_the_reference_with_gaps(model):
+@pytest.mark.parametrize("gaps", [(), (300,), (2500, 2501, 2502, 9000)])
+def test_kalman_bank_equals_the_reference_with_gaps(model, gaps):
+    """Gaps before, during and after convergence; a reset; the precomputed gains and the recursion."""
     var = [0.05 ** 2 + 0.02 ** 2 / 12] * 3 + [0.0025 ** 2 + 0.001 ** 2 / 12] * 3
-    design = design_filter(model, 1e-3, var, 0.05)
+    design = design_filter(model, 1e-3, var, 0.2 if model == "random_walk" else 0.05)
     new, ref = KalmanBank(design), ReferenceKalmanBank(design)
     rng = np.random.default_rng(3)
-    for k in range(6000):
+    lazy = steady = 0
+    for k in range(12000):
+        if k == 11000:
+            assert ref.steps_to_converge is not None
+            new.reset()
+            ref.reset()
         z = (rng.normal(size=6) * np.sqrt(var) + np.sin(1e-3 * k) * np.arange(1, 7)).tolist()
-        missing = k in (0, 1) or 2500 <= k < 2503 or k == 4000
+        missing = k in (0, 1) or k in gaps
         a = new.update(None if missing else z)
         b = ref.update(None if missing else z)
+        lazy += new._lazy
+        steady += new._steady is not None
         assert close(a, b), (k, a, b)
-        assert new.converged == ref.converged
-    assert new.steps_to_converge == ref.steps_to_converge is not None
-    assert new._steady is not None  # the steady-state path ran at the end
+        assert new.converged == ref.converged and new.steps_to_converge == ref.steps_to_converge, k
+    assert lazy > 500 and steady > 500  # both shortcuts ran
 
 
 def short_run(path, reference):

@@ -28,7 +28,10 @@ channels at once, in Python floats. The gain sequence does not depend on the dat
 every group of channels with the same ``R`` shares one covariance recursion. Once the
 gain has converged to the Riccati solution (relative change < 1e-12), the recursion is
 dropped and the fixed steady-state gain is used. A missed sample restarts the
-recursion. :func:`rts_smooth` is the offline Rauch-Tung-Striebel smoother over a
+recursion. Since the gains do not depend on the data either, the gains of a gap-free run
+up to convergence are computed once per bank, ahead, by the same recursion; while no
+sample is missing, :meth:`KalmanBank.update` reads its gain from that sequence (the same
+numbers) and only updates the state. :func:`rts_smooth` is the offline Rauch-Tung-Striebel smoother over a
 recorded series. It is vectorised over channels and gives the same result as filterpy's
 ``KalmanFilter.rts_smoother``.
 """
@@ -199,6 +202,8 @@ class KalmanBank:
         self._r = list(self._groups)
         self._p0 = [design.P0[i].tolist() for i in first]
         self._k_ss = [design.steady_gain[i].tolist() for i in first]
+        self._sequence = None  # per step after the first sample: the per-channel gains (gap-free run)
+        self._sequence_converged = False
         self.reset()
 
     def reset(self) -> None:
@@ -212,11 +217,52 @@ class KalmanBank:
         self.steps_to_converge = None
         self._k = 0
         self._steady = None
+        self._lazy = False  # following the precomputed gain sequence; the recursion state is not kept
 
     @property
     def converged(self) -> bool:
         """True once every group runs at the steady-state gain."""
         return all(self._converged)
+
+    def _start_recursion(self):
+        self._p = [[list(row) for row in p0] for p0 in self._p0]
+        self._gain = [list(k) for k in self._k_ss]
+        self._converged = [False] * len(self._groups)
+
+    def _recursion_step(self):
+        """One present sample of the covariance recursion of every group not yet converged."""
+        for g in range(len(self._groups)):
+            if not self._converged[g]:
+                self._predict_covariance(g)
+                self._update_covariance(g)
+
+    def _channel_gains(self):
+        gain, group_of = self._gain, self._group_of
+        if self.n == 1:
+            return [gain[g][0] for g in group_of]
+        return [tuple(gain[g]) for g in group_of]
+
+    def _gain_sequence(self, limit=200_000):
+        """The gains of a gap-free run (they do not depend on the data), computed once per bank.
+
+        The same recursion as :meth:`update`, run ahead: while no sample is missing, the bank
+        reads its gains from here instead of running the recursion at every sample.
+        """
+        if self._sequence is None:
+            self._start_recursion()
+            sequence = []
+            while len(sequence) < limit and not self.converged:
+                self._recursion_step()
+                sequence.append(self._channel_gains())
+            self._sequence, self._sequence_converged = sequence, self.converged
+        return self._sequence
+
+    def _materialise(self):
+        """Leave the precomputed sequence: the recursion state after the ``_k`` samples so far."""
+        self._lazy = False
+        self._start_recursion()
+        for _ in range(self._k):
+            self._recursion_step()
 
     def _predict_covariance(self, g):
         p, q, dt = self._p[g], self._q[g], self.dt
@@ -266,26 +312,42 @@ class KalmanBank:
             The filtered values (a-posteriori estimates of x), m entries.
         """
         present = valid and z is not None
-        if present and self._steady is not None:  # every group at the steady gain: the update alone
+        lazy = self._lazy
+        if present and (self._steady is not None or lazy):
+            # the update alone, at the steady gain or at the precomputed gain of this sample
             self._k += 1
+            gains = self._steady if not lazy else self._sequence[self._k - 1]
             x = self.x
             if self.n == 1:
-                for i, k0 in enumerate(self._steady):
+                for i, k0 in enumerate(gains):
                     x[i] += k0 * (z[i] - x[i])
             else:
                 v, dt = self.v, self.dt
-                for i, (k0, k1) in enumerate(self._steady):
+                for i, (k0, k1) in enumerate(gains):
                     xp = x[i] + dt * v[i]
                     innovation = z[i] - xp
                     x[i] = xp + k0 * innovation
                     v[i] += k1 * innovation
+            if lazy and self._k == len(self._sequence):  # the end of the sequence
+                if self._sequence_converged:  # as the recursion: every group converged at this sample
+                    self._lazy = False
+                    self._converged = [True] * len(self._groups)
+                    self._gain = [list(k) for k in self._k_ss]
+                    if self.steps_to_converge is None:
+                        self.steps_to_converge = self._k
+                    self._steady = self._channel_gains()
+                else:
+                    self._materialise()
             return x[:]
+        if lazy:  # a missing sample: continue with the recursion itself
+            self._materialise()
         if not self.initialised:
             if present:
                 self.x = [float(v) for v in z]
                 self.v = [0.0] * self.m
-                self._p = [[list(row) for row in p0] for p0 in self._p0]
                 self.initialised = True
+                self._lazy = len(self._gain_sequence()) > 0
+                self._start_recursion()  # the state at the first sample (the sequence ran on it)
             return list(self.x)
         self._k += 1
         groups = range(len(self._groups))
