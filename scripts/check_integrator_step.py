@@ -8,15 +8,18 @@ group is then run
 
 * with the reference step, ``--refine`` (default 10) times finer than the shipped one;
 * with candidate steps ``h / n`` for the communication step ``h`` and ``n`` substeps per
-  step, from the coarsest (``n = 1``) to the shipped one, stopping at the first that
-  passes.
+  step (n = 1, 2, 4, 5, 10, 20 up to the shipped count), from the coarsest to the shipped
+  one, stopping at the first that passes (``--all``: every one).
 
 A step passes when no figure of any claim reading the group (the measured value and
 every number of its ``numbers``, :func:`hfcosim.experiments.claims.evaluate`) differs
 from the reference by more than ``--tolerance`` (default 1e-9) relative to the
-reference figure. Figures whose reference magnitude is below ``--floor`` (default
-1e-12, in the claim's unit) are compared absolutely against that floor: they are
-rounding noise of a quantity that is zero in exact arithmetic.
+reference figure, or to the magnitude of the quantity the figure is a fraction of when
+the figure is smaller: 100 % for a figure in percent, 1 for a ratio or a relative drift
+(:data:`UNIT_SCALES`; a relative error of 1e-9 % changing by 2e-9 % is a change of 2e-11
+of the force it measures). Figures in physical units whose reference magnitude is below
+``--floor`` (default 1e-12, in the claim's unit) are compared absolutely against that
+floor: they are rounding noise of a quantity that is zero in exact arithmetic.
 
 The configs are copied to a temporary folder and only ``integrator_step = ...`` is
 rewritten there, so the HIL configs (``scenario = "../ch4/..."``) and the derived runs
@@ -161,31 +164,18 @@ def figures(group, configs, step, workdir):
     metrics = {}
     for run in group["runs"]:
         metrics[run] = run_one(run, configs, workdir / run)
-    out = {}
+    out, units = {}, {}
     for claim in group["claims"]:
         row = claims_module.evaluate(claim, metrics)
         out[f"{claim.id}: value"] = row["value"]
+        units[f"{claim.id}: value"] = claim.unit
         for key, number in sorted(row["numbers"].items()):
             value = number.get("value") if isinstance(number, dict) else number
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 out[f"{claim.id}: {key}"] = float(value)
+                units[f"{claim.id}: {key}"] = number.get("unit", "") if isinstance(number, dict) else ""
+    group.setdefault("units", {}).update(units)
     return out
-
-
-def compare(reference, candidate, floor):
-    """(worst relative change, figure) over the figures of ``reference``."""
-    worst, which = 0.0, ""
-    for key, ref in reference.items():
-        got = candidate.get(key)
-        if ref is None or got is None:
-            change = 0.0 if ref is got else math.inf
-        elif not (math.isfinite(ref) and math.isfinite(got)):
-            change = 0.0 if ref == got else math.inf
-        else:
-            change = abs(got - ref) / max(abs(ref), floor)
-        if change > worst or not which:
-            worst, which = change, key
-    return worst, which
 
 
 def candidate_substeps(n_shipped):
@@ -194,8 +184,12 @@ def candidate_substeps(n_shipped):
     return out if n_shipped in out else out + [n_shipped]
 
 
-def run_group(group, source, refine, log):
-    """Figures of the group at the reference step and at every candidate step."""
+def run_group(group, source, refine, log, judge=None):
+    """Figures of the group at the reference step and at the candidate steps, coarsest first.
+
+    With ``judge`` (``judge(reference, figures) -> bool``) the candidates stop at the first
+    that passes (the coarser ones that fail are kept in the result).
+    """
     shipped = set(group["shipped"].values())
     if len(shipped) != 1:
         raise SystemExit(f"group {group['name']}: configs with different steps {group['shipped']}")
@@ -208,7 +202,7 @@ def run_group(group, source, refine, log):
     out = {"group": group["name"], "configs": group["configs"], "runs": group["runs"],
            "claims": {c.id: {"unit": c.unit, "bound": c.bound} for c in group["claims"]},
            "communication_step": h, "shipped_step": shipped, "shipped_substeps": n_shipped,
-           "reference_step": shipped / refine, "steps": []}
+           "reference_step": shipped / refine, "steps": [], "units": group.setdefault("units", {})}
     with tempfile.TemporaryDirectory(prefix="hfcosim-step-") as tmp:
         tmp = Path(tmp)
         configs = tmp / "configs"
@@ -221,17 +215,78 @@ def run_group(group, source, refine, log):
                 f"{time.perf_counter() - t0:.0f} s")
             if label == "reference":
                 out["reference"] = values
-            else:
-                out["steps"].append({"step": step, "substeps": label, "figures": values})
+                continue
+            out["steps"].append({"step": step, "substeps": label, "figures": values})
+            if judge is not None and judge(out, values):
+                break
     return out
 
 
+#: Magnitude of the quantity a relative figure measures, by unit: a percentage is a fraction of
+#: 100 %, a ratio or relative drift (unit "1", "x", "HIL/direct") a fraction of 1.
+UNIT_SCALES = {"%": 100.0, "1": 1.0, "x": 1.0, "HIL/direct": 1.0}
+
+
+def unit_scale(unit):
+    """Magnitude a figure in ``unit`` is relative to when the figure itself is smaller (0: none)."""
+    return UNIT_SCALES.get(unit, 0.0)
+
+
+def compare(result, candidate, floor):
+    """(worst relative change, figure) of ``candidate`` against the group's reference figures.
+
+    A figure's change is relative to the larger of its reference magnitude, its unit's scale
+    (:func:`unit_scale`: a percentage is relative to 100 %) and ``floor``.
+    """
+    worst, which = 0.0, ""
+    for key, ref in result["reference"].items():
+        got = candidate.get(key)
+        unit = result.get("units", {}).get(key)
+        if unit is None:  # a claim's value is in the claim's unit; a number without its unit: none
+            unit = result["claims"].get(key.split(": ")[0], {}).get("unit", "") if key.endswith(": value") else ""
+        if ref is None or got is None:
+            change = 0.0 if ref is got else math.inf
+        elif not (math.isfinite(ref) and math.isfinite(got)):
+            change = 0.0 if ref == got else math.inf
+        else:
+            change = abs(got - ref) / max(abs(ref), unit_scale(unit), floor)
+        if change > worst or not which:
+            worst, which = change, key
+    return worst, which
+
+
 def choose(result, tolerance, floor):
-    """Compare each candidate with the reference; the coarsest passing step (or None)."""
+    """Judge each candidate against the reference; the coarsest passing step (or None).
+
+    A figure that the shipped step itself changes by more than ``tolerance`` against the
+    reference is not resolved by the reference (its change does not come from the step):
+    for it, a candidate passes when it changes the figure by at most ``tolerance`` against
+    the shipped step. Such figures are listed under ``unresolved``.
+    """
+    shipped = next((r for r in result["steps"] if r["substeps"] == result["shipped_substeps"]), None)
+    unresolved = set()
+    if shipped is not None:
+        for key in result["reference"]:
+            if compare(result, {k: v for k, v in shipped["figures"].items() if k == key} | {
+                    k: v for k, v in result["reference"].items() if k != key}, floor)[0] > tolerance:
+                unresolved.add(key)
+    result["unresolved"] = sorted(unresolved)
     chosen = None
     for row in result["steps"]:
-        worst, which = compare(result["reference"], row["figures"], floor)
-        row.update(worst_relative_change=worst, figure=which, passes=worst <= tolerance)
+        resolved = {k: (v if k not in unresolved else result["reference"][k]) for k, v in row["figures"].items()}
+        worst, which = compare(result, resolved, floor)
+        row.update(worst_relative_change=worst, figure=which, passes=worst <= tolerance,
+                   reference=result["reference"].get(which), value=row["figures"].get(which))
+        for key in sorted(unresolved):
+            against = dict(result, reference=shipped["figures"])
+            change = compare(against, {k: (row["figures"][k] if k == key else v)
+                                       for k, v in shipped["figures"].items()}, floor)[0]
+            row.setdefault("unresolved_changes", {})[key] = {
+                "against_reference": compare(result, {k: (row["figures"][k] if k == key else v)
+                                                      for k, v in result["reference"].items()}, floor)[0],
+                "against_shipped": change}
+            if change > tolerance:
+                row["passes"] = False
         if row["passes"] and chosen is None:
             chosen = row["step"]
     result["chosen_step"] = chosen
@@ -248,6 +303,7 @@ def main(argv=None):
     parser.add_argument("--apply", action="store_true", help="write the chosen steps into the shipped configs")
     parser.add_argument("--list", action="store_true", help="print the groups and exit")
     parser.add_argument("--load", metavar="PATH", help="judge the figures of an earlier --json instead of running")
+    parser.add_argument("--all", action="store_true", help="run every candidate (default: stop at the first pass)")
     args = parser.parse_args(argv)
     source = config_root()
     stepped = stepped_configs(source)
@@ -268,20 +324,29 @@ def main(argv=None):
     def log(line):
         print(line, file=sys.stderr, flush=True)
 
+    def save(groups):
+        if args.json:
+            Path(args.json).write_text(json.dumps({"tolerance": args.tolerance, "refine": args.refine,
+                                                   "floor": args.floor, "groups": groups}, indent=2) + "\n")
+
+    def judge(result, values):
+        return compare(result, values, args.floor)[0] <= args.tolerance
+
     if args.load:
         raw = json.loads(Path(args.load).read_text())["groups"]
     else:
-        raw = [run_group(g, source, args.refine, log) for g in todo]
+        raw = []
+        for g in todo:
+            raw.append(run_group(g, source, args.refine, log, None if args.all else judge))
+            save(raw)  # after each group: a long check keeps what it has
     results = [choose(r, args.tolerance, args.floor) for r in raw]
+    save(results)
     print(f"{'group':<28} {'step s':>9} {'n':>3} {'worst rel.':>10}  pass  figure")
     for r in results:
-        for row in r["rows"]:
+        for row in r["steps"]:
             print(f"{r['group']:<28} {row['step']:>9.3g} {row['substeps']:>3} "
                   f"{row['worst_relative_change']:>10.2e}  {'yes' if row['passes'] else 'no ':<4}  {row['figure']}")
         print(f"{r['group']:<28} chosen: {r['chosen_step']!r} (shipped {r['shipped_step']:g})")
-    if args.json:
-        Path(args.json).write_text(json.dumps({"tolerance": args.tolerance, "refine": args.refine,
-                                               "floor": args.floor, "groups": results}, indent=2) + "\n")
     if args.apply:
         for r in results:
             if r["chosen_step"] is not None:
