@@ -18,8 +18,8 @@
    ``System.run``, no plots, no metrics): the realtime factor (simulated over wall-clock
    time of the stepping loop) and the CPU time per step, with the per-step path of today
    (compiled contact and CoG steps, float Kalman bank) and, in the same run, with the
-   former implementation (:func:`hfcosim.estimation._reference.use_reference`) over the
-   first ``--reference-time`` seconds.
+   former implementation (:func:`hfcosim.estimation._reference.use_reference`), over the
+   same simulated time unless ``--reference-time`` shortens it.
 
 Targets: closed form >= 100x faster than the optimiser and <= 20 us per estimate; the
 two-sensor chain >= 5 kHz on one core; every chapter-3 scenario >= 20x real time (issue
@@ -28,7 +28,7 @@ two-sensor chain >= 5 kHz on one core; every chapter-3 scenario >= 20x real time
 Usage::
 
     python benchmarks/bench_ch3.py [--json results.json] [--repeat 5] [--steps 4000]
-        [--scenario-time T] [--reference-time 2]
+        [--scenario-time T] [--reference-time T]
 """
 
 import argparse
@@ -237,7 +237,7 @@ def bench_scenarios(stop_time, reference_time):
     out = {}
     for path in CH3_CONFIGS:
         fast = run_scenario_timed(path, stop_time, reference=False)
-        ref = run_scenario_timed(path, reference_time, reference=True)
+        ref = run_scenario_timed(path, stop_time if reference_time is None else reference_time, reference=True)
         out[path.stem] = {"current": fast, "former": ref,
                           "speedup_cpu": ref["cpu_us_per_step"] / fast["cpu_us_per_step"]}
     return out
@@ -252,8 +252,9 @@ def main(argv=None):
     parser.add_argument("--n-optimiser", type=int, default=100)
     parser.add_argument("--scenario-time", type=float, default=None,
                         help="simulated seconds of each ch3 scenario (default: its stop time)")
-    parser.add_argument("--reference-time", type=float, default=2.0,
-                        help="simulated seconds of the former implementation's run of each scenario")
+    parser.add_argument("--reference-time", type=float, default=None,
+                        help="simulated seconds of the former implementation's run of each scenario "
+                             "(default: as --scenario-time)")
     parser.add_argument("--no-scenarios", action="store_true", help="skip the ch3 scenario runs")
     args = parser.parse_args(argv)
 
@@ -296,7 +297,7 @@ def main(argv=None):
             "figure": f"ch3/{name}: realtime factor (wall; CPU {cur['cpu_us_per_step']:.1f} us/step, "
                       f"{sc['speedup_cpu']:.1f}x less than the former path)",
             "value": cur["realtime_factor"], "unit": "x",
-            "baseline": f"the former per-step path, first {old['simulated_s']:g} s, same run "
+            "baseline": f"the former per-step path, {old['simulated_s']:g} s simulated, same run "
                         f"(CPU {old['cpu_us_per_step']:.1f} us/step)",
             "baseline_value": old["realtime_factor"], "target": f">= {TARGET_REALTIME:g}x",
             "met": bool(cur["realtime_factor"] >= TARGET_REALTIME)}

@@ -143,7 +143,7 @@ def rows_sweep(d):
 BENCHMARKS = [
     ("cosim", "bench_cosim.py", ["--json", "{json}"], ["--repeat", "2"], rows_cosim),
     ("estimation", "bench_estimation.py", ["--json", "{json}"], ["--repeat", "2"], rows_estimation),
-    ("ch3", "bench_ch3.py", ["--json", "{json}"], ["--scenario-time", "3", "--reference-time", "1"], rows_ch3),
+    ("ch3", "bench_ch3.py", ["--json", "{json}"], ["--scenario-time", "3"], rows_ch3),
     ("ch4", "bench_ch4.py", ["--json", "{json}"], ["--repeat", "1"], rows_ch4),
     ("ch5", "bench_ch5.py", ["--json", "{json}"], ["--states", "1000", "--repeat", "2"], rows_ch5),
     ("hal", "bench_hal.py", ["--json"], ["--cycles", "2000", "--repeats", "1"], rows_hal),

@@ -183,21 +183,23 @@ def test_kalman_bank_equals_the_reference_with_gaps(model, gaps):
 
 def short_run(path, reference):
     config = load_config(path)
-    config["scenario"]["stop_time"] = 1.3
+    config["scenario"]["stop_time"] = 2.6 if "lift" in path.stem else 1.3  # the lift starts at 2 s
     system = build_system(config)
     changed = use_reference(system) if reference else []
     with system:
         result = system.run()
         assert result.status == "complete", result.error
         metrics = ch3_kind.metrics(config, system, result)
-    return result, metrics, changed
+        kernels = [c.name for c in system.components if getattr(c, "_ck", None) is not None]
+    return result, metrics, changed, kernels
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
 def test_every_ch3_scenario_equals_the_reference(path):
-    new, new_metrics, _ = short_run(path, reference=False)
-    ref, ref_metrics, changed = short_run(path, reference=True)
+    new, new_metrics, _, new_kernels = short_run(path, reference=False)
+    ref, ref_metrics, changed, ref_kernels = short_run(path, reference=True)
     assert any(c.startswith("cog") for c in changed) and any(c.startswith("contact") for c in changed)
+    assert ref_kernels == [] and new_kernels, (ref_kernels, new_kernels)  # compiled against the former code
     assert new.names == ref.names
     for name in new.names:
         np.testing.assert_allclose(new.column(name), ref.column(name), rtol=TOL, atol=TOL, err_msg=name)

@@ -124,7 +124,14 @@ def _cog_reference(points_right, forces_right, points_left, forces_left, cylinde
 
 
 class ReferenceContactEstimator(ContactEstimator):
-    """:class:`ContactEstimator` with its former ``estimate``: the public functions, their results converted."""
+    """:class:`ContactEstimator` with its former ``estimate``: the public functions, their results converted.
+
+    Never uses the compiled step (``output`` then is the former one, calling ``estimate``).
+    """
+
+    def setup(self, t0, h):
+        self.kernel = "python"
+        super().setup(t0, h)
 
     def estimate(self, wrench, q):
         q = tuple(q)
@@ -158,7 +165,14 @@ class ReferenceContactEstimator(ContactEstimator):
 
 
 class ReferenceCogEstimator(CogEstimator):
-    """:class:`CogEstimator` with its former ``estimate``: :func:`estimate_cog_reference`."""
+    """:class:`CogEstimator` with its former ``estimate``: :func:`estimate_cog_reference`.
+
+    Never uses the compiled step (``output`` then is the former one, calling ``estimate``).
+    """
+
+    def setup(self, t0, h):
+        self.kernel = "python"
+        super().setup(t0, h)
 
     def estimate(self, right, left):
         pr, fr = self._split(right, self.contacts)

@@ -479,9 +479,11 @@ class ContactEstimator(Component):
         self._ck = _build_kernel(self, lambda lib: ContactKernel(self, lib, _AXIAL_TOL))
 
     def _poses(self, q):
-        if q != self._q:
-            r_hs, p_hs = self.kinematics.sensor_in_flexion(q)
-            r_oh, p_oh = self.kinematics.flexion_in_origin(q)
+        if q != self._q:  # sensor_in_flexion and flexion_in_origin from one evaluation of the chain
+            f = self.kinematics.frames(q)
+            r_os, p_os = f["S"]
+            r_oh, p_oh = f["H"]
+            r_hs, p_hs = r_oh.T @ r_os, r_oh.T @ (p_os - p_oh)
             self._poses_cache = (_mat(r_hs), tuple(p_hs.tolist()), _mat(r_oh), tuple(p_oh.tolist()))
             self._q = q
         return self._poses_cache

@@ -242,7 +242,7 @@ class KalmanBank:
             return [gain[g][0] for g in group_of]
         return [tuple(gain[g]) for g in group_of]
 
-    def _gain_sequence(self, limit=200_000):
+    def _gain_sequence(self, limit=20_000):
         """The gains of a gap-free run (they do not depend on the data), computed once per bank.
 
         The same recursion as :meth:`update`, run ahead: while no sample is missing, the bank
@@ -255,11 +255,20 @@ class KalmanBank:
                 self._recursion_step()
                 sequence.append(self._channel_gains())
             self._sequence, self._sequence_converged = sequence, self.converged
+            # the recursion state at the end of the sequence (a run that goes on without a gap)
+            self._sequence_end = ([[list(row) for row in p] for p in self._p], [list(k) for k in self._gain],
+                                  list(self._converged))
         return self._sequence
 
     def _materialise(self):
         """Leave the precomputed sequence: the recursion state after the ``_k`` samples so far."""
         self._lazy = False
+        if self._k == len(self._sequence):
+            p, gain, converged = self._sequence_end
+            self._p = [[list(row) for row in m] for m in p]
+            self._gain = [list(k) for k in gain]
+            self._converged = list(converged)
+            return
         self._start_recursion()
         for _ in range(self._k):
             self._recursion_step()
