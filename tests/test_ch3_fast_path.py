@@ -190,7 +190,8 @@ def short_run(path, reference):
         result = system.run()
         assert result.status == "complete", result.error
         metrics = ch3_kind.metrics(config, system, result)
-        kernels = [c.name for c in system.components if getattr(c, "_ck", None) is not None]
+        # estimators whose compiled step computed most outputs (they are valid on nearly every step)
+        kernels = [c.name for c in system.components if getattr(c, "kernel_steps", 0) > 0.9 * result.steps]
     return result, metrics, changed, kernels
 
 
@@ -199,7 +200,8 @@ def test_every_ch3_scenario_equals_the_reference(path):
     new, new_metrics, _, new_kernels = short_run(path, reference=False)
     ref, ref_metrics, changed, ref_kernels = short_run(path, reference=True)
     assert any(c.startswith("cog") for c in changed) and any(c.startswith("contact") for c in changed)
-    assert ref_kernels == [] and new_kernels, (ref_kernels, new_kernels)  # compiled against the former code
+    estimators = [c for c in new.names if c.endswith(".valid") and c.split(".")[0].startswith(("contact", "cog"))]
+    assert ref_kernels == [] and len(new_kernels) == len(estimators), (ref_kernels, new_kernels)
     assert new.names == ref.names
     for name in new.names:
         np.testing.assert_allclose(new.column(name), ref.column(name), rtol=TOL, atol=TOL, err_msg=name)

@@ -138,6 +138,10 @@ class ContactKernel:
         self.args = (p.ctypes.data, _address(est.u), _address(est.y))
         self.usable = None not in self.args and len(est.u) == 12 and len(est.y) == 6 * est.contacts + 2
 
+    def set_pose_block(self, block: Any) -> None:
+        """Cache the poses as one block: q (5), 1, hR_s (9, rows), h p_s (3), oR_h (9), o p_h (3)."""
+        self.params[C_Q:C_SIZE] = block
+
     def set_poses(self, q: tuple[float, ...], r_hs: Any, p_hs: Any, r_oh: Any, p_oh: Any) -> None:
         """Cache the poses of the joint angles ``q`` (rotations as row tuples)."""
         p = self.params

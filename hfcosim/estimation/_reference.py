@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 from ._checks import InvalidInput, frozen, nonnegative, points, vec3
 from .cog import CogEstimate, CylinderObject
-from .components import CogEstimator, ContactEstimator, WrenchFilter, _mv
+from .components import CogEstimator, ContactEstimator, WrenchFilter, _mat, _mv
 from .contact import estimate_contact, estimate_two_contacts
 from .kalman import KalmanDesign
 
@@ -132,6 +132,14 @@ class ReferenceContactEstimator(ContactEstimator):
     def setup(self, t0, h):
         self.kernel = "python"
         super().setup(t0, h)
+
+    def _poses(self, q):
+        if q != self._q:
+            r_hs, p_hs = self.kinematics.sensor_in_flexion(q)
+            r_oh, p_oh = self.kinematics.flexion_in_origin(q)
+            self._poses_cache = (_mat(r_hs), tuple(p_hs.tolist()), _mat(r_oh), tuple(p_oh.tolist()))
+            self._q = q
+        return self._poses_cache
 
     def estimate(self, wrench, q):
         q = tuple(q)

@@ -328,12 +328,50 @@ def _mat(m):
     return tuple(tuple(float(v) for v in row) for row in m)
 
 
+def _rot_t(axis, angle):
+    """:func:`_rotation_t` as row tuples."""
+    c, s = math.cos(angle), math.sin(angle)
+    if axis == 0:
+        return ((1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c))
+    if axis == 1:
+        return ((c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c))
+    return ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))
+
+
+def _matmul(a, b):
+    return tuple(tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3))
+                 for i in range(3))
+
+
+def _chain_floats(kin, q):
+    """Poses of S and H in O, ``ArmKinematics.frames`` in plain floats: ((oR_s, o p_s), (oR_h, o p_h))."""
+    qa, qb, qd, qe, qh = (float(v) for v in q)
+    angles = (qa, qb + kin.sign * kin.shoulder_offset * _DEG, qd, kin.sensor_roll, qe, qh)
+    rot = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    pos = (0.0, 0.0, 0.0)
+    out = {}
+    for name, axis, angle, length in zip(kin.FRAMES, kin._AXES, angles, kin.links):
+        z = kin.sign * length  # rot @ (0, 0, z)
+        pos = (pos[0] + (rot[0][0] * 0.0 + rot[0][1] * 0.0 + rot[0][2] * z),
+               pos[1] + (rot[1][0] * 0.0 + rot[1][1] * 0.0 + rot[1][2] * z),
+               pos[2] + (rot[2][0] * 0.0 + rot[2][1] * 0.0 + rot[2][2] * z))
+        if name == "E":  # the sensor mount turns only S: E is oriented relative to D
+            rot = out["D"][0]
+        rot = _matmul(rot, _rot_t(axis, angle))
+        out[name] = (rot, pos)
+    return out["S"], out["H"]
+
+
 def _mv(m, v):
     return (m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
             m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2])
 
 
+#: Arm poses by (side, links, shoulder offset, sensor roll, joint angles), shared by the estimators of
+#: one arm (the noise-free, raw and filtered paths read the same joint angles): the same inputs give
+#: the same numbers, so one evaluation of the chain serves them all.
+_POSE_CACHE = {}
 #: ``axial_tol`` of the contact estimates (their default).
 _AXIAL_TOL = 1e-9
 #: Implementations of the estimators' per-step path: compiled C (:mod:`._kernel`), or Python.
@@ -476,17 +514,29 @@ class ContactEstimator(Component):
         self._held = [0.0] * (len(self.outputs) - 2)
         self._q = None
         self._held_in_y = False
+        self.kernel_steps = 0  # outputs computed by the compiled step
         self._ck = _build_kernel(self, lambda lib: ContactKernel(self, lib, _AXIAL_TOL))
 
     def _poses(self, q):
-        if q != self._q:  # sensor_in_flexion and flexion_in_origin from one evaluation of the chain
-            f = self.kinematics.frames(q)
-            r_os, p_os = f["S"]
-            r_oh, p_oh = f["H"]
-            r_hs, p_hs = r_oh.T @ r_os, r_oh.T @ (p_os - p_oh)
-            self._poses_cache = (_mat(r_hs), tuple(p_hs.tolist()), _mat(r_oh), tuple(p_oh.tolist()))
+        if q != self._q:
+            k = self.kinematics
+            key = (k.side, k.links, k.shoulder_offset, k.sensor_roll, q)
+            poses = _POSE_CACHE.get(key)
+            if poses is None:  # sensor_in_flexion and flexion_in_origin from one evaluation of the chain
+                (r_os, p_os), (r_oh, p_oh) = _chain_floats(k, q)
+                r_ho = tuple(zip(*r_oh))  # oR_h^T
+                d = (p_os[0] - p_oh[0], p_os[1] - p_oh[1], p_os[2] - p_oh[2])
+                r_hs = tuple(tuple(r_ho[i][0] * r_os[0][j] + r_ho[i][1] * r_os[1][j] + r_ho[i][2] * r_os[2][j]
+                                   for j in range(3)) for i in range(3))
+                poses = (r_hs, _mv(r_ho, d), r_oh, p_oh)
+                poses += ((*q, 1.0, *poses[0][0], *poses[0][1], *poses[0][2], *poses[1], *r_oh[0], *r_oh[1],
+                           *r_oh[2], *p_oh),)  # the kernel's pose parameters, C_Q ... C_P_OH
+                if len(_POSE_CACHE) >= 64:
+                    _POSE_CACHE.clear()
+                _POSE_CACHE[key] = poses
+            self._poses_cache = poses
             self._q = q
-        return self._poses_cache
+        return self._poses_cache[:4]
 
     def estimate(self, wrench: Sequence[float],
                  q: Sequence[float]) -> tuple[bool, str, list[float] | None, float]:
@@ -551,11 +601,13 @@ class ContactEstimator(Component):
             rc = ck.fn(*ck.args)
             if rc == _POSES:
                 q = tuple(self.u[7:12].tolist())
-                ck.set_poses(q, *self._poses(q))
+                self._poses(q)
+                ck.set_pose_block(self._poses_cache[4])
                 rc = ck.fn(*ck.args)
             if rc == _OK:
                 self._validity.samples += 1
                 self._held_in_y = True
+                self.kernel_steps += 1
                 return
             if self._held_in_y:  # the last valid estimate, written by the kernel
                 self._held = self.y[:len(self._held)].tolist()
@@ -666,6 +718,7 @@ class CogEstimator(Component):
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 1)
         self._held_in_y = False
+        self.kernel_steps = 0  # outputs computed by the compiled step
         self._ck = _build_kernel(self, lambda lib: CogKernel(self, lib, _MIN_SEPARATION))
 
     @staticmethod
@@ -716,6 +769,7 @@ class CogEstimator(Component):
             if ck.fn(*ck.args) == _OK:
                 self._validity.samples += 1
                 self._held_in_y = True
+                self.kernel_steps += 1
                 return
             if self._held_in_y:  # the last valid estimate, written by the kernel
                 self._held = self.y[:len(self._held)].tolist()
