@@ -233,6 +233,30 @@ def run_scenario_timed(path, stop_time, reference):
             "cpu_us_per_step": cpu / result.steps * 1e6, "simulated_s": result.simulated_time_s}
 
 
+def per_component_us(path, stop_time=None):
+    """CPU us per step of each component's ``output`` in one run of a ch3 config (timer overhead included)."""
+    from hfcosim.cosim.builder import build_system, load_config
+
+    config = load_config(path)
+    if stop_time is not None:
+        config["scenario"]["stop_time"] = min(stop_time, config["scenario"]["stop_time"])
+    system = build_system(config)
+    spent = {c.name: 0.0 for c in system.components}
+    clock = time.process_time
+    for c in system.components:
+        def timed(t, _output=c.output, _name=c.name):
+            t0 = clock()
+            _output(t)
+            spent[_name] += clock() - t0
+        c.output = timed
+    with system:
+        cpu0 = clock()
+        result = system.run()
+        total = clock() - cpu0
+    return {"total": total / result.steps * 1e6,
+            **{k: v / result.steps * 1e6 for k, v in sorted(spent.items(), key=lambda kv: -kv[1])}}
+
+
 def bench_scenarios(stop_time, reference_time):
     out = {}
     for path in CH3_CONFIGS:
@@ -256,6 +280,8 @@ def main(argv=None):
                         help="simulated seconds of the former implementation's run of each scenario "
                              "(default: as --scenario-time)")
     parser.add_argument("--no-scenarios", action="store_true", help="skip the ch3 scenario runs")
+    parser.add_argument("--per-component", action="store_true",
+                        help="also time each component's output in one run of every ch3 scenario")
     args = parser.parse_args(argv)
 
     single = bench_single_contact(args.repeat, args.n_closed, args.n_optimiser)
@@ -271,6 +297,8 @@ def main(argv=None):
                                         "direct_without_cog_us": no_cog, "direct_without_cog_khz": 1e3 / no_cog}
     slowest_khz = min(min(c["direct_khz"], c["master_khz"]) for c in chain.values())
     scenarios = {} if args.no_scenarios else bench_scenarios(args.scenario_time, args.reference_time)
+    components = ({p.stem: per_component_us(p, args.scenario_time) for p in CH3_CONFIGS}
+                  if args.per_component else {})
     rows = {  # one row each of benchmarks/collect.py's table
         "row_closed_form": {
             "figure": "single-contact estimate, closed form (bench_estimation inputs)",
@@ -310,6 +338,7 @@ def main(argv=None):
         "filtered_sample": filt,
         "two_sensor_chain": chain,
         "scenarios": scenarios,
+        "per_component_us": components,
         **rows,
         "targets": {"ratio_min": TARGET_RATIO, "closed_form_us_max": TARGET_US, "chain_khz_min": TARGET_CHAIN_KHZ},
         "targets_met": {
@@ -340,6 +369,9 @@ def main(argv=None):
                      f"{old['realtime_factor']:.1f}x real time (wall)"))
         rows.append((f"ch3/{name}: us per step (CPU), this code", cur["cpu_us_per_step"],
                      f"{cur['realtime_factor']:.1f}x real time (wall), {sc['speedup_cpu']:.1f}x less CPU"))
+    for name, comps in components.items():
+        for comp, us in comps.items():
+            rows.append((f"ch3/{name}: {comp} output, CPU per step", us, "timed one by one"))
     print(f"{'measurement':<52} {'us':>9}  note", file=out)
     for name, us, note in rows:
         print(f"{name:<52} {us:>9.2f}  {note}", file=out)
