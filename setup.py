@@ -25,5 +25,6 @@ setup(
     package_data={f"{SOURCES}.{d}": ["*.c", "*.h", "*.xml", "*.md"] for d in FMU_DIRS}
     | {CONFIGS: ["*.toml"]} | {f"{CONFIGS}.{d}": ["*.toml"] for d in CONFIG_DIRS}
     | {"hal.dbc": ["*.dbc"], "hal.eds": ["*.eds"]} | {"hfcosim.control": ["*.c"]}  # the compiled PVFC step
-    | {"hfcosim.fmu": ["*.c"]},  # the compiled FMU stepper
+    | {"hfcosim.fmu": ["*.c"]}  # the compiled FMU stepper
+    | {"hfcosim.estimation": ["*.c"]},  # the compiled chapter-3 estimator step
 )

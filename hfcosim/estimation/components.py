@@ -34,8 +34,9 @@ import numpy as np
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError
-from .cog import CylinderObject, estimate_cog
-from .contact import contact_normals, estimate_contact, estimate_two_contacts
+from ._checks import InvalidInput, nonnegative, positive, unit3, vec3
+from .cog import _cog_values, CylinderObject, estimate_cog
+from .contact import _contact_values, _two_contact_values, contact_normals, estimate_contact, estimate_two_contacts
 from .kalman import MODELS, KalmanBank, design_filter, rts_smooth
 from .sensor import WRENCH_PORTS
 from collections.abc import Sequence
@@ -63,6 +64,7 @@ THESIS_POSTURES = {
 SHOULDER_OFFSET_DEG = 10.0
 
 _DEG = math.pi / 180.0
+_OK, _POSES = 0, 2  # status codes of the compiled step (hfcosim.estimation._kernel.OK, POSES)
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
@@ -268,7 +270,8 @@ class WrenchFilter(Component):
             self.updates += 1
             self._out = x + [1.0 if (valid and bank.initialised) else 0.0]
             if self.smoother == "rts":
-                self._samples.extend([(z, False)] * skipped)
+                if skipped:
+                    self._samples.extend([(z, False)] * skipped)
                 self._samples.append((z, valid))
         if self.smoother == "rts":
             self._grid_index.append(len(self._samples) - 1)
@@ -325,10 +328,92 @@ def _mat(m):
     return tuple(tuple(float(v) for v in row) for row in m)
 
 
+def _rot_t(axis, angle):
+    """:func:`_rotation_t` as row tuples."""
+    c, s = math.cos(angle), math.sin(angle)
+    if axis == 0:
+        return ((1.0, 0.0, 0.0), (0.0, c, s), (0.0, -s, c))
+    if axis == 1:
+        return ((c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c))
+    return ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))
+
+
+def _matmul(a, b):
+    return tuple(tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3))
+                 for i in range(3))
+
+
+def _chain_floats(kin, q):
+    """Poses of S and H in O, ``ArmKinematics.frames`` in plain floats: ((oR_s, o p_s), (oR_h, o p_h))."""
+    qa, qb, qd, qe, qh = (float(v) for v in q)
+    angles = (qa, qb + kin.sign * kin.shoulder_offset * _DEG, qd, kin.sensor_roll, qe, qh)
+    rot = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    pos = (0.0, 0.0, 0.0)
+    out = {}
+    for name, axis, angle, length in zip(kin.FRAMES, kin._AXES, angles, kin.links):
+        z = kin.sign * length  # rot @ (0, 0, z)
+        pos = (pos[0] + (rot[0][0] * 0.0 + rot[0][1] * 0.0 + rot[0][2] * z),
+               pos[1] + (rot[1][0] * 0.0 + rot[1][1] * 0.0 + rot[1][2] * z),
+               pos[2] + (rot[2][0] * 0.0 + rot[2][1] * 0.0 + rot[2][2] * z))
+        if name == "E":  # the sensor mount turns only S: E is oriented relative to D
+            rot = out["D"][0]
+        rot = _matmul(rot, _rot_t(axis, angle))
+        out[name] = (rot, pos)
+    return out["S"], out["H"]
+
+
 def _mv(m, v):
     return (m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
             m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
             m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2])
+
+
+#: Arm poses by (side, links, shoulder offset, sensor roll, joint angles), shared by the estimators of
+#: one arm (the noise-free, raw and filtered paths read the same joint angles): the same inputs give
+#: the same numbers, so one evaluation of the chain serves them all.
+_POSE_CACHE = {}
+#: ``axial_tol`` of the contact estimates (their default).
+_AXIAL_TOL = 1e-9
+#: Implementations of the estimators' per-step path: compiled C (:mod:`._kernel`), or Python.
+KERNELS = ("auto", "c", "python")
+_KERNEL_FIELD = Field(str, "auto", choices=KERNELS,
+                      doc="per-step path: compiled C when it builds (auto), required (c), or Python")
+
+
+def _check_kernel(name, kernel):
+    if kernel not in KERNELS:
+        raise ConfigError(f"component {name!r}: kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    return kernel
+
+
+def _build_kernel(component, make):
+    """The compiled step of ``component`` (``make(lib)``), or None for the Python path."""
+    if component.kernel == "python" or not component._fast:
+        kernel = None
+    else:
+        from ._kernel import load
+        lib = load()
+        kernel = None if lib is None else make(lib)
+        if kernel is not None and not kernel.usable:
+            kernel = None
+    if kernel is None and component.kernel == "c":
+        raise ConfigError(f"component {component.name!r}: kernel = \"c\" but the compiled chapter-3 kernel is not "
+                          "available (no C compiler, or inputs the kernel does not take); allowed: \"auto\" or "
+                          "\"python\"", key=f"components.{component.name}.kernel")
+    return kernel
+
+
+def _fast_contact_inputs(radius, object_radius, min_force, normals):
+    """Whether the fixed inputs pass the estimators' checks (then the per-step path skips them) and the
+    unit normals as the checks return them."""
+    try:
+        positive(radius, "radius")
+        positive(object_radius, "object_radius")
+        nonnegative(min_force, "min_force")
+        units = None if normals is None else (unit3(normals[0], "normal_a"), unit3(normals[1], "normal_b"))
+    except InvalidInput:
+        return False, None
+    return True, units
 
 
 class ContactEstimator(Component):
@@ -372,6 +457,7 @@ class ContactEstimator(Component):
         "nominal_angles": Field("vector", [], doc="joint angles A, B, D, E, H (deg) in which theta_a/b hold; "
                                               "default: Table 3.2 posture (2) of this arm"),
         "min_force": Field(float, 0.5, ge=0.0, doc="forces at or below this are no contact, N"),
+        "kernel": _KERNEL_FIELD,
         **_KINEMATIC_FIELDS,
     }
     stateful = False
@@ -382,7 +468,7 @@ class ContactEstimator(Component):
                  object_axis: Sequence[float] = (0.0, 0.0, 1.0),
                  nominal_angles: Sequence[float] | None = None, min_force: float = 0.5,
                  links: Sequence[float] = THESIS_LINKS, shoulder_offset: float = SHOULDER_OFFSET_DEG,
-                 sensor_roll: float = 0.0) -> None:
+                 sensor_roll: float = 0.0, kernel: str = "auto") -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         outputs = _CONTACT_OUTPUTS[contacts] + ("valid", "residual")
@@ -408,6 +494,10 @@ class ContactEstimator(Component):
             except Exception as exc:  # EstimationInputError: e.g. reference parallel to the axis
                 raise ConfigError(f"component {name!r}: {exc}") from None
             self.normals = (tuple(na.tolist()), tuple(nb.tolist()))
+        self._fast, self._units = _fast_contact_inputs(self.radius, self.object_radius, self.min_force, self.normals)
+        self.kernel = _check_kernel(name, kernel)
+        self._ck = None
+        self._held_in_y = False
         self._q = None
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 2)
@@ -416,20 +506,37 @@ class ContactEstimator(Component):
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ContactEstimator:
         keys = ("arm", "contacts", "arm_radius", "object_radius", "theta_a", "theta_b", "reference",
                 "object_axis", "nominal_angles", "min_force", "links", "shoulder_offset", "sensor_roll")
-        return cls(name, **{k: cfg[k] for k in keys})
+        return cls(name, **{k: cfg[k] for k in keys}, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
+        from ._kernel import ContactKernel
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 2)
         self._q = None
+        self._held_in_y = False
+        self.kernel_steps = 0  # outputs computed by the compiled step
+        self._ck = _build_kernel(self, lambda lib: ContactKernel(self, lib, _AXIAL_TOL))
 
     def _poses(self, q):
         if q != self._q:
-            r_hs, p_hs = self.kinematics.sensor_in_flexion(q)
-            r_oh, p_oh = self.kinematics.flexion_in_origin(q)
-            self._poses_cache = (_mat(r_hs), tuple(p_hs.tolist()), _mat(r_oh), tuple(p_oh.tolist()))
+            k = self.kinematics
+            key = (k.side, k.links, k.shoulder_offset, k.sensor_roll, q)
+            poses = _POSE_CACHE.get(key)
+            if poses is None:  # sensor_in_flexion and flexion_in_origin from one evaluation of the chain
+                (r_os, p_os), (r_oh, p_oh) = _chain_floats(k, q)
+                r_ho = tuple(zip(*r_oh))  # oR_h^T
+                d = (p_os[0] - p_oh[0], p_os[1] - p_oh[1], p_os[2] - p_oh[2])
+                r_hs = tuple(tuple(r_ho[i][0] * r_os[0][j] + r_ho[i][1] * r_os[1][j] + r_ho[i][2] * r_os[2][j]
+                                   for j in range(3)) for i in range(3))
+                poses = (r_hs, _mv(r_ho, d), r_oh, p_oh)
+                poses += ((*q, 1.0, *poses[0][0], *poses[0][1], *poses[0][2], *poses[1], *r_oh[0], *r_oh[1],
+                           *r_oh[2], *p_oh),)  # the kernel's pose parameters, C_Q ... C_P_OH
+                if len(_POSE_CACHE) >= 64:
+                    _POSE_CACHE.clear()
+                _POSE_CACHE[key] = poses
+            self._poses_cache = poses
             self._q = q
-        return self._poses_cache
+        return self._poses_cache[:4]
 
     def estimate(self, wrench: Sequence[float],
                  q: Sequence[float]) -> tuple[bool, str, list[float] | None, float]:
@@ -457,25 +564,54 @@ class ContactEstimator(Component):
         m_h = (m_h[0] + p_hs[1] * f_h[2] - p_hs[2] * f_h[1],
                m_h[1] + p_hs[2] * f_h[0] - p_hs[0] * f_h[2],
                m_h[2] + p_hs[0] * f_h[1] - p_hs[1] * f_h[0])
+        fast = self._fast and math.isfinite(f_h[0] + f_h[1] + f_h[2] + m_h[0] + m_h[1] + m_h[2])
         if self.contacts == 1:
-            est = estimate_contact(f_h, m_h, self.radius, min_force=self.min_force)
-            if not est.valid:
-                return False, est.reason, None, 0.0
-            p = _mv(r_oh, est.point.tolist())
+            if fast:
+                reason, point, _, residual, _ = _contact_values(*f_h, *m_h, self.radius, self.min_force,
+                                                                _AXIAL_TOL)
+            else:  # the public function names the bad input
+                est = estimate_contact(f_h, m_h, self.radius, min_force=self.min_force)
+                reason, point, residual = est.reason, est.valid and est.point.tolist(), est.residual
+            if reason:
+                return False, reason, None, 0.0
+            p = _mv(r_oh, point)
             f = _mv(r_oh, f_h)
             values = [p[0] + p_oh[0], p[1] + p_oh[1], p[2] + p_oh[2], *f]
-            return True, "", values, est.residual
-        est = estimate_two_contacts(f_h, m_h, self.radius, normal_a=self.normals[0], normal_b=self.normals[1],
-                                    object_radius=self.object_radius, min_force=self.min_force)
-        if not est.valid:
-            return False, est.reason, None, 0.0
-        values = []
-        for point, force in ((est.point_a, est.force_a), (est.point_b, est.force_b)):
-            p = _mv(r_oh, point.tolist())
-            values += [p[0] + p_oh[0], p[1] + p_oh[1], p[2] + p_oh[2], *_mv(r_oh, force.tolist())]
-        return True, "", values, est.residual
+            return True, "", values, residual
+        if fast:
+            reason, found = _two_contact_values(f_h, m_h, self.radius, self.object_radius, self._units[0],
+                                                self._units[1], self.min_force, _AXIAL_TOL)
+        else:
+            est = estimate_two_contacts(f_h, m_h, self.radius, normal_a=self.normals[0], normal_b=self.normals[1],
+                                        object_radius=self.object_radius, min_force=self.min_force)
+            reason = est.reason
+            found = est.valid and (est.point_a.tolist(), est.point_b.tolist(), est.force_a.tolist(),
+                                   est.force_b.tolist(), est.case, est.residual, est.force_residual)
+        if reason:
+            return False, reason, None, 0.0
+        p_a, p_b, force_a, force_b, _, residual, _ = found
+        pa = _mv(r_oh, p_a)
+        pb = _mv(r_oh, p_b)
+        return True, "", [pa[0] + p_oh[0], pa[1] + p_oh[1], pa[2] + p_oh[2], *_mv(r_oh, force_a),
+                          pb[0] + p_oh[0], pb[1] + p_oh[1], pb[2] + p_oh[2], *_mv(r_oh, force_b)], residual
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: valid estimates only, else the Python path below
+            rc = ck.fn(*ck.args)
+            if rc == _POSES:
+                q = tuple(self.u[7:12].tolist())
+                self._poses(q)
+                ck.set_pose_block(self._poses_cache[4])
+                rc = ck.fn(*ck.args)
+            if rc == _OK:
+                self._validity.samples += 1
+                self._held_in_y = True
+                self.kernel_steps += 1
+                return
+            if self._held_in_y:  # the last valid estimate, written by the kernel
+                self._held = self.y[:len(self._held)].tolist()
+                self._held_in_y = False
         u = self.u.tolist()
         if u[6] < 0.5:
             valid, reason, values, residual = False, "input not valid (sensor or filter)", None, 0.0
@@ -488,6 +624,10 @@ class ContactEstimator(Component):
 
     def metrics(self) -> dict[str, Any]:
         return self._validity.metrics(self.name)
+
+
+#: ``min_separation`` of the CoG estimate (its default), m.
+_MIN_SEPARATION = 1e-6
 
 
 def _estimate_groups(contacts):
@@ -524,12 +664,14 @@ class CogEstimator(Component):
                                   doc="known L_RL, m (Table 3.1 arms: 0.6; thesis text: 0.597); 0: measured"),
         "gravity": Field("vector", [0.0, 9.8, 0.0], length=3, doc="gravity in the origin frame, m/s^2"),
         "min_force": Field(float, 0.5, ge=0.0, doc="contact and arm forces must exceed this, N"),
+        "kernel": _KERNEL_FIELD,
     }
     stateful = False
 
     def __init__(self, name: str, contacts: int = 1, object_radius: float = 0.0825,
                  object_mass: float = 3.8, object_length: float = 1.0, contact_distance: float = 0.6,
-                 gravity: Sequence[float] = (0.0, 9.8, 0.0), min_force: float = 0.5) -> None:
+                 gravity: Sequence[float] = (0.0, 9.8, 0.0), min_force: float = 0.5,
+                 kernel: str = "auto") -> None:
         if contacts not in (1, 2):
             raise ConfigError(f"component {name!r}: contacts must be 1 or 2, got {contacts!r}")
         inputs = []
@@ -553,6 +695,15 @@ class CogEstimator(Component):
         self.gravity = tuple(float(v) for v in gravity)
         self.min_force = float(min_force)
         self._per_arm = 6 * contacts + 1
+        try:  # the checks estimate_cog makes on every call, made once for the per-step path
+            vec3(self.gravity, "gravity")
+            nonnegative(self.min_force, "min_force")
+            self._fast = True
+        except InvalidInput:
+            self._fast = False
+        self.kernel = _check_kernel(name, kernel)
+        self._ck = None
+        self._held_in_y = False
         self._validity = _Validity()
         self._held = [0.0] * (len(outputs) - 1)
 
@@ -560,11 +711,15 @@ class CogEstimator(Component):
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CogEstimator:
         keys = ("contacts", "object_radius", "object_mass", "object_length", "contact_distance", "gravity",
                 "min_force")
-        return cls(name, **{k: cfg[k] for k in keys})
+        return cls(name, **{k: cfg[k] for k in keys}, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
+        from ._kernel import CogKernel
         self._validity = _Validity()
         self._held = [0.0] * (len(self.outputs) - 1)
+        self._held_in_y = False
+        self.kernel_steps = 0  # outputs computed by the compiled step
+        self._ck = _build_kernel(self, lambda lib: CogKernel(self, lib, _MIN_SEPARATION))
 
     @staticmethod
     def _split(values, contacts):
@@ -580,19 +735,45 @@ class CogEstimator(Component):
         (valid, reason, values)
             ``values``: the numeric outputs in port order, or None.
         """
-        pr, fr = self._split(right, self.contacts)
-        pl, fl = self._split(left, self.contacts)
-        est = estimate_cog(pr, fr, pl, fl, self.cylinder, gravity=self.gravity, min_force=self.min_force)
-        if not est.valid:
-            return False, est.reason, None
-        values = est.point.tolist() + est.by_right.tolist() + est.by_left.tolist()
-        if self.contacts == 2:
-            values += est.by_contact_right.ravel().tolist() + est.by_contact_left.ravel().tolist()
-        values += [est.lever_right, est.lever_left, est.load_right, est.load_left, est.moment_residual,
-                   est.force_residual if est.force_residual is not None else 0.0]
+        k = self.contacts
+        if self._fast and len(right) == len(left) == 6 * k and math.isfinite(sum(right) + sum(left)):
+            pr = [tuple(right[6 * j:6 * j + 3]) for j in range(k)]
+            fr = [tuple(right[6 * j + 3:6 * j + 6]) for j in range(k)]
+            pl = [tuple(left[6 * j:6 * j + 3]) for j in range(k)]
+            fl = [tuple(left[6 * j + 3:6 * j + 6]) for j in range(k)]
+            reason, found = _cog_values(pr, fr, pl, fl, self.cylinder, self.gravity, self.min_force, _MIN_SEPARATION)
+            if reason:
+                return False, reason, None
+            cog, by_r, by_l, per_r, per_l, _, lever_r, lever_l, w_r, w_l, _, mres, fres = found
+            values = [*cog, *by_r, *by_l]
+            if k == 2:
+                for c in per_r + per_l:
+                    values += c
+        else:  # the public function names the bad input
+            pr, fr = self._split(right, k)
+            pl, fl = self._split(left, k)
+            est = estimate_cog(pr, fr, pl, fl, self.cylinder, gravity=self.gravity, min_force=self.min_force)
+            if not est.valid:
+                return False, est.reason, None
+            values = est.point.tolist() + est.by_right.tolist() + est.by_left.tolist()
+            if k == 2:
+                values += est.by_contact_right.ravel().tolist() + est.by_contact_left.ravel().tolist()
+            lever_r, lever_l, w_r, w_l = est.lever_right, est.lever_left, est.load_right, est.load_left
+            mres, fres = est.moment_residual, est.force_residual
+        values += [lever_r, lever_l, w_r, w_l, mres, fres if fres is not None else 0.0]
         return True, "", values
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: valid estimates only, else the Python path below
+            if ck.fn(*ck.args) == _OK:
+                self._validity.samples += 1
+                self._held_in_y = True
+                self.kernel_steps += 1
+                return
+            if self._held_in_y:  # the last valid estimate, written by the kernel
+                self._held = self.y[:len(self._held)].tolist()
+                self._held_in_y = False
         u = self.u.tolist()
         n = self._per_arm
         right, left = u[:n - 1], u[n:2 * n - 1]
