@@ -29,11 +29,25 @@ void setStartValues(ModelInstance *comp)
     }
 }
 
+/* cos and sin of q1 and q1 + q2: computed once per configuration and shared by the cables
+ * (the same libm calls on the same arguments as per cable, so the same values). */
+typedef struct {
+    double c1, s1, c12, s12;
+} Trig;
+
+static void trigOf(const double q[2], Trig *t)
+{
+    t->c1 = cos(q[0]);
+    t->s1 = sin(q[0]);
+    t->c12 = cos(q[0] + q[1]);
+    t->s12 = sin(q[0] + q[1]);
+}
+
 /*
  * World position of a point (u, v) given in the frame of `body` (0 base, 1 link 1,
  * 2 link 2) and its derivatives with respect to q1 and q2.
  */
-static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, double u,
+static void bodyPoint(const TwoLinkParameters *p, const Trig *t, int body, double u,
                       double v, double pos[2], double d1[2], double d2[2])
 {
     if (body == 0) {
@@ -41,7 +55,7 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
         pos[1] = v;
         d1[0] = d1[1] = d2[0] = d2[1] = 0.0;
     } else if (body == 1) {
-        const double c1 = cos(q[0]), s1 = sin(q[0]);
+        const double c1 = t->c1, s1 = t->s1;
 
         pos[0] = c1 * u - s1 * v;
         pos[1] = s1 * u + c1 * v;
@@ -49,11 +63,11 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
         d1[1] = pos[0];
         d2[0] = d2[1] = 0.0;
     } else {
-        const double c12 = cos(q[0] + q[1]), s12 = sin(q[0] + q[1]);
+        const double c12 = t->c12, s12 = t->s12;
         const double rx = c12 * u - s12 * v, ry = s12 * u + c12 * v;
 
-        pos[0] = p->L1 * cos(q[0]) + rx;
-        pos[1] = p->L1 * sin(q[0]) + ry;
+        pos[0] = p->L1 * t->c1 + rx;
+        pos[1] = p->L1 * t->s1 + ry;
         d1[0] = -pos[1];
         d1[1] = pos[0];
         d2[0] = -ry;
@@ -61,14 +75,14 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
     }
 }
 
-/* Length of cable i (m) and its derivative dl/dq (m/rad). */
-static double cableLength(const ModelInstance *comp, const double q[2], int i, double dl[2])
+/* Length of cable i (m) and its derivative dl/dq (m/rad) at the configuration of t. */
+static double cableLengthAt(const ModelInstance *comp, const Trig *t, int i, double dl[2])
 {
     const double *r = M(routing[i]);
     double pa[2], pb[2], a1[2], a2[2], b1[2], b2[2], dx, dy, length;
 
-    bodyPoint(&M(arm), q, (int)r[from_body], r[from_x], r[from_y], pa, a1, a2);
-    bodyPoint(&M(arm), q, (int)r[to_body], r[to_x], r[to_y], pb, b1, b2);
+    bodyPoint(&M(arm), t, (int)r[from_body], r[from_x], r[from_y], pa, a1, a2);
+    bodyPoint(&M(arm), t, (int)r[to_body], r[to_x], r[to_y], pb, b1, b2);
     dx = pb[0] - pa[0];
     dy = pb[1] - pa[1];
     length = hypot(dx, dy);
@@ -79,6 +93,15 @@ static double cableLength(const ModelInstance *comp, const double q[2], int i, d
         dl[0] = dl[1] = 0.0;
     }
     return length;
+}
+
+/* Length of cable i (m) and its derivative dl/dq (m/rad) at q. */
+static double cableLength(const ModelInstance *comp, const double q[2], int i, double dl[2])
+{
+    Trig t;
+
+    trigOf(q, &t);
+    return cableLengthAt(comp, &t, i, dl);
 }
 
 static int isBody(double value)
@@ -123,6 +146,7 @@ static fmi2Status checkParameters(ModelInstance *comp)
 fmi2Status calculateValues(ModelInstance *comp)
 {
     double dl[2];
+    Trig trig;
     int i;
 
     if (comp->state == modelInitializationMode) {
@@ -135,8 +159,9 @@ fmi2Status calculateValues(ModelInstance *comp)
         }
     }
     twolinkCalculateOutputs(comp);
+    trigOf(&comp->x[state_q1], &trig);
     for (i = 0; i < NCABLES; i++) {
-        M(length[i]) = cableLength(comp, &comp->x[state_q1], i, dl);
+        M(length[i]) = cableLengthAt(comp, &trig, i, dl);
     }
     getDerivatives(comp, comp->x, M(derivatives));
     return fmi2OK;
@@ -146,12 +171,14 @@ void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[]
 {
     const double f[2] = {M(fx), M(fy)};
     double tau[2] = {0.0, 0.0}, dl[2], applied;
+    Trig trig;
     int i;
 
+    trigOf(&x[state_q1], &trig);
     for (i = 0; i < NCABLES; i++) {
         /* the applied tension: lagged or ideal, and never pushing */
         applied = fmax(0.0, M(lag[i]) > 0.0 ? x[state_Ta1 + i] : M(T[i]));
-        cableLength(comp, &x[state_q1], i, dl);
+        cableLengthAt(comp, &trig, i, dl);
         tau[0] -= applied * dl[0];
         tau[1] -= applied * dl[1];
         dx[state_Ta1 + i] = M(lag[i]) > 0.0 ? (M(T[i]) - x[state_Ta1 + i]) / M(lag[i]) : 0.0;
