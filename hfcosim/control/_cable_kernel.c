@@ -17,6 +17,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #define HF_MAX_CABLES 16
 
@@ -571,5 +572,125 @@ int hf_cable_step(const hf_cable_params *p, double q1, double q2, double qd1, do
     for (j = 0; j < nv; ++j) out->tau_v[j] = tG[2 + j] + gamma * tR[2 + j];
     for (i = 0; i < n; ++i)
         if (!isfinite(out->T[i])) return HF_NONFINITE;
+    return HF_OK;
+}
+
+/*
+ * ---- The whole step of the controller, for the FMU stepper (hfcosim.fmu.stepper) ----
+ *
+ * hf_cable_fused holds what CablePVFCController keeps between steps on its compiled path
+ * (virtual velocities, the gamma of the previous step, the accounting of _account and the
+ * first step's intervals), so that hf_cable_fused_output / hf_cable_fused_advance do what
+ * its output() / advance() do, in the stepper's kernel signature
+ * int kernel(void *context, const double *u, double *y, double t, double h).
+ * Mirrored by hfcosim.control._kernel.Fused (member by member, hf_cable_field(2, ...)).
+ */
+#define HF_KINETIC_ABOVE_EBAR 7 /* the initial kinetic energy exceeds E_bar */
+
+typedef struct {
+    const hf_cable_params *params;
+    hf_cable_out out;              /* the last step */
+    hf_cable_out first;            /* the first step (its intervals: gamma_at_t0_interval) */
+    double qdv[HF_MAX_CABLES];     /* virtual velocities */
+    double qdv0[HF_MAX_CABLES];    /* their initial values */
+    double gamma_prev;             /* gamma of the previous step (the midpoint prediction) */
+    double speed0;                 /* virtual_speed0 when has_speed0 */
+    double kinetic0;               /* the initial kinetic energy on HF_KINETIC_ABOVE_EBAR */
+    double max_violation, gamma_lo_applied, gamma_hi_applied, min_margin;
+    long steps, infeasible_steps, adapted_steps;
+    int has_speed0;
+    int initialised;               /* 1 once qdv is set (the first output) */
+    int have_first;
+} hf_cable_fused;
+
+static const hf_field hf_fused_fields[] = {
+    HF_MEMBER(hf_cable_fused, params), HF_MEMBER(hf_cable_fused, out),
+    HF_MEMBER(hf_cable_fused, first), HF_MEMBER(hf_cable_fused, qdv),
+    HF_MEMBER(hf_cable_fused, qdv0), HF_MEMBER(hf_cable_fused, gamma_prev),
+    HF_MEMBER(hf_cable_fused, speed0), HF_MEMBER(hf_cable_fused, kinetic0),
+    HF_MEMBER(hf_cable_fused, max_violation), HF_MEMBER(hf_cable_fused, gamma_lo_applied),
+    HF_MEMBER(hf_cable_fused, gamma_hi_applied), HF_MEMBER(hf_cable_fused, min_margin),
+    HF_MEMBER(hf_cable_fused, steps), HF_MEMBER(hf_cable_fused, infeasible_steps),
+    HF_MEMBER(hf_cable_fused, adapted_steps), HF_MEMBER(hf_cable_fused, has_speed0),
+    HF_MEMBER(hf_cable_fused, initialised), HF_MEMBER(hf_cable_fused, have_first),
+};
+
+const char *hf_cable_fused_field(int i, int *offset, int *size)
+{
+    if (i < 0 || i >= (int)(sizeof hf_fused_fields / sizeof hf_fused_fields[0])) return 0;
+    *offset = hf_fused_fields[i].offset;
+    *size = hf_fused_fields[i].size;
+    return hf_fused_fields[i].name;
+}
+
+int hf_cable_fused_size(void) { return (int)sizeof(hf_cable_fused); }
+
+/* CablePVFCController.output: u = (q1, q2, qd1, qd2), y = (T1 ... Tn, tau1 ... contour_error). */
+int hf_cable_fused_output(void *context, const double *u, double *y, double t, double h)
+{
+    hf_cable_fused *f = (hf_cable_fused *)context;
+    const hf_cable_params *p = f->params;
+    const double q1 = u[0], q2 = u[1], qd1 = u[2], qd2 = u[3];
+    const int n = p->n, nv = p->nv;
+    hf_cable_out *o = &f->out;
+    int i, status;
+    double g;
+
+    (void)t;
+    (void)h;
+    if (!f->initialised) { /* _init_virtual */
+        if (f->has_speed0) {
+            for (i = 0; i < nv; ++i) f->qdv[i] = f->speed0;
+        } else {
+            hf_arm_terms a;
+            double kin, spare, v;
+
+            arm_terms(p, q1, q2, qd1, qd2, &a);
+            kin = 0.5 * (a.M11 * qd1 * qd1 + 2.0 * a.M12 * qd1 * qd2 + a.M22 * qd2 * qd2);
+            spare = p->E_bar - kin;
+            if (spare < 0.0) {
+                f->kinetic0 = kin;
+                return HF_KINETIC_ABOVE_EBAR;
+            }
+            v = sqrt(2.0 * spare / ((double)nv * p->mf));
+            for (i = 0; i < nv; ++i) f->qdv[i] = v;
+        }
+        for (i = 0; i < nv; ++i) f->qdv0[i] = f->qdv[i];
+        f->initialised = 1;
+    }
+    status = hf_cable_step(p, q1, q2, qd1, qd2, f->qdv, f->gamma_prev, o);
+    if (status != HF_OK) return status;
+    for (i = 0; i < n; ++i) y[i] = o->T[i];
+    /* tau1 ... contour_error: the controller's outputs after the tensions, in port order */
+    memcpy(y + n, &o->tau1, offsetof(hf_cable_out, x) - offsetof(hf_cable_out, tau1));
+    if (!f->have_first) {
+        f->first = *o;
+        f->have_first = 1;
+    }
+    /* _account */
+    f->steps += 1;
+    if (o->tension_violation > f->max_violation) f->max_violation = o->tension_violation;
+    if (o->saturated != 0.0) f->infeasible_steps += 1;
+    g = o->gamma;
+    if (g != p->gamma_nominal) f->adapted_steps += 1;
+    if (g < f->gamma_lo_applied) f->gamma_lo_applied = g;
+    if (g > f->gamma_hi_applied) f->gamma_hi_applied = g;
+    if (o->margin < f->min_margin) f->min_margin = o->margin;
+    return HF_OK;
+}
+
+/* CablePVFCController.advance: the virtual coordinates under the held tau_v. */
+int hf_cable_fused_advance(void *context, const double *u, double *y, double t, double h)
+{
+    hf_cable_fused *f = (hf_cable_fused *)context;
+    const hf_cable_params *p = f->params;
+    const double inv = h / p->mf;
+    int i;
+
+    (void)u;
+    (void)y;
+    (void)t;
+    for (i = 0; i < p->nv; ++i) f->qdv[i] = f->qdv[i] + inv * f->out.tau_v[i];
+    f->gamma_prev = f->out.gamma;
     return HF_OK;
 }

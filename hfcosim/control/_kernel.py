@@ -17,6 +17,7 @@ controller's ``output()``) and :meth:`CableKernel.step` (the same dict as
 from __future__ import annotations
 
 import ctypes
+import math
 import subprocess
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,12 +31,14 @@ from ..errors import CompilerNotFoundError, ConfigError, SimulationError
 if TYPE_CHECKING:
     from .cable_pvfc import CablePVFCController
 
-__all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES"]
+__all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES", "Params", "Outputs", "Fused",
+           "layout_mismatches"]
 
 SOURCE = Path(__file__).with_name("_cable_kernel.c")
 MAX_CABLES = 16
 _RULES = {"fixed": 0, "a": 1, "b": 2, "c": 3}
-OK, FIELD_AT_CENTRE, JACOBIAN_SINGULAR, EBAR_BELOW_FIELD, RANK_LOST, NONFINITE, BAD_SIZE = range(7)
+(OK, FIELD_AT_CENTRE, JACOBIAN_SINGULAR, EBAR_BELOW_FIELD, RANK_LOST, NONFINITE, BAD_SIZE,
+ KINETIC_ABOVE_EBAR) = range(8)
 
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _ARR_D = ctypes.c_double * MAX_CABLES
@@ -80,6 +83,24 @@ class Outputs(ctypes.Structure):
         ("rank_det", ctypes.c_double), ("tau_v", _ARR_D)])
 
 
+class Fused(ctypes.Structure):
+    """Mirror of ``hf_cable_fused`` in ``_cable_kernel.c``: the controller's state between steps.
+
+    What ``hf_cable_fused_output`` / ``hf_cable_fused_advance`` (the step in the FMU
+    stepper's kernel signature) keep: the parameters' address, the last and the first
+    step's results, the virtual velocities (and their initial values), the gamma of the
+    previous step, the accounting of ``CablePVFCController._account``.  Checked by
+    :func:`layout_mismatches`.
+    """
+
+    _fields_ = [("params", ctypes.c_void_p), ("out", Outputs), ("first", Outputs),
+                ("qdv", _ARR_D), ("qdv0", _ARR_D)] + [
+        (name, ctypes.c_double) for name in ("gamma_prev", "speed0", "kinetic0", "max_violation",
+                                             "gamma_lo_applied", "gamma_hi_applied", "min_margin")] + [
+        (name, ctypes.c_long) for name in ("steps", "infeasible_steps", "adapted_steps")] + [
+        (name, ctypes.c_int) for name in ("has_speed0", "initialised", "have_first")]
+
+
 def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:
     """(name, offset, size) of every member of a ctypes mirror, in declaration order."""
     return [(name, getattr(structure, name).offset, getattr(structure, name).size)
@@ -87,19 +108,23 @@ def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:
 
 
 def c_layout(lib: ctypes.CDLL, which: int) -> list[tuple[str, int, int]]:
-    """(name, offset, size) of every member of ``hf_cable_params`` (``which = 0``) or
-    ``hf_cable_out`` (1), as the compiled kernel declares them."""
+    """(name, offset, size) of every member of ``hf_cable_params`` (``which = 0``),
+    ``hf_cable_out`` (1) or ``hf_cable_fused`` (2), as the compiled kernel declares them."""
     offset, size = ctypes.c_int(), ctypes.c_int()
     members = []
     while True:
-        name = lib.hf_cable_field(which, len(members), ctypes.byref(offset), ctypes.byref(size))
+        if which == 2:
+            name = lib.hf_cable_fused_field(len(members), ctypes.byref(offset), ctypes.byref(size))
+        else:
+            name = lib.hf_cable_field(which, len(members), ctypes.byref(offset), ctypes.byref(size))
         if name is None:
             return members
         members.append((name.decode(), offset.value, size.value))
 
 
 def layout_mismatches(lib: ctypes.CDLL, params: type[ctypes.Structure] = Params,
-                      outputs: type[ctypes.Structure] = Outputs) -> list[str]:
+                      outputs: type[ctypes.Structure] = Outputs,
+                      fused: type[ctypes.Structure] = Fused) -> list[str]:
     """Where the ctypes mirrors differ from the structs of the compiled kernel ([] if nowhere).
 
     Compares every member's name, byte offset and size, the struct sizes and
@@ -109,7 +134,8 @@ def layout_mismatches(lib: ctypes.CDLL, params: type[ctypes.Structure] = Params,
     if lib.hf_cable_max_cables() != MAX_CABLES:
         problems.append(f"HF_MAX_CABLES = {lib.hf_cable_max_cables()}, MAX_CABLES = {MAX_CABLES}")
     for which, mirror, size in ((0, params, lib.hf_cable_params_size()),
-                                (1, outputs, lib.hf_cable_out_size())):
+                                (1, outputs, lib.hf_cable_out_size()),
+                                (2, fused, lib.hf_cable_fused_size())):
         c_members, py_members = c_layout(lib, which), _mirror(mirror)
         if ctypes.sizeof(mirror) != size:
             problems.append(f"{mirror.__name__}: {ctypes.sizeof(mirror)} bytes, C: {size}")
@@ -133,7 +159,16 @@ def _open(path: Path) -> ctypes.CDLL:
     lib.hf_cable_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                   ctypes.c_double, ctypes.c_double, ctypes.c_void_p,
                                   ctypes.c_double, ctypes.c_void_p]
-    for name in ("hf_cable_params_size", "hf_cable_out_size", "hf_cable_max_cables"):
+    for phase in ("output", "advance"):  # only their addresses are used (by the FMU stepper)
+        fn = getattr(lib, f"hf_cable_fused_{phase}")
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
+                       ctypes.c_double]
+    lib.hf_cable_fused_field.restype = ctypes.c_char_p
+    lib.hf_cable_fused_field.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_int),
+                                         ctypes.POINTER(ctypes.c_int)]
+    for name in ("hf_cable_params_size", "hf_cable_out_size", "hf_cable_max_cables",
+                 "hf_cable_fused_size"):
         getattr(lib, name).restype = ctypes.c_int
         getattr(lib, name).argtypes = []
     lib.hf_cable_field.restype = ctypes.c_char_p
@@ -233,7 +268,16 @@ class CableKernel:
         p.midpoint = 1 if ctrl.sampling_correction == "midpoint" else 0
         self.ctrl, self.lib, self.params = ctrl, lib, p
         self.n, self.nv = n, nv
-        out = Outputs()
+        fused = Fused()  # the state of the step in the FMU stepper (fused_kernel)
+        fused.params = ctypes.addressof(p)
+        fused.gamma_prev = ctrl.gamma_nominal
+        fused.has_speed0 = 0 if ctrl.virtual_speed0 is None else 1
+        fused.speed0 = 0.0 if ctrl.virtual_speed0 is None else float(ctrl.virtual_speed0)
+        fused.max_violation = 0.0
+        fused.gamma_lo_applied, fused.gamma_hi_applied = math.inf, -math.inf
+        fused.min_margin = math.inf
+        self.fused = fused
+        out = fused.out  # a view: the ctypes call and the fused step write the same results
         self.out = out
         self.tensions = np.ctypeslib.as_array(out.T)[:n]
         block = ctypes.c_double * len(PORT_FIELDS)
@@ -253,29 +297,38 @@ class CableKernel:
 
     def raise_for(self, status: int, q1: float, q2: float, t: float | None = None) -> None:
         """Raise the exception the Python path raises for a nonzero status."""
+        raise self.error(status, q1, q2, t)
+
+    def error(self, status: int, q1: float, q2: float, t: float | None = None) -> Exception:
+        """The exception the Python path raises for a nonzero status."""
         c = self.ctrl
         where = f"at q = ({q1:.4f}, {q2:.4f}) rad"
+        if status == KINETIC_ABOVE_EBAR:
+            return ConfigError(f"the arm's initial kinetic energy {self.fused.kinetic0:.6g} J "
+                               f"exceeds E_bar = {c.E_bar} J", file=c._file,
+                               key=f"components.{c.name}.E_bar")
         if status == FIELD_AT_CENTRE:
-            raise SimulationError(f"component {c.name!r}: the velocity field is undefined at "
+            return SimulationError(f"component {c.name!r}: the velocity field is undefined at "
                                   f"the circle centre {where}")
         if status == JACOBIAN_SINGULAR:
-            raise SimulationError(f"component {c.name!r}: arm Jacobian singular {where}")
+            return SimulationError(f"component {c.name!r}: arm Jacobian singular {where}")
         if status == EBAR_BELOW_FIELD:
             margin = self.out.margin
-            raise ConfigError(f"E_bar = {c.E_bar} J is below the field's kinetic energy "
-                              f"1/2 V^T M V = {c.E_bar - margin:.6g} J {where}: raise E_bar",
-                              file=c._file, key=f"components.{c.name}.E_bar")
+            return ConfigError(f"E_bar = {c.E_bar} J is below the field's kinetic energy "
+                               f"1/2 V^T M V = {c.E_bar - margin:.6g} J {where}: raise E_bar",
+                               file=c._file, key=f"components.{c.name}.E_bar")
         if status == RANK_LOST:
             det = self.out.rank_det
-            raise SimulationError(f"component {c.name!r}: structure matrix A(q) lost rank "
+            return SimulationError(f"component {c.name!r}: structure matrix A(q) lost rank "
                                   f"(det A A^T = {det:.3g}) {where}")
         if status == NONFINITE:
-            raise SimulationError(f"component {c.name!r}: non-finite tension at t = {t:g} s")
-        raise SimulationError(f"component {c.name!r}: C kernel status {status}")
+            return SimulationError(f"component {c.name!r}: non-finite tension at t = {t:g} s")
+        return SimulationError(f"component {c.name!r}: C kernel status {status}")
 
-    def intervals(self) -> dict[str, tuple[float, float] | None]:
-        """The gamma interval of each rule ("a", "b", "c") of the last step, ``None`` if empty."""
-        o = self.out
+    def intervals(self, o: Outputs | None = None) -> dict[str, tuple[float, float] | None]:
+        """The gamma interval of each rule ("a", "b", "c") of the last step (or of ``o``),
+        ``None`` if empty."""
+        o = self.out if o is None else o
         empty = o.rule_empty
         return {"a": None if empty[0] else (o.gamma_a_lo, o.gamma_a_hi),
                 "b": None if empty[1] else (o.gamma_b_lo, o.gamma_b_hi),

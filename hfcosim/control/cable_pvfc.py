@@ -47,6 +47,7 @@ The virtual coordinates are integrated exactly under the held ``tau_v``.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 
@@ -268,6 +269,7 @@ class CablePVFCController(Component):
                               file=file, key=f"components.{name}.kernel")
         self.kernel = kernel
         self._kernel = None
+        self._fused = False
 
     # -- config ------------------------------------------------------------------
 
@@ -320,6 +322,7 @@ class CablePVFCController(Component):
         self.t0_intervals = None
         self.virtual_energy0 = None
         self._kernel = None
+        self._fused = False
         forced = self.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"
         if self.kernel != "python" and not forced:
             from ._kernel import MAX_CABLES, CableKernel, load
@@ -528,6 +531,74 @@ class CablePVFCController(Component):
         self._account({"violation": o.tension_violation, "saturated": o.saturated != 0.0,
                        "gamma": gamma, "margin": o.margin})
 
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (:class:`hfcosim.fmu.stepper.Kernel`), or None.
+
+        Not None while the step is compiled (``self._kernel``), ``output`` and ``advance``
+        are the class's own (a wrapper set on the instance keeps the Python call) and the
+        stepper is compiled and not switched off (``HFCOSIM_FMU_STEPPER=off``).  The master
+        then runs ``hf_cable_fused_output`` / ``hf_cable_fused_advance`` (``_cable_kernel.c``)
+        inside the stepper's one call per phase: the same computation, initialisation of the
+        virtual velocities and accounting as :meth:`output` / :meth:`advance` on the compiled
+        path, with the state in the kernel's ``Fused`` struct until :meth:`_sync` copies it
+        back (:meth:`metrics` does); a nonzero status raises the exception :meth:`output`
+        raises.
+        """
+        self._fused = False
+        k = self._kernel
+        if k is None or "output" in self.__dict__ or "advance" in self.__dict__:
+            return None
+        from ..fmu import stepper
+        if not stepper.enabled() or stepper.load() is None:
+            return None
+        if not all(isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous
+                   for a in (self.u, self.y)):
+            return None
+        f = k.fused
+        f.initialised = 0 if self.qdv is None else 1
+        for j, v in enumerate(self.qdv or ()):
+            f.qdv[j] = v
+        f.gamma_prev = self._gamma_prev
+        address = {phase: ctypes.cast(getattr(k.lib, f"hf_cable_fused_{phase}"), ctypes.c_void_p).value
+                   for phase in ("output", "advance")}
+        self._fused = True
+        handle = stepper.Kernel(self, address["output"], address["advance"], ctypes.addressof(f),
+                                self._fused_error)
+        handle.keep = (f, k)  # what the C side points into, alive with the plan
+        return handle
+
+    def _fused_error(self, status: int, t: float, h: float) -> Exception:
+        self._sync()
+        q1, q2 = float(self.u[0]), float(self.u[1])
+        return self._kernel.error(status, q1, q2, t)
+
+    def _sync(self) -> None:
+        """Copy the state of the step run in the FMU stepper into the attributes (else no-op)."""
+        if not self._fused:
+            return
+        k = self._kernel
+        f, nv = k.fused, self.nv
+        if not f.initialised:
+            return
+        if self.virtual_energy0 is None:
+            qdv0 = [f.qdv0[j] for j in range(nv)]
+            self.virtual_energy0 = 0.5 * self.mf * sum(v * v for v in qdv0)
+        self.qdv = [f.qdv[j] for j in range(nv)]
+        self._gamma_prev = f.gamma_prev
+        if f.steps:
+            self._tauv = k.tau_v.tolist()
+            self._gamma = f.out.gamma
+        if f.have_first and self.t0_intervals is None:
+            self.t0_intervals = {key: (None if v is None else [v[0], v[1]])
+                                 for key, v in k.intervals(f.first).items()}
+        self.steps = int(f.steps)
+        self.max_violation = f.max_violation
+        self.infeasible_steps = int(f.infeasible_steps)
+        self.adapted_steps = int(f.adapted_steps)
+        self.gamma_lo_applied = f.gamma_lo_applied
+        self.gamma_hi_applied = f.gamma_hi_applied
+        self.min_margin = f.min_margin
+
     def _account(self, s):
         self.steps += 1
         if s["violation"] > self.max_violation:
@@ -550,6 +621,7 @@ class CablePVFCController(Component):
         self._gamma_prev = self._gamma
 
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if not getattr(self, "steps", 0):
             return {}
         nominal = self.gamma_nominal
