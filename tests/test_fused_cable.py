@@ -1,0 +1,170 @@
+"""The cable PVFC step runs inside the FMU stepper's call (``CablePVFCController.step_batch``).
+
+Three paths of each chapter-5 scenario: fused (the default: ``hf_cable_fused_output`` /
+``hf_cable_fused_advance`` of ``_cable_kernel.c`` as a kernel of the FMU stepper, beside
+the CableArm FMU and the compiled monitor), unfused (``HFCOSIM_FMU_STEPPER=off``: the
+cable kernel one ctypes call from ``output``, the state in Python) and the Python
+reference (``HFCOSIM_KERNEL=python``).  Fused and unfused must agree bit for bit (the same
+C step on the same states, the same initialisation and accounting), fused and Python to
+1e-9; a nonzero status of the fused kernel must raise the exception the controller raises
+on the other two paths; a wrapper set on the controller keeps it out of the stepper.
+"""
+
+import ctypes
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hfcosim.control import _arm_kernel, _kernel
+from hfcosim.control.cable_pvfc import CablePVFCController
+from hfcosim.cosim.builder import build_system, load_config
+from hfcosim.fmu import stepper
+
+from conftest import ROOT
+
+needs_c = pytest.mark.skipif(_kernel.load() is None or stepper.load() is None,
+                             reason="no C compiler: the cable kernel or the stepper is not built")
+
+SCENARIOS = sorted((ROOT / "configs" / "ch5").glob("*.toml"))
+PVFC_SCENARIOS = [p for p in SCENARIOS if load_config(p)["components"]["ctrl"]["type"] == "cable_pvfc"]
+TOL = 1e-9
+MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
+         "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
+TIMING = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "cpu_us_per_step")
+
+
+def short(path, seconds=0.4, arm=None, **ctrl):
+    cfg = load_config(path)
+    cfg["scenario"]["stop_time"] = cfg["scenario"]["start_time"] + seconds
+    cfg["components"]["ctrl"].update(ctrl)
+    if arm:
+        cfg["components"]["arm"]["parameters"].update(arm)
+    return cfg
+
+
+def run(cfg, mode, monkeypatch, hook=None):
+    """(result, batches, controller state) of one run on path ``mode``."""
+    for key in (stepper.ENV, _arm_kernel.ENV_VAR):
+        monkeypatch.delenv(key, raising=False)
+    for key, value in MODES[mode].items():
+        monkeypatch.setenv(key, value)
+    with build_system(cfg) as system:
+        if hook is not None:
+            hook(system)
+        result = system.run()
+        ctrl = next(c for c in system.components if c.name == "ctrl")
+        state = {}
+        if isinstance(ctrl, CablePVFCController):
+            ctrl._sync()
+            state = {k: repr(getattr(ctrl, k)) for k in ("qdv", "_gamma_prev", "steps", "virtual_energy0")}
+    return result, system.batches, state
+
+
+def strip(metrics):
+    return {k: v for k, v in metrics.items() if k not in TIMING}
+
+
+def assert_same(a, b):
+    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
+    assert np.array_equal(a.time, b.time) and np.array_equal(a.data, b.data, equal_nan=True)
+    assert json.dumps(strip(a.metrics), sort_keys=True, default=repr) == \
+        json.dumps(strip(b.metrics), sort_keys=True, default=repr)
+
+
+def assert_close(a, b):
+    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
+    assert a.data.shape == b.data.shape and len(a.data) > 50
+    assert np.all(np.abs(a.data - b.data) <= TOL * np.maximum(1.0, np.abs(b.data)))
+    for key, value in strip(b.metrics).items():
+        if isinstance(value, float) and math.isfinite(value):
+            assert abs(a.metrics[key] - value) <= TOL * max(1.0, abs(value)), key
+
+
+def fused_names(batches, phase):
+    """The components of the batches of ``phase`` that also drive the FMU ('arm')."""
+    return {n for p, names in batches if p == phase and "arm" in names for n in names}
+
+
+@needs_c
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_fused_equals_unfused_and_python(path, monkeypatch):
+    cfg = short(path)
+    fused, batches, state = run(cfg, "fused", monkeypatch)
+    unfused, none, unfused_state = run(cfg, "unfused", monkeypatch)
+    python, _, python_state = run(cfg, "python", monkeypatch)
+    assert none == []
+    assert fused.status == "complete", fused.error
+    if path in PVFC_SCENARIOS:
+        # the controller runs inside the stepper's call with the FMU, in both phases
+        assert "ctrl" in fused_names(batches, "output") and "ctrl" in fused_names(batches, "advance"), batches
+        assert int(state["steps"]) == fused.steps + 1   # the outputs at t0 and after every step
+        assert fused.metrics["gamma_at_t0_interval"] == python.metrics["gamma_at_t0_interval"] or \
+            all(abs(a - b) <= TOL for k in "abc" for a, b in zip(fused.metrics["gamma_at_t0_interval"][k] or (),
+                                                                python.metrics["gamma_at_t0_interval"][k] or ()))
+    assert_same(fused, unfused)
+    assert state == unfused_state   # also what the results do not show (the virtual velocities)
+    assert_close(fused, python)
+
+
+def centre_start(cfg):
+    """Arm parameters that start the end effector exactly at the task circle's centre."""
+    arm = cfg["components"]["arm"]["parameters"]
+    cx, cy = cfg["components"]["ctrl"]["centre"]
+    L1, L2 = arm["L1"], arm["L2"]
+    q2 = math.acos((cx * cx + cy * cy - L1 * L1 - L2 * L2) / (2 * L1 * L2))
+    q1 = math.atan2(cy, cx) - math.atan2(L2 * math.sin(q2), L1 + L2 * math.cos(q2))
+    return {"q1_0": q1, "q2_0": q2}
+
+
+@needs_c
+@pytest.mark.parametrize("case, message", [
+    # the arm starts faster than E_bar allows: the virtual velocities cannot be initialised
+    ("kinetic", "components.ctrl.E_bar: the arm's initial kinetic energy"),
+    # the end effector starts at the circle centre, where the field is undefined
+    ("centre", "component 'ctrl': the velocity field is undefined at the circle centre"),
+], ids=["initial-kinetic-above-ebar", "field-at-centre"])
+def test_a_failing_fused_kernel_raises_the_controllers_exception(case, message, monkeypatch):
+    path = ROOT / "configs" / "ch5" / "gamma1.toml"
+    cfg = short(path)
+    cfg["components"]["arm"]["parameters"].update({"qd1_0": 10.0} if case == "kinetic" else centre_start(cfg))
+    results = {mode: run(cfg, mode, monkeypatch) for mode in MODES}
+    fused, batches, _ = results["fused"]
+    assert "ctrl" in fused_names(batches, "output")
+    assert fused.status == "failed"
+    assert message in fused.error, fused.error
+    assert_same(fused, results["unfused"][0])
+    assert (results["python"][0].status, results["python"][0].error) == (fused.status, fused.error)
+
+
+@needs_c
+def test_a_wrapped_output_keeps_the_controller_out_of_the_stepper(monkeypatch):
+    cfg = short(ROOT / "configs" / "ch5" / "gamma1.toml", seconds=0.1)
+    calls = []
+
+    def wrap(system):
+        ctrl = next(c for c in system.components if c.name == "ctrl")
+        inner = ctrl.output
+
+        def output(t):
+            calls.append(t)
+            return inner(t)
+        ctrl.output = output
+
+    wrapped, batches, state = run(cfg, "fused", monkeypatch, hook=wrap)
+    assert "ctrl" not in fused_names(batches, "output")
+    assert len(calls) == wrapped.steps + 1
+    plain, _, plain_state = run(cfg, "fused", monkeypatch)
+    assert_same(wrapped, plain)
+    assert state == plain_state
+
+
+@needs_c
+def test_fused_struct_mirror_matches_the_compiled_layout():
+    lib = _kernel.load()
+    assert _kernel.layout_mismatches(lib) == []
+
+    class Shifted(ctypes.Structure):  # one member moved: the check must see it
+        _fields_ = [(n, t) for n, t in _kernel.Fused._fields_ if n != "qdv0"] + [("qdv0", ctypes.c_double * 16)]
+    assert _kernel.layout_mismatches(lib, fused=Shifted)
