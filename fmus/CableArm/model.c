@@ -75,6 +75,45 @@ static void bodyPoint(const TwoLinkParameters *p, const Trig *t, int body, doubl
     }
 }
 
+/*
+ * twolink_forward_dynamics (common/twolink.h) with the sines and cosines of t: the same
+ * expressions in the same order (twolink_mass_matrix, _coriolis, _gravity, _jacobian), so
+ * the same values, with 2 libm calls instead of 8 (t holds q1 and q1 + q2's).
+ */
+static void forwardDynamics(const TwoLinkParameters *p, const Trig *t, const double q[2],
+                            const double qd[2], const double tau[2], const double f[2],
+                            double qdd[2])
+{
+    const double c2 = cos(q[1]), s2 = sin(q[1]);
+    const double h = -p->m2 * p->L1 * p->lc2 * s2;
+    double M[2][2], C[2][2], J[2][2], g[2], rhs[2], det;
+    int i;
+
+    M[0][0] = p->m1 * p->lc1 * p->lc1 + p->I1
+              + p->m2 * (p->L1 * p->L1 + p->lc2 * p->lc2 + 2.0 * p->L1 * p->lc2 * c2) + p->I2;
+    M[0][1] = p->m2 * (p->lc2 * p->lc2 + p->L1 * p->lc2 * c2) + p->I2;
+    M[1][0] = M[0][1];
+    M[1][1] = p->m2 * p->lc2 * p->lc2 + p->I2;
+    C[0][0] = h * qd[1];
+    C[0][1] = h * (qd[0] + qd[1]);
+    C[1][0] = -h * qd[0];
+    C[1][1] = 0.0;
+    g[0] = (p->m1 * p->lc1 + p->m2 * p->L1) * p->gravity * t->c1
+           + p->m2 * p->lc2 * p->gravity * t->c12;
+    g[1] = p->m2 * p->lc2 * p->gravity * t->c12;
+    J[0][0] = -p->L1 * t->s1 - p->L2 * t->s12;
+    J[0][1] = -p->L2 * t->s12;
+    J[1][0] = p->L1 * t->c1 + p->L2 * t->c12;
+    J[1][1] = p->L2 * t->c12;
+    for (i = 0; i < 2; i++) {
+        rhs[i] = tau[i] + J[0][i] * f[0] + J[1][i] * f[1]
+                 - (C[i][0] * qd[0] + C[i][1] * qd[1]) - g[i] - p->damping * qd[i];
+    }
+    det = M[0][0] * M[1][1] - M[0][1] * M[1][0];
+    qdd[0] = (M[1][1] * rhs[0] - M[0][1] * rhs[1]) / det;
+    qdd[1] = (M[0][0] * rhs[1] - M[1][0] * rhs[0]) / det;
+}
+
 /* Length of cable i (m) and its derivative dl/dq (m/rad) at the configuration of t. */
 static double cableLengthAt(const ModelInstance *comp, const Trig *t, int i, double dl[2])
 {
@@ -185,7 +224,7 @@ void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[]
     }
     dx[state_q1] = x[state_qd1];
     dx[state_q2] = x[state_qd2];
-    twolink_forward_dynamics(&M(arm), &x[state_q1], &x[state_qd1], tau, f, &dx[state_qd1]);
+    forwardDynamics(&M(arm), &trig, &x[state_q1], &x[state_qd1], tau, f, &dx[state_qd1]);
 }
 
 fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value)
