@@ -168,3 +168,74 @@ def test_fused_struct_mirror_matches_the_compiled_layout():
     class Shifted(ctypes.Structure):  # one member moved: the check must see it
         _fields_ = [(n, t) for n, t in _kernel.Fused._fields_ if n != "qdv0"] + [("qdv0", ctypes.c_double * 16)]
     assert _kernel.layout_mismatches(lib, fused=Shifted)
+
+
+# ------------------------------------------ the CableArm FMU's shared sines and cosines
+
+REFERENCE_C = """
+#include "twolink.h"
+void reference_dynamics(const double *par, const double *q, const double *qd, const double *f, double *qdd)
+{
+    const TwoLinkParameters p = {par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7], par[8], par[9]};
+    const double tau[2] = {0.0, 0.0};
+    twolink_forward_dynamics(&p, q, qd, tau, f, qdd);
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def reference_dynamics(tmp_path_factory):
+    """``twolink_forward_dynamics`` of fmus/common/twolink.h, compiled on its own."""
+    from hfcosim.fmu import compiler
+    from hfcosim.errors import CompilerNotFoundError
+    folder = tmp_path_factory.mktemp("twolink")
+    source = folder / "reference.c"
+    source.write_text(REFERENCE_C)
+    try:
+        lib_path = compiler.cached_library("twolink_reference", [source], folder,
+                                           include_dirs=[ROOT / "fmus" / "common"])
+    except CompilerNotFoundError:
+        pytest.skip("no C compiler")
+    assert lib_path is not None
+    lib = ctypes.CDLL(str(lib_path))
+    lib.reference_dynamics.restype = None
+    lib.reference_dynamics.argtypes = [ctypes.POINTER(ctypes.c_double)] * 5
+    return lib.reference_dynamics
+
+
+def test_cable_arm_dynamics_equal_the_shared_twolink_code_bit_for_bit(reference_dynamics, tmp_path):
+    """CableArm evaluates the arm with the sines and cosines it shares with the cables: the
+    accelerations must be those of twolink_forward_dynamics exactly (zero tensions, any
+    force, gravity and damping), not only close."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    from hfcosim.fmu import build as fmubuild
+    folder = extract(str(fmubuild.fmu_path("CableArm")), str(tmp_path / "cablearm"))
+    md = read_model_description(folder)
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    params = {"m1": 0.7, "m2": 0.4, "L1": 1.1, "L2": 0.9, "lc1": 0.45, "lc2": 0.5, "I1": 0.06,
+              "I2": 0.03, "gravity": 9.81, "damping": 0.2}
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=folder,
+                    modelIdentifier=md.modelExchange.modelIdentifier, instanceName="a")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([refs[k] for k in params] + [refs["q2_0"]], [*params.values(), 1.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.enterContinuousTimeMode()
+    par = (ctypes.c_double * 10)(*params.values())
+    rng = np.random.default_rng(11)
+    differing = 0
+    for _ in range(200):
+        q, qd, f = rng.uniform(-3, 3, 2), rng.uniform(-4, 4, 2), rng.uniform(-5, 5, 2)
+        fmu.setReal([refs[f"T{i}"] for i in range(1, 7)] + [refs["fx"], refs["fy"]], [0.0] * 6 + list(f))
+        fmu.setContinuousStates((ctypes.c_double * 10)(*q, *qd, *[0.0] * 6), 10)
+        der = (ctypes.c_double * 10)()
+        fmu.getDerivatives(der, 10)
+        qdd = (ctypes.c_double * 2)()
+        reference_dynamics(par, (ctypes.c_double * 2)(*q), (ctypes.c_double * 2)(*qd),
+                           (ctypes.c_double * 2)(*f), qdd)
+        differing += (der[2], der[3]) != (qdd[0], qdd[1])
+    fmu.terminate()
+    fmu.freeInstance()
+    assert differing == 0
