@@ -47,7 +47,7 @@ static void trigOf(const double q[2], Trig *t)
  * World position of a point (u, v) given in the frame of `body` (0 base, 1 link 1,
  * 2 link 2) and its derivatives with respect to q1 and q2.
  */
-static void bodyPoint(const TwoLinkParameters *p, const Trig *t, int body, double u,
+static inline void bodyPoint(const TwoLinkParameters *p, const Trig *t, int body, double u,
                       double v, double pos[2], double d1[2], double d2[2])
 {
     if (body == 0) {
@@ -115,7 +115,7 @@ static void forwardDynamics(const TwoLinkParameters *p, const Trig *t, const dou
 }
 
 /* Length of cable i (m) and its derivative dl/dq (m/rad) at the configuration of t. */
-static double cableLengthAt(const ModelInstance *comp, const Trig *t, int i, double dl[2])
+static inline double cableLengthAt(const ModelInstance *comp, const Trig *t, int i, double dl[2])
 {
     const double *r = M(routing[i]);
     double pa[2], pb[2], a1[2], a2[2], b1[2], b2[2], dx, dy, length;
@@ -206,6 +206,13 @@ fmi2Status calculateValues(ModelInstance *comp)
     return fmi2OK;
 }
 
+/* max(0, x), NaN -> 0, as fmax(0.0, x) gives in getDerivatives (a -0.0 for 0.0 changes
+ * no sum there), without the library call. */
+static inline double positivePart(double x)
+{
+    return x > 0.0 ? x : 0.0;
+}
+
 void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[])
 {
     const double f[2] = {M(fx), M(fy)};
@@ -216,7 +223,7 @@ void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[]
     trigOf(&x[state_q1], &trig);
     for (i = 0; i < NCABLES; i++) {
         /* the applied tension: lagged or ideal, and never pushing */
-        applied = fmax(0.0, M(lag[i]) > 0.0 ? x[state_Ta1 + i] : M(T[i]));
+        applied = positivePart(M(lag[i]) > 0.0 ? x[state_Ta1 + i] : M(T[i]));
         cableLengthAt(comp, &trig, i, dl);
         tau[0] -= applied * dl[0];
         tau[1] -= applied * dl[1];
