@@ -13,7 +13,9 @@
 3. Realtime factor of every configs/ch5 scenario at h = 1 ms with the Python steps
    (``HFCOSIM_KERNEL=python`` and ``kernel = "python"`` for the cable PVFC) and with the
    compiled steps (the default), interleaved, best of ``--scenario-repeat`` runs
-   (``--scenario-repeat 0`` skips this part).
+   (``--scenario-repeat 0`` skips this part); and the CableArm FMU's ``fmi2DoStep`` alone
+   (h = 1 ms, the gamma1 arm, best of 15 blocks of 1000 steps through fmpy), as a share
+   of the compiled gamma1 step, wall and CPU (``fmu_share``).
 
 Targets (issue: chapter 5): the thesis method with any rule >= 5x faster per step than
 the QP baseline; rule (c) never outputs an out-of-limit tension at a state where an
@@ -122,6 +124,38 @@ def batch_rule_c(pre, lim, repeat):
     return 1e6 * best / len(pre)
 
 
+def fmu_dostep_us(blocks=15, steps=1000):
+    """Best time of one CableArm ``fmi2DoStep`` (h = 1 ms, gamma1's arm and tensions of 1 N), us."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from hfcosim.fmu import build as fmubuild
+    import tempfile
+    arm = load_config(ROOT / "configs" / "ch5" / "gamma1.toml")["components"]["arm"]["parameters"]
+    with tempfile.TemporaryDirectory() as folder:
+        unzipped = extract(str(fmubuild.fmu_path("CableArm")), folder)
+        md = read_model_description(unzipped)
+        refs = {v.name: v.valueReference for v in md.modelVariables}
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="arm")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.setReal([refs[k] for k in arm], [float(v) for v in arm.values()])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setReal([refs[f"T{i}"] for i in range(1, 7)], [1.0] * 6)
+        t, best = 0.0, math.inf
+        for _ in range(blocks):
+            start = time.perf_counter()
+            for _ in range(steps):
+                fmu.doStep(t, 1e-3)
+                t += 1e-3
+            best = min(best, (time.perf_counter() - start) / steps * 1e6)
+        fmu.terminate()
+        fmu.freeInstance()
+    return best
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=10000)
@@ -225,6 +259,13 @@ def main(argv=None):
         figures["target_realtime_factor_compiled"] = TARGET_COMPILED
         figures["scenarios_by_kernel"] = scenario_speeds(
             names, lambda name: ROOT / "configs" / "ch5" / f"{name}.toml", args.scenario_repeat)
+        dostep = fmu_dostep_us()
+        gamma1 = figures["scenarios_by_kernel"]["gamma1"]["c"]
+        step = gamma1["us_per_step"]
+        cpu_step = 1e3 / gamma1["cpu_realtime_factor"]  # h = 1 ms: CPU us per step, setup included
+        figures["fmu_share"] = {"cable_arm_dostep_us": dostep, "gamma1_compiled_step_us": step,
+                                "gamma1_compiled_cpu_step_us": cpu_step, "fraction": dostep / step,
+                                "fraction_of_cpu_step": dostep / cpu_step}
     print(json.dumps(figures, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -153,6 +153,15 @@ def rows_ch5(d):
                             "admissible gamma exists", rc["out_of_limit_where_admissible"],
                             "states", None, None, "0", rc["out_of_limit_where_admissible"] == 0))
     out += rows_compiled_steps(d, "chapter 5")
+    share = d.get("fmu_share")
+    if share:
+        out.append(_row("speed (15)", "chapter 5: CableArm fmi2DoStep alone (h = 1 ms, 10 RK4 substeps)",
+                        share["cable_arm_dostep_us"], "us", "the whole compiled gamma1 step",
+                        share["gamma1_compiled_step_us"], None, None))
+        if "gamma1_compiled_cpu_step_us" in share:
+            out.append(_row("speed (15)", "chapter 5: CableArm fmi2DoStep alone (h = 1 ms)", share["cable_arm_dostep_us"],
+                            "us", "the whole compiled gamma1 step on CPU time",
+                            share["gamma1_compiled_cpu_step_us"], None, None))
     return out
 
 
