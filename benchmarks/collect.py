@@ -159,8 +159,8 @@ def rows_ch5(d):
                         share["cable_arm_dostep_us"], "us", "the whole compiled gamma1 step",
                         share["gamma1_compiled_step_us"], None, None))
         if "gamma1_compiled_cpu_step_us" in share:
-            out.append(_row("speed (15)", "chapter 5: CableArm fmi2DoStep alone (h = 1 ms)", share["cable_arm_dostep_us"],
-                            "us", "the whole compiled gamma1 step on CPU time",
+            out.append(_row("speed (15)", "chapter 5: CableArm fmi2DoStep alone (h = 1 ms)",
+                            share["cable_arm_dostep_us"], "us", "the whole compiled gamma1 step on CPU time",
                             share["gamma1_compiled_cpu_step_us"], None, None))
     return out
 
