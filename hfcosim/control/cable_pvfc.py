@@ -480,6 +480,9 @@ class CablePVFCController(Component):
                 "violation": viol, "x": parts["x"], "y": parts["y"], "margin": parts["margin"]}
 
     def output(self, t: float) -> None:
+        if self._fused:  # called on its own after a run in the stepper: continue from its state
+            self._sync()
+            self._fused = False
         q1, q2, qd1, qd2 = self.u.tolist()
         if self.qdv is None:
             self._init_virtual(q1, q2, qd1, qd2)
@@ -616,6 +619,9 @@ class CablePVFCController(Component):
             self.min_margin = s["margin"]
 
     def advance(self, t: float, h: float) -> None:
+        if self._fused:
+            self._sync()
+            self._fused = False
         inv = h / self.mf
         self.qdv = [v + inv * tv for v, tv in zip(self.qdv, self._tauv)]
         self._gamma_prev = self._gamma
