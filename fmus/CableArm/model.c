@@ -37,10 +37,14 @@ typedef struct {
 
 static void trigOf(const double q[2], Trig *t)
 {
-    t->c1 = cos(q[0]);
-    t->s1 = sin(q[0]);
-    t->c12 = cos(q[0] + q[1]);
-    t->s12 = sin(q[0] + q[1]);
+    /* the angles in locals: the compiler may then pair each cos with its sin (one sincos
+     * call, whose values are those of the two calls) */
+    const double q1 = q[0], q12 = q[0] + q[1];
+
+    t->c1 = cos(q1);
+    t->s1 = sin(q1);
+    t->c12 = cos(q12);
+    t->s12 = sin(q12);
 }
 
 /*
