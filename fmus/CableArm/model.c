@@ -29,11 +29,29 @@ void setStartValues(ModelInstance *comp)
     }
 }
 
+/* cos and sin of q1 and q1 + q2: computed once per configuration and shared by the cables
+ * (the same libm calls on the same arguments as per cable, so the same values). */
+typedef struct {
+    double c1, s1, c12, s12;
+} Trig;
+
+static void trigOf(const double q[2], Trig *t)
+{
+    /* the angles in locals: the compiler may then pair each cos with its sin (one sincos
+     * call, whose values are those of the two calls) */
+    const double q1 = q[0], q12 = q[0] + q[1];
+
+    t->c1 = cos(q1);
+    t->s1 = sin(q1);
+    t->c12 = cos(q12);
+    t->s12 = sin(q12);
+}
+
 /*
  * World position of a point (u, v) given in the frame of `body` (0 base, 1 link 1,
  * 2 link 2) and its derivatives with respect to q1 and q2.
  */
-static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, double u,
+static inline void bodyPoint(const TwoLinkParameters *p, const Trig *t, int body, double u,
                       double v, double pos[2], double d1[2], double d2[2])
 {
     if (body == 0) {
@@ -41,7 +59,7 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
         pos[1] = v;
         d1[0] = d1[1] = d2[0] = d2[1] = 0.0;
     } else if (body == 1) {
-        const double c1 = cos(q[0]), s1 = sin(q[0]);
+        const double c1 = t->c1, s1 = t->s1;
 
         pos[0] = c1 * u - s1 * v;
         pos[1] = s1 * u + c1 * v;
@@ -49,11 +67,11 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
         d1[1] = pos[0];
         d2[0] = d2[1] = 0.0;
     } else {
-        const double c12 = cos(q[0] + q[1]), s12 = sin(q[0] + q[1]);
+        const double c12 = t->c12, s12 = t->s12;
         const double rx = c12 * u - s12 * v, ry = s12 * u + c12 * v;
 
-        pos[0] = p->L1 * cos(q[0]) + rx;
-        pos[1] = p->L1 * sin(q[0]) + ry;
+        pos[0] = p->L1 * t->c1 + rx;
+        pos[1] = p->L1 * t->s1 + ry;
         d1[0] = -pos[1];
         d1[1] = pos[0];
         d2[0] = -ry;
@@ -61,14 +79,53 @@ static void bodyPoint(const TwoLinkParameters *p, const double q[2], int body, d
     }
 }
 
-/* Length of cable i (m) and its derivative dl/dq (m/rad). */
-static double cableLength(const ModelInstance *comp, const double q[2], int i, double dl[2])
+/*
+ * twolink_forward_dynamics (common/twolink.h) with the sines and cosines of t: the same
+ * expressions in the same order (twolink_mass_matrix, _coriolis, _gravity, _jacobian), so
+ * the same values, with 2 libm calls instead of 8 (t holds q1 and q1 + q2's).
+ */
+static void forwardDynamics(const TwoLinkParameters *p, const Trig *t, const double q[2],
+                            const double qd[2], const double tau[2], const double f[2],
+                            double qdd[2])
+{
+    const double c2 = cos(q[1]), s2 = sin(q[1]);
+    const double h = -p->m2 * p->L1 * p->lc2 * s2;
+    double M[2][2], C[2][2], J[2][2], g[2], rhs[2], det;
+    int i;
+
+    M[0][0] = p->m1 * p->lc1 * p->lc1 + p->I1
+              + p->m2 * (p->L1 * p->L1 + p->lc2 * p->lc2 + 2.0 * p->L1 * p->lc2 * c2) + p->I2;
+    M[0][1] = p->m2 * (p->lc2 * p->lc2 + p->L1 * p->lc2 * c2) + p->I2;
+    M[1][0] = M[0][1];
+    M[1][1] = p->m2 * p->lc2 * p->lc2 + p->I2;
+    C[0][0] = h * qd[1];
+    C[0][1] = h * (qd[0] + qd[1]);
+    C[1][0] = -h * qd[0];
+    C[1][1] = 0.0;
+    g[0] = (p->m1 * p->lc1 + p->m2 * p->L1) * p->gravity * t->c1
+           + p->m2 * p->lc2 * p->gravity * t->c12;
+    g[1] = p->m2 * p->lc2 * p->gravity * t->c12;
+    J[0][0] = -p->L1 * t->s1 - p->L2 * t->s12;
+    J[0][1] = -p->L2 * t->s12;
+    J[1][0] = p->L1 * t->c1 + p->L2 * t->c12;
+    J[1][1] = p->L2 * t->c12;
+    for (i = 0; i < 2; i++) {
+        rhs[i] = tau[i] + J[0][i] * f[0] + J[1][i] * f[1]
+                 - (C[i][0] * qd[0] + C[i][1] * qd[1]) - g[i] - p->damping * qd[i];
+    }
+    det = M[0][0] * M[1][1] - M[0][1] * M[1][0];
+    qdd[0] = (M[1][1] * rhs[0] - M[0][1] * rhs[1]) / det;
+    qdd[1] = (M[0][0] * rhs[1] - M[1][0] * rhs[0]) / det;
+}
+
+/* Length of cable i (m) and its derivative dl/dq (m/rad) at the configuration of t. */
+static inline double cableLengthAt(const ModelInstance *comp, const Trig *t, int i, double dl[2])
 {
     const double *r = M(routing[i]);
     double pa[2], pb[2], a1[2], a2[2], b1[2], b2[2], dx, dy, length;
 
-    bodyPoint(&M(arm), q, (int)r[from_body], r[from_x], r[from_y], pa, a1, a2);
-    bodyPoint(&M(arm), q, (int)r[to_body], r[to_x], r[to_y], pb, b1, b2);
+    bodyPoint(&M(arm), t, (int)r[from_body], r[from_x], r[from_y], pa, a1, a2);
+    bodyPoint(&M(arm), t, (int)r[to_body], r[to_x], r[to_y], pb, b1, b2);
     dx = pb[0] - pa[0];
     dy = pb[1] - pa[1];
     length = hypot(dx, dy);
@@ -79,6 +136,15 @@ static double cableLength(const ModelInstance *comp, const double q[2], int i, d
         dl[0] = dl[1] = 0.0;
     }
     return length;
+}
+
+/* Length of cable i (m) and its derivative dl/dq (m/rad) at q. */
+static double cableLength(const ModelInstance *comp, const double q[2], int i, double dl[2])
+{
+    Trig t;
+
+    trigOf(q, &t);
+    return cableLengthAt(comp, &t, i, dl);
 }
 
 static int isBody(double value)
@@ -123,6 +189,7 @@ static fmi2Status checkParameters(ModelInstance *comp)
 fmi2Status calculateValues(ModelInstance *comp)
 {
     double dl[2];
+    Trig trig;
     int i;
 
     if (comp->state == modelInitializationMode) {
@@ -135,30 +202,40 @@ fmi2Status calculateValues(ModelInstance *comp)
         }
     }
     twolinkCalculateOutputs(comp);
+    trigOf(&comp->x[state_q1], &trig);
     for (i = 0; i < NCABLES; i++) {
-        M(length[i]) = cableLength(comp, &comp->x[state_q1], i, dl);
+        M(length[i]) = cableLengthAt(comp, &trig, i, dl);
     }
     getDerivatives(comp, comp->x, M(derivatives));
     return fmi2OK;
+}
+
+/* max(0, x), NaN -> 0, as fmax(0.0, x) gives in getDerivatives (a -0.0 for 0.0 changes
+ * no sum there), without the library call. */
+static inline double positivePart(double x)
+{
+    return x > 0.0 ? x : 0.0;
 }
 
 void getDerivatives(const ModelInstance *comp, const fmi2Real x[], fmi2Real dx[])
 {
     const double f[2] = {M(fx), M(fy)};
     double tau[2] = {0.0, 0.0}, dl[2], applied;
+    Trig trig;
     int i;
 
+    trigOf(&x[state_q1], &trig);
     for (i = 0; i < NCABLES; i++) {
         /* the applied tension: lagged or ideal, and never pushing */
-        applied = fmax(0.0, M(lag[i]) > 0.0 ? x[state_Ta1 + i] : M(T[i]));
-        cableLength(comp, &x[state_q1], i, dl);
+        applied = positivePart(M(lag[i]) > 0.0 ? x[state_Ta1 + i] : M(T[i]));
+        cableLengthAt(comp, &trig, i, dl);
         tau[0] -= applied * dl[0];
         tau[1] -= applied * dl[1];
         dx[state_Ta1 + i] = M(lag[i]) > 0.0 ? (M(T[i]) - x[state_Ta1 + i]) / M(lag[i]) : 0.0;
     }
     dx[state_q1] = x[state_qd1];
     dx[state_q2] = x[state_qd2];
-    twolink_forward_dynamics(&M(arm), &x[state_q1], &x[state_qd1], tau, f, &dx[state_qd1]);
+    forwardDynamics(&M(arm), &trig, &x[state_q1], &x[state_qd1], tau, f, &dx[state_qd1]);
 }
 
 fmi2Status getReal(const ModelInstance *comp, ValueReference vr, fmi2Real *value)
