@@ -15,6 +15,8 @@ from .config import DeviceConfig, signal_range
 
 __all__ = ["FTSensorConfig", "FT_SENSOR_SCHEMA", "finish_ft_sensor", "FTState", "FTSensor"]
 
+_new_object = object.__new__
+
 
 @dataclass(frozen=True)
 class FTSensorConfig(DeviceConfig):
@@ -246,17 +248,24 @@ class FTSensor(Device):
     @property
     def state(self) -> FTState:
         """Latest measurement (:class:`FTState`)."""
-        flags = list(self._flags.values())
-        error = any(f[2] for f in flags)
+        saturated = warning = error = False
+        for sat, warn, err in self._flags.values():
+            saturated = saturated or sat
+            warning = warning or warn
+            error = error or err
         received = self._sample_cycle >= 0
-        return FTState(
+        # a new frozen FTState, its fields set at once (what FTState(...) sets, without the
+        # object.__setattr__ calls of a frozen dataclass's __init__; tests/test_hal_fastpath.py)
+        state = _new_object(FTState)
+        state.__dict__.update(
             force=np.array(self._force, dtype=float),
             moment=np.array(self._moment, dtype=float),
-            saturated=any(f[0] for f in flags),
-            warning=any(f[1] for f in flags),
+            saturated=saturated,
+            warning=warning,
             error=error,
             counter=self._counter,
             sample_cycle=self._sample_cycle,
             age_cycles=(self._cycle - self._sample_cycle) if received else -1,
             valid=received and not error and not self.timed_out and not self.stuck,
         )
+        return state

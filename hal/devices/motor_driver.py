@@ -16,6 +16,8 @@ from .config import DeviceConfig, signal_range
 
 __all__ = ["MotorDriverConfig", "MOTOR_DRIVER_SCHEMA", "finish_motor_driver", "MotorState", "MotorDriver"]
 
+_new_object = object.__new__
+
 
 @dataclass(frozen=True)
 class MotorDriverConfig(DeviceConfig):
@@ -429,11 +431,16 @@ class MotorDriver(Device):
         """Latest feedback (:class:`MotorState`)."""
         enabled, limited, warning, fault = self._flags
         received = self._sample_cycle >= 0
-        return MotorState(
+        # a new frozen MotorState, its fields set at once (what MotorState(...) sets, without the 15
+        # object.__setattr__ calls of a frozen dataclass's __init__; tests/test_hal_fastpath.py)
+        state = _new_object(MotorState)
+        state.__dict__.update(
             role=self.role, position=self._position, velocity=self._velocity, effort=self._effort,
             enabled=enabled, limited=limited, warning=warning, fault=fault, fault_bits=self._fault_bits,
             error_code=self._error_code, nmt_state=self._nmt, counter=self._counter,
             sample_cycle=self._sample_cycle,
             age_cycles=(self._cycle - self._sample_cycle) if received else -1,
             valid=received and not fault and not self.timed_out and not self.stuck,
+            statusword=None,
         )
+        return state

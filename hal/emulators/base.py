@@ -124,6 +124,10 @@ class Emulator:
                 self._rx_roles[fdef.can_id(self.node_id)] = fdef
         self._nmt = nmt_codec()
         self._closed = False
+        #: per frame definition: (arbitration id, encode, is_fd), computed once (see _emit)
+        self._tx: dict[int, tuple[int, Any, bool, FrameDef]] = {}
+        #: send through the base class's _send inline (a subclass that overrides _send gets its calls)
+        self._inline_send = type(self)._send is Emulator._send
 
     # ---------------------------------------------------------------- public
     @property
@@ -153,7 +157,7 @@ class Emulator:
             if cid == SYNC_ID:
                 if not msg.data:
                     self.rx_frames += 1
-                    if self.operational and not self._periodic:
+                    if self.nmt_state == NMTState.OPERATIONAL and not self._periodic:
                         self.on_sync()
             elif cid == NMT_ID:
                 self.rx_frames += 1
@@ -185,6 +189,11 @@ class Emulator:
         """One transmission cycle: release delayed frames, sample, send (through the faults)."""
         cycle = self.cycle
         faults = self.faults
+        if not faults.specs:   # no faults configured: nothing held back, never silent, frames unchanged
+            for fdef, values in self._make_frames(cycle):
+                self._emit_plain(fdef, values)
+            self.cycle = cycle + 1
+            return
         for msg in faults.release(cycle):
             self._send(msg)
         if not faults.silent(cycle):
@@ -248,7 +257,16 @@ class Emulator:
         self.nmt_state = state
         self._on_nmt(state)
 
+    def _tx_entry(self, fdef: FrameDef) -> tuple[int, Any, bool, FrameDef]:
+        # (the entry holds fdef, so the id it is filed under stays that of a live object)
+        codec = fdef.codec
+        entry = self._tx[id(fdef)] = (fdef.can_id(self.node_id), codec.encode, codec.is_fd, fdef)
+        return entry
+
     def _emit(self, fdef: FrameDef, values: Iterable[Any], cycle: int) -> None:
+        if not self.faults.specs:
+            self._emit_plain(fdef, values)
+            return
         can_id = fdef.can_id(self.node_id)
         codec = fdef.codec
         msg = can.Message(arbitration_id=can_id, data=codec.encode(tuple(values), can_id),
@@ -256,6 +274,26 @@ class Emulator:
         out = self.faults.filter(cycle, fdef.role, msg, codec.name)
         if out is not None:
             self._send(out)
+
+    def _emit_plain(self, fdef: FrameDef, values: Iterable[Any]) -> None:
+        """:meth:`_emit` without faults: encode with the frame's precomputed id and codec, send."""
+        entry = self._tx.get(id(fdef))
+        if entry is None:
+            entry = self._tx_entry(fdef)
+        can_id, encode, is_fd, _ = entry
+        msg = can.Message(arbitration_id=can_id, data=encode(values if type(values) is tuple else tuple(values),
+                                                             can_id),
+                          is_extended_id=False, is_fd=is_fd, bitrate_switch=is_fd, check=False)
+        if not self._inline_send:
+            self._send(msg)
+            return
+        if self._closed:
+            return
+        try:
+            self.bus.send(msg)
+            self.tx_frames += 1
+        except can.CanError:
+            self.tx_errors += 1
 
     def _send(self, msg: can.Message) -> None:
         if self._closed:
