@@ -324,7 +324,11 @@ class MotorDriver(Device):
         ``enable=False`` builds the output-off command (mode 0, Enable 0, setpoint 0).
         """
         if enable:
-            effort = self.check_command(effort)
+            lo, hi = self.config.effort_limits
+            # a finite float within the limits is what check_command returns unchanged; anything else
+            # (an int, a numpy scalar, out of range, NaN, inf) takes the full check
+            if type(effort) is not float or not (lo <= effort <= hi and math.isfinite(effort)):
+                effort = self.check_command(effort)
             if self._last_sent is None or abs(effort - self._last_sent) > self._cmd_resolution:
                 self._cmd_changes += 1
                 self._last_sent = effort

@@ -112,12 +112,17 @@ class FTSensorEmulator(Emulator):
 
     def _make_frames(self, cycle: int, silent: bool = False) -> list[tuple[FrameDef, tuple]]:
         faults = self.faults
-        error = self._error_bits or (1 if faults.fault_bits(cycle) else 0)
-        if self._last_wrench is not None and faults.stuck(cycle):
-            values, (saturated, src_error) = self._last_wrench, self._last_flags
-        else:
+        if not faults.specs:   # no faults configured: no fault bits, never stuck
+            error = self._error_bits
             values, saturated, src_error = self._sample()
             self._last_wrench, self._last_flags = values, (saturated, src_error)
+        else:
+            error = self._error_bits or (1 if faults.fault_bits(cycle) else 0)
+            if self._last_wrench is not None and faults.stuck(cycle):
+                values, (saturated, src_error) = self._last_wrench, self._last_flags
+            else:
+                values, saturated, src_error = self._sample()
+                self._last_wrench, self._last_flags = values, (saturated, src_error)
         error = int(bool(error or src_error))
         self.last_wrench = values
         counter = cycle % self._modulus

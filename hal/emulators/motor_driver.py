@@ -195,7 +195,7 @@ class MotorDriverEmulator(Emulator):
 
     def _event_frames(self, cycle: int, silent: bool) -> list[tuple[FrameDef, tuple]]:
         """Injected fault bits, the command timeout, and an EMCY when the latched faults changed."""
-        bits = self.faults.fault_bits(cycle)
+        bits = self.faults.fault_bits(cycle) if self.faults.specs else 0
         if bits:
             self.latched_faults |= FaultBits(bits)
         timeout = self.config.command_timeout_cycles
@@ -210,7 +210,7 @@ class MotorDriverEmulator(Emulator):
     def _measure(self, cycle: int) -> tuple[float, float, float]:
         """Position (rounded to encoder counts), velocity and effort (+ noise) of this cycle, or the
         last ones while a ``stuck`` fault is active."""
-        if self._last_feedback is not None and self.faults.stuck(cycle):
+        if self._last_feedback is not None and self.faults.specs and self.faults.stuck(cycle):
             return self._last_feedback
         try:
             pos, vel = self.plant_state()
