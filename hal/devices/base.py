@@ -66,13 +66,14 @@ class HalEvent:
 class _Track:
     """Reception bookkeeping of one cyclic frame."""
 
-    __slots__ = ("fdef", "can_id", "modulus", "span", "last_cycle", "last_counter", "last_measure",
+    __slots__ = ("fdef", "can_id", "modulus", "counter_index", "span", "last_cycle", "last_counter", "last_measure",
                  "repeats", "stuck", "timed_out", "received")
 
     def __init__(self, fdef: FrameDef, can_id: int) -> None:
         self.fdef = fdef
         self.can_id = can_id
         self.modulus = fdef.counter_modulus
+        self.counter_index = fdef.codec.index("Counter") if self.modulus is not None else None
         self.span = fdef.codec.measurement_span(fdef.measurement) if fdef.measurement else None
         self.reset(-1)
 
@@ -284,7 +285,7 @@ class Device:
             track.timed_out = False
             self._event(cycle, "recovered", f"{name} frames again after a timeout", track.can_id)
         if track.modulus is not None:
-            counter = values[track.fdef.codec.index("Counter")]
+            counter = values[track.counter_index]
             last = track.last_counter
             if last is not None and not recovering:
                 advance = (counter - last) % track.modulus
