@@ -253,23 +253,24 @@ class FTSensorModel:
         """
         sigma, bias, lsb, rated = self._sigma_f, self._bias_f, self._lsb_f, self._rated_f
         noise = self._standard_normals() if self._noisy else (0.0,) * 6
+        quantise, lo, hi, isfinite = self.quantise, self._lo, self._hi, math.isfinite
         out = [0.0] * 6
         error = False
         saturated = False
         for i in range(6):
             v = values[i]
-            if not math.isfinite(v):
+            if not isfinite(v):
                 error = True
                 break
             m = v + bias[i] + noise[i] * sigma[i]
             if abs(m) > rated[i]:
                 saturated = True
-            if self.quantise:
+            if quantise:
                 c = float(round(m / lsb[i]))
-                if c < self._lo:
-                    c, saturated = self._lo, True
-                elif c > self._hi:
-                    c, saturated = self._hi, True
+                if c < lo:
+                    c, saturated = lo, True
+                elif c > hi:
+                    c, saturated = hi, True
                 out[i] = c * lsb[i]
             else:
                 out[i] = m
