@@ -8,7 +8,9 @@
 1b. The classic device profile against the code before the lockstep speed work (issue 15,
    deliverable 4): ``--repeats`` runs each of this tree and of ``--reference`` (a git
    revision, extracted with ``git archive``), alternating, each in a fresh process; the
-   median of each.  Target: >= 10 000 cycles/s.
+   median of each.  Target: >= 10 000 cycles/s.  Besides, the CPU time per cycle of those runs
+   and of the session alone (no master, FMUs, controller), and the session's function calls
+   per cycle counted by cProfile (a figure the machine's load does not change).
 2. Real time at 1 kHz for ``--realtime-seconds`` (10 s), ``--realtime-repeats`` runs (3, each
    in a fresh process as ``hfcosim hil`` runs it; the one with the median p99 is reported,
    every run listed): cycle latency (release -> command
@@ -139,6 +141,11 @@ with tempfile.TemporaryDirectory() as tmp:
     session = InProcessSession(cfg, "lockstep", Path(tmp))
     session.start(session.t0, session.h, u, index)
     drivers = list(session.host.actuators)
+    profile = None
+    if len(sys.argv) > 3 and sys.argv[3] == "calls":   # count the function calls instead (cProfile)
+        import cProfile
+        profile = cProfile.Profile()
+        profile.enable()
     c0 = time.process_time()
     for k in range(session.n_cycles):
         t = session.t0 + k * session.h
@@ -146,20 +153,29 @@ with tempfile.TemporaryDirectory() as tmp:
         session.read_cycle(t)
         session.write_cycle(t, {d: 0.01 * ((k % 50) - 25) for d in drivers})
     cpu = time.process_time() - c0
+    if profile is not None:
+        import pstats
+        profile.disable()
+        calls = pstats.Stats(profile).total_calls
     session.close()
-print(json.dumps({"cpu_us_per_cycle": 1e6 * cpu / session.n_cycles}))
+print(json.dumps({"cpu_us_per_cycle": 1e6 * cpu / session.n_cycles,
+                  "calls_per_cycle": calls / session.n_cycles if profile is not None else None}))
 """
 
 
-def _session_process(tree, stop_time, config=CONFIG):
-    """CPU time per cycle of the session alone (host, emulators, bus, log) with the code of ``tree``."""
+def _session_process(tree, stop_time, config=CONFIG, calls=False):
+    """CPU time per cycle of the session alone (host, emulators, bus, log) with the code of ``tree``;
+    ``calls``: the function calls per cycle instead (Python and built-in, counted by cProfile: a
+    figure the machine's load does not change)."""
     import subprocess
     env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     res = subprocess.run([sys.executable, "-c", _SESSION_CHILD, str(Path(tree) / config.relative_to(ROOT)),
-                          str(stop_time)], capture_output=True, text=True, env=env, cwd=str(tree))
+                          str(stop_time)] + (["calls"] if calls else []),
+                         capture_output=True, text=True, env=env, cwd=str(tree))
     if res.returncode != 0:
         raise SystemExit(f"session run of {tree} failed: {res.stderr.strip()[-2000:]}")
-    return json.loads(res.stdout.strip().splitlines()[-1])["cpu_us_per_cycle"]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    return out["calls_per_cycle"] if calls else out["cpu_us_per_cycle"]
 
 
 def _lockstep_process(tree, stop_time, config=CONFIG):
@@ -205,6 +221,8 @@ def classic_against_reference(rev, repeats, stop_time):
             if tree is not None:
                 session_before.append(_session_process(tree, min(stop_time, 5.0)))
             session.append(_session_process(ROOT, min(stop_time, 5.0)))
+        calls = _session_process(ROOT, min(stop_time, 2.0), calls=True)
+        calls_before = _session_process(tree, min(stop_time, 2.0), calls=True) if tree is not None else None
 
     def med(runs, key):
         values = [r[key] for r in runs if r[key] is not None]
@@ -216,6 +234,7 @@ def classic_against_reference(rev, repeats, stop_time):
             "median": med(now, "cycles_per_s"), "reference_median": med(before, "cycles_per_s"),
             "cpu_us_median": med(now, "cpu_us_per_cycle"), "reference_cpu_us_median": med(before, "cpu_us_per_cycle"),
             "session_cpu_us": session, "reference_session_cpu_us": session_before,
+            "session_calls_per_cycle": calls, "reference_session_calls_per_cycle": calls_before,
             "session_cpu_us_median": statistics.median(session),
             "reference_session_cpu_us_median": statistics.median(session_before) if session_before else None}
 
@@ -320,6 +339,11 @@ def main(argv=None):
             "controller), CPU time per cycle (median)", ref["session_cpu_us_median"], "us", None, None,
             f"the same, revision {ref['reference']}, same run" if ref["reference"] else None,
             ref["reference_session_cpu_us_median"], issue="#15"),
+        "session_classic_calls_per_cycle": _fig(
+            "PRIC case, classic profile: the session alone, function calls per cycle (cProfile; not a timing)",
+            ref["session_calls_per_cycle"], "calls", None, None,
+            f"the same, revision {ref['reference']}" if ref["reference"] else None,
+            ref["reference_session_calls_per_cycle"], issue="#15"),
         "lockstep_cycles_per_s_best": _fig("PRIC case lockstep: best run", ls["best"], "cycles/s"),
         "lockstep_us_per_cycle": _fig("PRIC case lockstep: time per cycle (median)", 1e6 / ls["median"], "us",
                                       None, None, "direct co-simulation, us per step", direct),
@@ -362,6 +386,8 @@ def main(argv=None):
               f"{ref['reference_session_cpu_us_median']:.1f} us  (runs "
               f"{', '.join(f'{r:.0f}' for r in ref['session_cpu_us'])} / "
               f"{', '.join(f'{r:.0f}' for r in ref['reference_session_cpu_us'])})")
+        print(f"  session alone, calls per cycle: {ref['session_calls_per_cycle']:8.0f} / "
+              f"{ref['reference_session_calls_per_cycle']:.0f}  (cProfile)")
     print(f"  lockstep, python-can virtual:  {ls['python_can_virtual']:8.0f} cycles/s")
     print(f"  lockstep, CAN FD layouts:      {ls['fd']:8.0f} cycles/s")
     for name, p in ls["profiles"].items():
