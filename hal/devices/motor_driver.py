@@ -16,6 +16,8 @@ from .config import DeviceConfig, signal_range
 
 __all__ = ["MotorDriverConfig", "MOTOR_DRIVER_SCHEMA", "finish_motor_driver", "MotorState", "MotorDriver"]
 
+_new_object = object.__new__
+
 
 @dataclass(frozen=True)
 class MotorDriverConfig(DeviceConfig):
@@ -322,7 +324,11 @@ class MotorDriver(Device):
         ``enable=False`` builds the output-off command (mode 0, Enable 0, setpoint 0).
         """
         if enable:
-            effort = self.check_command(effort)
+            lo, hi = self.config.effort_limits
+            # a finite float within the limits is what check_command returns unchanged; anything else
+            # (an int, a numpy scalar, out of range, NaN, inf) takes the full check
+            if type(effort) is not float or not (lo <= effort <= hi and math.isfinite(effort)):
+                effort = self.check_command(effort)
             if self._last_sent is None or abs(effort - self._last_sent) > self._cmd_resolution:
                 self._cmd_changes += 1
                 self._last_sent = effort
@@ -429,11 +435,16 @@ class MotorDriver(Device):
         """Latest feedback (:class:`MotorState`)."""
         enabled, limited, warning, fault = self._flags
         received = self._sample_cycle >= 0
-        return MotorState(
+        # a new frozen MotorState, its fields set at once (what MotorState(...) sets, without the 15
+        # object.__setattr__ calls of a frozen dataclass's __init__; tests/test_hal_fastpath.py)
+        state = _new_object(MotorState)
+        state.__dict__.update(
             role=self.role, position=self._position, velocity=self._velocity, effort=self._effort,
             enabled=enabled, limited=limited, warning=warning, fault=fault, fault_bits=self._fault_bits,
             error_code=self._error_code, nmt_state=self._nmt, counter=self._counter,
             sample_cycle=self._sample_cycle,
             age_cycles=(self._cycle - self._sample_cycle) if received else -1,
             valid=received and not fault and not self.timed_out and not self.stuck,
+            statusword=None,
         )
+        return state
