@@ -262,7 +262,7 @@ def test_every_scenario_gives_the_same_results(path, tmp_path):
     c, p = dict(numbers(metrics["c"])), dict(numbers(metrics["python"]))
     assert c.keys() == p.keys()
     for key in p:
-        if key in ("wall_time_s", "realtime_factor", "us_per_step"):
+        if key in ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "results_write_s"):
             continue   # timing figures
         assert close(c[key], p[key]), (path.stem, key)
 

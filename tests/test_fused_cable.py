@@ -32,7 +32,7 @@ PVFC_SCENARIOS = [p for p in SCENARIOS if load_config(p)["components"]["ctrl"]["
 TOL = 1e-9
 MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
          "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
-TIMING = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "cpu_us_per_step")
+TIMING = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "cpu_us_per_step", "results_write_s")
 
 
 def short(path, seconds=0.4, arm=None, **ctrl):

@@ -68,7 +68,8 @@ def assert_close(a, b):
     assert a.data.shape == b.data.shape and len(a.data) > 100
     assert np.all(np.abs(a.data - b.data) <= TOL * np.maximum(1.0, np.abs(b.data)))
     for key, value in b.metrics.items():
-        if isinstance(value, float) and key not in ("wall_time_s", "cpu_time_s", "realtime_factor"):
+        timing = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "results_write_s")
+        if isinstance(value, float) and key not in timing:
             assert abs(a.metrics[key] - value) <= TOL * max(1.0, abs(value)), key
 
 
