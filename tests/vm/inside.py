@@ -199,10 +199,13 @@ def main(out: Path) -> int:
         # share one virtual CPU, may need (lockstep: the waits do not change the run)
         slow = out / "pric_two_processes.toml"
         slow.write_text(f'extends = "{pric}"\n[hil]\nstartup_timeout_s = {WAIT}\nsync_timeout_s = {WAIT}\n'
-                        f'read_timeout_s = {WAIT / 10}\ncommand_timeout_s = {WAIT / 10}\n')
+                        f'read_timeout_s = {WAIT / 10}\ncommand_timeout_s = {WAIT / 5}\n')
         common = [str(slow), "--interface", "socketcan", "--stop-time", "0.02", "--no-plots", "-q"]
         emu = _fork_cli(["emulate", *common, "-o", str(out / "emulate")], out / "emulate.txt", cpu=1)
-        waited = _wait_listening(emu, time.monotonic() + WAIT)
+        try:
+            waited = _wait_listening(emu, time.monotonic() + WAIT)
+        except RuntimeError as exc:
+            raise RuntimeError(f"{exc}; its output: {(out / 'emulate.txt').read_text()[-2000:]}") from None
         ctl = _fork_cli(["control", *common, "--mode", "lockstep", "-o", str(out / "control")], out / "control.txt",
                         cpu=0)
         deadline = time.monotonic() + 2 * WAIT
