@@ -82,10 +82,17 @@ def test_run_dbc_has_the_node_ids(short_encoder_run):
     assert ids["ft_FT_WrenchFD"] == 0x190 and ids["SYNC"] == 0x080
 
 
+def _main_job_run(main_job, name):
+    """metrics.json of the main job's 20 s rehearsal ``hil/<name>`` and of its direct run (shared, not re-run)."""
+    folder = main_job.runs / "hil" / name
+    assert (folder / "metrics.json").is_file(), main_job.result.stderr[-3000:]
+    return (json.loads((folder / "metrics.json").read_text()),
+            json.loads((folder / "direct" / "metrics.json").read_text()))
+
+
 @pytest.fixture(scope="module")
-def classic_claims(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pric_effort")
-    return json.loads(json.dumps(run_hil(CLASSIC, mode="lockstep", outdir=out, plots=False).metrics))
+def classic_claims(main_job):
+    return _main_job_run(main_job, "pric_case4")[0]
 
 
 def test_classic_rehearsal_is_failed_with_its_figures(classic_claims):
@@ -101,10 +108,8 @@ def test_classic_rehearsal_is_failed_with_its_figures(classic_claims):
 
 
 @pytest.fixture(scope="module")
-def encoder_claims(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pric_encoder")
-    outcome = run_hil(ENCODER, mode="lockstep", outdir=out, plots=False)
-    return outcome.metrics, json.loads((out / "direct" / "metrics.json").read_text())
+def encoder_claims(main_job):
+    return _main_job_run(main_job, "pric_case4_encoder")
 
 
 def test_encoder_and_estimator_rehearsal(encoder_claims):
@@ -124,22 +129,18 @@ def test_encoder_and_estimator_rehearsal(encoder_claims):
     assert direct["encoder_estimator_gain"] == pytest.approx(0.0072, rel=0.01)
 
 
-def test_estimator_with_one_cycle_of_delay(tmp_path, encoder_claims):
-    """One cycle of measurement delay (to 16 s: the motion and the rest in contact): the claims hold."""
-    out = run_hil(ENCODER.with_name("pric_case4_encoder_delay.toml"), mode="lockstep", outdir=tmp_path,
-                  plots=False, stop_time=16.0)
-    m = out.metrics
+def test_estimator_with_one_cycle_of_delay(main_job, encoder_claims):
+    """One cycle of measurement delay (the main job's 20 s rehearsal): the claims hold."""
+    m = _main_job_run(main_job, "pric_case4_encoder_delay")[0]
     assert m["hil_claims_hold"] is True, m["hil_claim_figures"]
     # the delay shows: the joints lag the direct run more than without it
     assert m["hil_position_deviation"]["arm.q2"] > \
         2 * encoder_claims[0]["hil_position_deviation"]["arm.q2"]
 
 
-def test_ft_noise_rehearsal_fails_the_chatter_bound(tmp_path, encoder_claims):
+def test_ft_noise_rehearsal_fails_the_chatter_bound(main_job, encoder_claims):
     """F/T noise (0.05 N) reaches the command through the force feedback: chatter FAILED, positions hold."""
-    out = run_hil(ENCODER.with_name("pric_case4_encoder_ftnoise.toml"), mode="lockstep", outdir=tmp_path,
-                  plots=False, stop_time=3.0)
-    m = out.metrics
+    m = _main_job_run(main_job, "pric_case4_encoder_ftnoise")[0]
     assert m["claim_hil_chatter"] is False
     assert m["hil_claim_figures"]["chatter"]["figure"] > 2 * HIL_CLAIM_BOUNDS["chatter_rms"]
     assert m["claim_hil_position_joint"] is True and m["claim_hil_passive"] is True

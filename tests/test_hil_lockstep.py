@@ -96,11 +96,12 @@ def direct():
 
 
 @pytest.fixture(scope="module")
-def classic(tmp_path_factory):
-    out = tmp_path_factory.mktemp("pric_classic")
-    outcome = run_hil(HIL, mode="lockstep", outdir=out, plots=False)
-    assert outcome.status == "complete", outcome.error
-    return out, outcome
+def classic(main_job):
+    """The main job's 20 s lockstep rehearsal of configs/hil/pric_case4.toml (shared, not re-run)."""
+    out = main_job.runs / "hil" / "pric_case4"
+    assert (out / "metrics.json").is_file(), main_job.result.stderr[-3000:]
+    assert json.loads((out / "metrics.json").read_text())["status"] == "complete"
+    return out, None
 
 
 def _max_dev(direct, header, data, names):
@@ -126,13 +127,14 @@ def test_hil_is_the_direct_run_with_the_frames_quantisation(classic):
 
 
 def test_deviation_from_the_direct_run_within_the_quantisation_bound(classic, direct, tmp_path):
-    out, outcome = classic
+    out, _ = classic
     header, data = _results(out)
     dx = _max_dev(direct, header, data, ["arm.x", "arm.y"])
     dq = _max_dev(direct, header, data, ["arm.q1", "arm.q2"])
     assert dx <= 5e-3 and dq <= 0.01, (dx, dq)
     assert dx > 1e-4   # the quantisation is visible: this is not the direct run
-    fd = run_hil(HIL, mode="lockstep", outdir=tmp_path, plots=False, overrides={"hal": {"bus": {"fd": True}}})
+    fd = run_hil(HIL, mode="lockstep", outdir=tmp_path, plots=False,
+                 overrides={"hal": {"bus": {"fd": True}}, "hil": {"compare_direct": False}})
     assert fd.status == "complete"
     hf, df = _results(tmp_path)
     dx_fd = _max_dev(direct, hf, df, ["arm.x", "arm.y"])
@@ -143,7 +145,7 @@ def test_deviation_from_the_direct_run_within_the_quantisation_bound(classic, di
 
 def test_metrics_and_every_frame_in_the_can_log(classic):
     from hal.devices import system_bus_load
-    out, outcome = classic
+    out, _ = classic
     m = json.loads((out / "metrics.json").read_text())
     for key in ("frames_sent", "frames_received", "bus_load_percent", "latency_p50_us", "latency_p99_us",
                 "latency_max_us", "faults_injected", "faults_detected"):
