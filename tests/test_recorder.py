@@ -157,6 +157,26 @@ def test_the_streaming_buffer_stays_bounded_in_rows(tmp_path):
     assert buffers[0].shape == (5001, 1), "the in-memory recorder holds the whole run"
 
 
+def test_a_run_that_does_not_stream_writes_only_after_the_last_step(tmp_path, fmu_paths, monkeypatch):
+    """``stream=False`` (the real-time HIL runs): no chunk is written while the loop runs, same file."""
+    config = _config("impedance_wall.toml", 10.0)          # 10 001 rows: more than one chunk
+    flushes = []
+    original = StreamRecorder.flush
+
+    def watch(self, rows):
+        flushes.append((rows, self.capacity))
+        return original(self, rows)
+
+    monkeypatch.setattr(StreamRecorder, "flush", watch)
+    run_scenario(config, tmp_path / "stream", plots=False)
+    streamed = list(flushes)
+    flushes.clear()
+    run_scenario(config, tmp_path / "held", plots=False, stream=False)
+    assert len(streamed) >= 1 and streamed[0][0] < streamed[0][1]     # chunks went out during the run
+    assert all(rows == capacity for rows, capacity in flushes)          # only the full record, at the end
+    assert (tmp_path / "held" / "results.csv").read_bytes() == (tmp_path / "stream" / "results.csv").read_bytes()
+
+
 def test_decimation_keeps_each_buckets_first_last_min_and_max():
     rng = np.random.default_rng(7)
     n, buckets = 100_003, 97

@@ -16,6 +16,8 @@ stores results on the system.  Imports the core (:mod:`hfcosim.cosim`) and the k
 
 from __future__ import annotations
 
+import sys
+
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,14 +116,16 @@ def _record_failure(outdir, config, exc):
 
 def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
                  progress: Callable[[float, float], Any] | None = None, plots: bool = True,
-                 parquet: bool = False) -> RunOutcome:
+                 parquet: bool = False, stream: bool = True) -> RunOutcome:
     """Run a resolved config and write its run folder.
 
     Writes ``config.toml`` (the resolved config), ``results.csv`` (and ``results.parquet``
     if ``parquet``), ``metrics.json`` and PNG plots into ``outdir``.  The rows are streamed
     to disk in chunks while the run goes (:class:`~hfcosim.cosim.recorder.StreamRecorder`),
     so memory does not grow with simulated time; the kind's metrics and plots read the
-    columns they use back from a spill file that is deleted afterwards.
+    columns they use back from a spill file that is deleted afterwards.  ``stream=False``
+    holds every row in memory and writes them after the last step (a real-time HIL run: a
+    chunk's write would stall the paced loop for tens of milliseconds).
 
     metrics.json says ``"status": "building"`` while the system is built and checked and
     ``"running"`` once the simulation starts, so a killed process leaves a marked-partial
@@ -141,10 +145,10 @@ def run_scenario(config: Mapping[str, Any], outdir: str | Path | None = None,
     except OSError as exc:
         raise ConfigError(f"cannot create run folder {outdir}: {exc.strerror}", key="--output") from None
     with RunLock(outdir):
-        return _run_in(config, outdir, progress, plots, parquet)
+        return _run_in(config, outdir, progress, plots, parquet, stream)
 
 
-def _run_in(config, outdir, progress, plots, parquet=False):
+def _run_in(config, outdir, progress, plots, parquet=False, stream=True):
     saved = {k: v for k, v in config.items() if not k.startswith("_")}
     write_text_atomic(outdir / "config.toml", dump_toml(saved))
     name = config["scenario"]["name"]
@@ -156,7 +160,8 @@ def _run_in(config, outdir, progress, plots, parquet=False):
         raise
     with system:
         write_metrics(outdir / "metrics.json", {"scenario": name, "status": "running", "partial": True})
-        recorder = StreamRecorder(outdir / "results.csv", outdir / "results.parquet" if parquet else None)
+        recorder = StreamRecorder(outdir / "results.csv", outdir / "results.parquet" if parquet else None,
+                                  chunk_rows=None if stream else sys.maxsize)
         try:
             try:
                 result = system.run(progress=progress, log_path=outdir / "fmu.log", recorder=recorder)

@@ -106,7 +106,10 @@ def _run(session: Any, cfg: HILConfig, plan: HILPlan, role: str, outdir: Path, p
     try:
         with registered(session) as name:
             derived, left_out = hil_system_config(cfg, plan, role, name)
-            outcome = run_scenario(derived, outdir, progress=progress, plots=plots)
+            # real time: the rows stay in memory until the last cycle (a chunk written to disk
+            # during the run stalled the paced loop by about 40 ms)
+            outcome = run_scenario(derived, outdir, progress=progress, plots=plots,
+                                   stream=getattr(session, "mode", "lockstep") != "realtime")
     finally:
         session.close()
     return outcome, left_out
