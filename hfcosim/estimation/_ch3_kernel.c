@@ -58,6 +58,49 @@
 #define G_MIN_SEPARATION 12
 #define G_SIZE 13
 
+/* F/T sensor parameters and state (hf_ft_step) */
+#define S_SIGMA 0      /* 6 */
+#define S_BIAS 6       /* 6 */
+#define S_LSB 12       /* 6 */
+#define S_RATED 18     /* 6 */
+#define S_LO 24
+#define S_HI 25
+#define S_QUANTISE 26
+#define S_NOISY 27
+#define S_PASS 28
+#define S_T0 29
+#define S_RATE 30
+#define S_HAVE_INDEX 31
+#define S_INDEX 32
+#define S_SAMPLES 33
+#define S_ERRORS 34
+#define S_SATURATED 35
+#define S_NEXT 36      /* next row of the noise block */
+#define S_ROWS 37      /* rows in the noise block */
+#define S_HELD 38      /* 9: the held outputs */
+#define S_SIZE 47
+
+/* Kalman filter parameters and state (hf_kf_step) */
+#define K_N 0
+#define K_DT 1
+#define K_MODE 2       /* 0: the Python path, 1: precomputed gains, 2: steady gains */
+#define K_K 3
+#define K_SEQ_LEN 4
+#define K_HAVE_SEQ 5
+#define K_LAST_SEQ 6
+#define K_UPDATES 7
+#define K_X 8          /* 6 */
+#define K_V 14         /* 6 */
+#define K_STEADY 20    /* 12: k0, k1 per channel */
+#define K_OUT 32       /* 7 */
+#define K_RTS 39       /* 1: log the samples and the grid for the smoother */
+#define K_TOTAL 40     /* samples logged so far (the Python list and the pending ones) */
+#define K_PENDING 41   /* samples in zlog not yet taken over by the Python list */
+#define K_GRID 42      /* grid entries in glog not yet taken over */
+#define K_CAP 43       /* rows of zlog and entries of glog */
+#define K_SIZE 44
+#define HF_NOISE 4     /* the noise block is used up: refill it and call again */
+
 /* which = 0: the size of the contact parameters, 1: of the CoG parameters, 2: the
  * first pose index, 3: the first CoG gravity index (the Python mirror checks them). */
 int hf_ch3_layout(int which) {
@@ -66,6 +109,8 @@ int hf_ch3_layout(int which) {
     case 1: return G_SIZE;
     case 2: return C_R_HS;
     case 3: return G_GRAVITY;
+    case 4: return S_SIZE;
+    case 5: return K_SIZE;
     default: return -1;
     }
 }
@@ -456,5 +501,111 @@ int hf_cog_step(const double *P, const double *u, double *y) {
     out[o++] = fres;
     for (i = 0; i < o; i++) y[i] = out[i];
     y[o] = 1.0;
+    return HF_OK;
+}
+
+/* ForceTorqueSensor.output (hfcosim/estimation/sensor.py) with FTSensorModel.measure_values
+ * (hal/ftmodel.py): the same expressions in the same order; noise: the block of standard
+ * normals drawn by the model's generator, six per sample in axis order. */
+int hf_ft_step(double *p, const double *u, double *y, const double *noise, double t) {
+    int i;
+    double index = floor((t - p[S_T0]) * p[S_RATE] + 1e-9);
+    if (!(p[S_HAVE_INDEX] != 0.0 && index == p[S_INDEX])) {
+        double out[6];
+        int error = 0, saturated = 0;
+        double sum = u[0] + u[1] + u[2] + u[3] + u[4] + u[5];
+        if (p[S_PASS] != 0.0 && isfinite(sum)) {
+            for (i = 0; i < 6; i++) out[i] = u[i] + 0.0;
+        } else {
+            const double *n = 0;
+            if (p[S_NOISY] != 0.0) {
+                if (p[S_NEXT] >= p[S_ROWS]) return HF_NOISE;
+                n = noise + 6 * (long)p[S_NEXT];
+                p[S_NEXT] += 1.0;
+            }
+            for (i = 0; i < 6; i++) {
+                double v = u[i], m;
+                if (!isfinite(v)) { error = 1; break; }
+                m = v + p[S_BIAS + i] + (n ? n[i] : 0.0) * p[S_SIGMA + i];
+                if (fabs(m) > p[S_RATED + i]) saturated = 1;
+                if (p[S_QUANTISE] != 0.0) {
+                    double c = nearbyint(m / p[S_LSB + i]);
+                    if (c < p[S_LO]) { c = p[S_LO]; saturated = 1; }
+                    else if (c > p[S_HI]) { c = p[S_HI]; saturated = 1; }
+                    out[i] = c * p[S_LSB + i];
+                } else {
+                    out[i] = m;
+                }
+            }
+            if (error) { for (i = 0; i < 6; i++) out[i] = 0.0; saturated = 0; }
+        }
+        p[S_HAVE_INDEX] = 1.0;
+        p[S_INDEX] = index;
+        p[S_SAMPLES] += 1.0;
+        p[S_ERRORS] += error;
+        p[S_SATURATED] += saturated;
+        for (i = 0; i < 6; i++) p[S_HELD + i] = out[i];
+        p[S_HELD + 6] = error ? 0.0 : 1.0;
+        p[S_HELD + 7] = p[S_SAMPLES];
+        p[S_HELD + 8] = saturated ? 1.0 : 0.0;
+    }
+    for (i = 0; i < 9; i++) y[i] = p[S_HELD + i];
+    return HF_OK;
+}
+
+/* WrenchFilter.output (hfcosim/estimation/components.py) for a held sample or the next valid
+ * one while the bank (hfcosim/estimation/kalman.py, KalmanBank.update) reads its gain from the
+ * precomputed sequence (not its last entry) or runs at the steady gain; anything else gives
+ * HF_PYTHON.  seq: the (6, n) gains per sample of the precomputed sequence.  With the smoother,
+ * the valid samples go to zlog and the grid's sample indices to glog (taken over by the
+ * component's lists on its Python path); full logs give HF_PYTHON. */
+int hf_kf_step(double *p, const double *u, double *y, const double *seq, double *zlog, double *glog) {
+    int i, mode = (int)p[K_MODE];
+    double s = u[7];
+    int rts = p[K_RTS] != 0.0;
+    if (rts && !(p[K_GRID] < p[K_CAP] && p[K_PENDING] < p[K_CAP])) return HF_PYTHON;  /* the logs are full */
+    if (p[K_HAVE_SEQ] != 0.0 && s == p[K_LAST_SEQ]) {
+        if (rts) { glog[(long)p[K_GRID]] = p[K_TOTAL] - 1.0; p[K_GRID] += 1.0; }
+        for (i = 0; i < 7; i++) y[i] = p[K_OUT + i];
+        return HF_OK;
+    }
+    if (mode == 0 || p[K_HAVE_SEQ] == 0.0 || s - p[K_LAST_SEQ] != 1.0 || !(u[6] >= 0.5)
+        || !isfinite(u[0] + u[1] + u[2] + u[3] + u[4] + u[5]))
+        return HF_PYTHON;
+    {
+        const double *g;
+        int n = (int)p[K_N];
+        double *x = p + K_X, *v = p + K_V, dt = p[K_DT];
+        if (mode == 1) {
+            if (!(p[K_K] + 1.0 < p[K_SEQ_LEN])) return HF_PYTHON;  /* the end of the sequence */
+            g = seq + (long)p[K_K] * 6 * n;
+        } else {
+            g = p + K_STEADY;
+        }
+        p[K_K] += 1.0;
+        if (n == 1) {
+            for (i = 0; i < 6; i++) x[i] += g[i] * (u[i] - x[i]);
+        } else {
+            for (i = 0; i < 6; i++) {
+                double xp = x[i] + dt * v[i];
+                double innovation = u[i] - xp;
+                x[i] = xp + g[2 * i] * innovation;
+                v[i] += g[2 * i + 1] * innovation;
+            }
+        }
+    }
+    p[K_LAST_SEQ] = s;
+    p[K_UPDATES] += 1.0;
+    if (rts) {
+        double *row = zlog + 6 * (long)p[K_PENDING];
+        for (i = 0; i < 6; i++) row[i] = u[i];
+        p[K_PENDING] += 1.0;
+        p[K_TOTAL] += 1.0;
+        glog[(long)p[K_GRID]] = p[K_TOTAL] - 1.0;
+        p[K_GRID] += 1.0;
+    }
+    for (i = 0; i < 6; i++) p[K_OUT + i] = p[K_X + i];
+    p[K_OUT + 6] = 1.0;
+    for (i = 0; i < 7; i++) y[i] = p[K_OUT + i];
     return HF_OK;
 }

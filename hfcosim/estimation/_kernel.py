@@ -31,18 +31,25 @@ from ..fmu import compiler
 if TYPE_CHECKING:
     from .components import CogEstimator, ContactEstimator
 
-__all__ = ["load", "layout_mismatches", "ContactKernel", "CogKernel", "SOURCE", "OK", "INPUT_INVALID", "POSES",
-           "PYTHON"]
+__all__ = ["load", "layout_mismatches", "ContactKernel", "CogKernel", "SensorKernel", "FilterKernel", "SOURCE",
+           "OK", "INPUT_INVALID", "POSES", "PYTHON", "NOISE"]
 
 SOURCE = Path(__file__).with_name("_ch3_kernel.c")
 #: Status codes of ``hf_contact_step`` / ``hf_cog_step``.
-OK, INPUT_INVALID, POSES, PYTHON = range(4)
+OK, INPUT_INVALID, POSES, PYTHON, NOISE = range(5)
 
 # parameter layouts (the C_* and G_* defines of _ch3_kernel.c)
 C_CONTACTS, C_RADIUS, C_OBJECT_RADIUS, C_MIN_FORCE, C_AXIAL_TOL, C_NA, C_NB, C_Q = 0, 1, 2, 3, 4, 5, 8, 11
 C_HAVE_POSES, C_R_HS, C_P_HS, C_R_OH, C_P_OH, C_SIZE = 16, 17, 26, 29, 38, 41
 G_CONTACTS, G_RADIUS, G_MASS, G_HAS_MASS, G_LENGTH, G_HAS_LENGTH = 0, 1, 2, 3, 4, 5
 G_DISTANCE, G_HAS_DISTANCE, G_GRAVITY, G_MIN_FORCE, G_MIN_SEPARATION, G_SIZE = 6, 7, 8, 11, 12, 13
+S_SIGMA, S_BIAS, S_LSB, S_RATED, S_LO, S_HI, S_QUANTISE, S_NOISY, S_PASS = 0, 6, 12, 18, 24, 25, 26, 27, 28
+S_T0, S_RATE, S_HAVE_INDEX, S_INDEX, S_SAMPLES, S_ERRORS, S_SATURATED = 29, 30, 31, 32, 33, 34, 35
+S_NEXT, S_ROWS, S_HELD, S_SIZE = 36, 37, 38, 47
+K_N, K_DT, K_MODE, K_K, K_SEQ_LEN, K_HAVE_SEQ, K_LAST_SEQ, K_UPDATES = 0, 1, 2, 3, 4, 5, 6, 7
+K_X, K_V, K_STEADY, K_OUT, K_RTS, K_TOTAL, K_PENDING, K_GRID, K_CAP, K_SIZE = 8, 14, 20, 32, 39, 40, 41, 42, 43, 44
+#: Rows of the smoother logs of a :class:`FilterKernel` (taken over by the Python lists when full).
+LOG_ROWS = 4096
 
 _LIBRARY = None
 _TRIED = False
@@ -54,6 +61,10 @@ def _open(path: Path) -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    lib.hf_ft_step.restype = ctypes.c_int
+    lib.hf_ft_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+    lib.hf_kf_step.restype = ctypes.c_int
+    lib.hf_kf_step.argtypes = [ctypes.c_void_p] * 6
     lib.hf_ch3_layout.restype = ctypes.c_int
     lib.hf_ch3_layout.argtypes = [ctypes.c_int]
     return lib
@@ -61,7 +72,7 @@ def _open(path: Path) -> ctypes.CDLL:
 
 def layout_mismatches(lib: ctypes.CDLL) -> list[str]:
     """Where the parameter layouts here differ from the compiled kernel's ([] if nowhere)."""
-    expected = {0: C_SIZE, 1: G_SIZE, 2: C_R_HS, 3: G_GRAVITY}
+    expected = {0: C_SIZE, 1: G_SIZE, 2: C_R_HS, 3: G_GRAVITY, 4: S_SIZE, 5: K_SIZE}
     return [f"hf_ch3_layout({k}) = {lib.hf_ch3_layout(k)}, expected {v}"
             for k, v in expected.items() if lib.hf_ch3_layout(k) != v]
 
@@ -183,3 +194,116 @@ class CogKernel:
         self.args = (p.ctypes.data, _address(est.u), _address(est.y))
         self.usable = (None not in self.args and math.isfinite(float(p.sum()))
                        and len(est.u) == 2 * (6 * est.contacts + 1))
+
+
+class SensorKernel:
+    """The C step of one :class:`~hfcosim.estimation.sensor.ForceTorqueSensor`.
+
+    The noise block is drawn by the model's generator with the same call as
+    :meth:`hal.ftmodel.FTSensorModel._standard_normals` (``block`` rows of six standard
+    normals, drawn when the last block is used up), so the stream is the same numbers in
+    the same order; the rows the model had drawn and not used yet are taken over first.
+    The sample counters live in :attr:`params` while the kernel runs (:meth:`counters`).
+    """
+
+    def __init__(self, sensor: Any, lib: ctypes.CDLL, t0: float, passthrough: bool) -> None:
+        m = sensor.model
+        p = np.zeros(S_SIZE)
+        p[S_SIGMA:S_SIGMA + 6] = m._sigma_f
+        p[S_BIAS:S_BIAS + 6] = m._bias_f
+        p[S_LSB:S_LSB + 6] = m._lsb_f
+        p[S_RATED:S_RATED + 6] = m._rated_f
+        p[S_LO], p[S_HI] = m._lo, m._hi
+        p[S_QUANTISE], p[S_NOISY], p[S_PASS] = float(m.quantise), float(m._noisy), float(passthrough)
+        p[S_T0], p[S_RATE] = t0, m.sample_rate
+        self.model = m
+        left = m._rows[m._next:]  # rows the model drew and did not use
+        self.noise = np.zeros((max(m.block, len(left)), 6))
+        self.params = p
+        self.fn = lib.hf_ft_step
+        self.address = (p.ctypes.data, _address(sensor.u), _address(sensor.y), self.noise.ctypes.data)
+        self.usable = None not in self.address and len(sensor.u) == 6 and len(sensor.y) == 9
+        if self.usable:  # the kernel uses them from here
+            if left:
+                self.noise[:len(left)] = left
+            p[S_NEXT], p[S_ROWS] = 0.0, float(len(left))
+            m._rows, m._next = [], 0
+
+    def refill(self) -> None:
+        """The next block of standard normals from the model's generator."""
+        m = self.model
+        self.noise[:m.block] = m.rng.normal(0.0, 1.0, (m.block, 6))
+        self.params[S_NEXT], self.params[S_ROWS] = 0.0, float(m.block)
+
+    def unused_rows(self) -> list:
+        """The rows of the noise block not used yet (Python floats)."""
+        p = self.params
+        return self.noise[int(p[S_NEXT]):int(p[S_ROWS])].tolist()
+
+    def counters(self) -> tuple[int, int, int]:
+        """Samples, error samples and saturated samples so far."""
+        p = self.params
+        return int(p[S_SAMPLES]), int(p[S_ERRORS]), int(p[S_SATURATED])
+
+
+class FilterKernel:
+    """The C step of one :class:`~hfcosim.estimation.components.WrenchFilter` (no smoother).
+
+    It runs the held samples and the next valid sample while the bank reads its gains from
+    the precomputed sequence or runs at the steady gain; for anything else (the first
+    sample, a gap, an invalid input, the end of the sequence) the component runs its Python
+    path after :meth:`pull` and hands the state back with :meth:`push`.
+    """
+
+    def __init__(self, filt: Any, lib: ctypes.CDLL) -> None:
+        bank = filt.bank
+        self.bank = bank
+        p = np.zeros(K_SIZE)
+        p[K_N], p[K_DT] = bank.n, bank.dt
+        p[K_RTS], p[K_CAP] = float(filt.smoother == "rts"), LOG_ROWS
+        self.params = p
+        self.sequence = np.zeros(1)
+        self.zlog = np.zeros((LOG_ROWS, 6))
+        self.glog = np.zeros(LOG_ROWS)
+        self.fn = lib.hf_kf_step
+        self.usable = (bank.m == 6 and len(filt.u) == 8 and len(filt.y) == 7
+                       and None not in (_address(filt.u), _address(filt.y)))
+        self.args = (p.ctypes.data, _address(filt.u), _address(filt.y), self.sequence.ctypes.data,
+                     self.zlog.ctypes.data, self.glog.ctypes.data)
+
+    def push(self, filt: Any) -> None:
+        """Hand the Python state of ``filt`` and its bank to the kernel."""
+        bank, p = self.bank, self.params
+        if bank._sequence is not None and p[K_SEQ_LEN] != len(bank._sequence):
+            n = len(bank._sequence)
+            self.sequence = np.array(bank._sequence, dtype=float).reshape(n, -1) if n else np.zeros(1)
+            p[K_SEQ_LEN] = n
+            self.args = self.args[:3] + (self.sequence.ctypes.data,) + self.args[4:]
+        p[K_MODE] = 1.0 if bank._lazy else 2.0 if bank._steady is not None else 0.0
+        if bank._steady is not None:
+            p[K_STEADY:K_STEADY + 6 * bank.n] = np.array(bank._steady, dtype=float).ravel()
+        p[K_K] = bank._k
+        p[K_X:K_X + 6] = bank.x
+        p[K_V:K_V + 6] = bank.v
+        p[K_HAVE_SEQ] = filt._last_seq is not None
+        p[K_LAST_SEQ] = 0.0 if filt._last_seq is None else filt._last_seq
+        p[K_UPDATES] = filt.updates
+        p[K_OUT:K_OUT + 7] = filt._out
+        p[K_TOTAL] = len(filt._samples)
+
+    def pull(self, filt: Any) -> None:
+        """Take the kernel's state back into ``filt`` and its bank."""
+        bank, p = self.bank, self.params
+        bank._k = int(p[K_K])
+        bank.x = p[K_X:K_X + 6].tolist()
+        bank.v = p[K_V:K_V + 6].tolist()
+        if p[K_HAVE_SEQ]:
+            filt._last_seq = float(p[K_LAST_SEQ])
+        filt.updates = int(p[K_UPDATES])
+        filt._out = p[K_OUT:K_OUT + 7].tolist()
+        pending, grid = int(p[K_PENDING]), int(p[K_GRID])
+        if pending:  # valid samples, as the Python path logs them
+            filt._samples.extend((z, True) for z in self.zlog[:pending].tolist())
+        if grid:
+            filt._grid_index.extend(int(i) for i in self.glog[:grid].tolist())
+        p[K_PENDING] = p[K_GRID] = 0.0

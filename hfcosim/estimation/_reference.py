@@ -340,6 +340,7 @@ class ReferenceWrenchFilter(WrenchFilter):
     def setup(self, t0, h):
         if not isinstance(self.bank, ReferenceKalmanBank):
             self.bank = ReferenceKalmanBank(self.design)
+        self.kernel = "python"
         super().setup(t0, h)
 
     def output(self, t: float) -> None:
@@ -370,12 +371,17 @@ _REFERENCE = {ContactEstimator: ReferenceContactEstimator, CogEstimator: Referen
 
 
 def use_reference(system):
-    """Turn every contact estimator, CoG estimator and wrench filter of ``system`` into its reference class.
+    """Turn every contact estimator, CoG estimator and wrench filter of ``system`` into its reference class,
+    and set every F/T sensor to its Python path (``kernel = "python"``: :meth:`FTSensorModel.measure_values`).
 
     Call before ``system.run()``; returns the names of the components changed.
     """
+    from .sensor import ForceTorqueSensor
     changed = []
     for c in system.components:
+        if isinstance(c, ForceTorqueSensor):
+            c.kernel = "python"
+            changed.append(c.name)
         ref = _REFERENCE.get(type(c))
         if ref is not None:
             c.__class__ = ref

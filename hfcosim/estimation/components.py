@@ -181,6 +181,12 @@ class _Validity:
         return out
 
 
+#: Implementations of the estimators' per-step path: compiled C (:mod:`._kernel`), or Python.
+KERNELS = ("auto", "c", "python")
+_KERNEL_FIELD = Field(str, "auto", choices=KERNELS,
+                      doc="per-step path: compiled C when it builds (auto), required (c), or Python")
+
+
 # ------------------------------------------------------------------------------ filter
 
 
@@ -216,13 +222,14 @@ class WrenchFilter(Component):
         "lsb_moment": Field(float, 0.001, ge=0.0, doc="moment count step, N m"),
         "sample_rate": Field(float, 1000.0, gt=0.0, doc="sensor sample rate, Hz"),
         "smoother": Field(str, "none", choices=("none", "rts"), doc="offline smoother run after the run"),
+        "kernel": _KERNEL_FIELD,
     }
     stateful = False
 
     def __init__(self, name: str, model: str = "random_walk", time_constant: float = 0.2,
                  sigma_force: float = 0.05, sigma_moment: float = 0.0025,
                  lsb_force: float = 0.02, lsb_moment: float = 0.001, sample_rate: float = 1000.0,
-                 smoother: str = "none") -> None:
+                 smoother: str = "none", kernel: str = "auto") -> None:
         super().__init__(name, WRENCH_PORTS + ("valid", "seq"), WRENCH_PORTS + ("valid",), feedthrough=True)
         var_f = sigma_force ** 2 + lsb_force ** 2 / 12.0
         var_m = sigma_moment ** 2 + lsb_moment ** 2 / 12.0
@@ -234,13 +241,16 @@ class WrenchFilter(Component):
             raise ConfigError(f"component {name!r}: smoother must be 'none' or 'rts', got {smoother!r}")
         self.smoother = smoother
         self.bank = KalmanBank(self.design)
+        self.kernel = _check_kernel(name, kernel)
+        self._fast = True
+        self._ck = None
         self._reset_log()
 
     @classmethod
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> WrenchFilter:
         keys = ("model", "time_constant", "sigma_force", "sigma_moment", "lsb_force", "lsb_moment",
                 "sample_rate", "smoother")
-        return cls(name, **{k: cfg[k] for k in keys})
+        return cls(name, **{k: cfg[k] for k in keys}, kernel=cfg.get("kernel", "auto"))
 
     def _reset_log(self):
         self.updates = 0
@@ -250,11 +260,31 @@ class WrenchFilter(Component):
         self._grid_index = []  # per master step: index of the latest sample (-1: none)
 
     def setup(self, t0: float, h: float) -> None:
+        from ._kernel import FilterKernel
         self.bank.reset()
         self._reset_log()
         self._out = [0.0] * 7
+        self._ck = _build_kernel(self, lambda lib: FilterKernel(self, lib))
+        if self._ck is not None:
+            self._ck.push(self)
+
+    def _sync(self):
+        """The compiled step's state back into the component and its bank."""
+        if self._ck is not None:
+            self._ck.pull(self)
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: held samples and the precomputed or steady gains
+            if ck.fn(*ck.args) == _OK:
+                return
+            ck.pull(self)
+            self._python_output()
+            ck.push(self)
+            return
+        self._python_output()
+
+    def _python_output(self):
         u = self.u.tolist()
         seq = u[7]
         if seq != self._last_seq:
@@ -286,6 +316,7 @@ class WrenchFilter(Component):
             The smoothed value of the latest sample at each step (NaN rows before the
             first sample); None when the smoother is off or no sample was valid.
         """
+        self._sync()
         if self.smoother != "rts" or not any(v for _, v in self._samples):
             return None
         z = np.array([w for w, _ in self._samples], dtype=float)
@@ -298,6 +329,7 @@ class WrenchFilter(Component):
 
     def metrics(self) -> dict[str, Any]:
         n = self.name
+        self._sync()
         return {
             f"{n}.updates": self.updates,
             f"{n}.missing_samples": self.missing,
@@ -374,10 +406,6 @@ def _mv(m, v):
 _POSE_CACHE = {}
 #: ``axial_tol`` of the contact estimates (their default).
 _AXIAL_TOL = 1e-9
-#: Implementations of the estimators' per-step path: compiled C (:mod:`._kernel`), or Python.
-KERNELS = ("auto", "c", "python")
-_KERNEL_FIELD = Field(str, "auto", choices=KERNELS,
-                      doc="per-step path: compiled C when it builds (auto), required (c), or Python")
 
 
 def _check_kernel(name, kernel):

@@ -65,11 +65,13 @@ class ForceTorqueSensor(Component):
         "moment_range": Field(float, 0.0, ge=0.0, doc="rated range per moment axis, N m; 0: none"),
         "sample_rate": Field(float, 1000.0, gt=0.0, doc="samples per second, Hz"),
         "seed": Field(int, 0, ge=0, doc="seed of the noise generator"),
+        "kernel": Field(str, "auto", choices=("auto", "c", "python"),
+                        doc="per-step path: compiled C when it builds (auto), required (c), or Python"),
     }
 
     stateful = False
 
-    def __init__(self, name: str, **model_options: Any) -> None:
+    def __init__(self, name: str, kernel: str = "auto", **model_options: Any) -> None:
         super().__init__(name, WRENCH_PORTS, WRENCH_PORTS + ("valid", "seq", "saturated"), feedthrough=True)
         from hal.errors import HalConfigError
         from hal.ftmodel import FTSensorModel
@@ -79,6 +81,11 @@ class ForceTorqueSensor(Component):
         except HalConfigError as exc:
             raise ConfigError(f"component {name!r}: {exc}") from None
         self.samples = self.error_samples = self.saturated_samples = 0
+        if kernel not in ("auto", "c", "python"):
+            raise ConfigError(f"component {name!r}: kernel must be one of auto, c, python, got {kernel!r}")
+        self.kernel = kernel
+        self._fast = True
+        self._ck = None
 
     @classmethod
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> ForceTorqueSensor:
@@ -89,7 +96,7 @@ class ForceTorqueSensor(Component):
             quantise=cfg["quantise"], counts_per_force=cfg["counts_per_force"],
             counts_per_moment=cfg["counts_per_moment"], count_limits=_COUNT_LIMITS[cfg["count_bits"]],
             force_range=cfg["force_range"] or None, moment_range=cfg["moment_range"] or None,
-            sample_rate=cfg["sample_rate"], rng=cfg["seed"],
+            sample_rate=cfg["sample_rate"], rng=cfg["seed"], kernel=cfg.get("kernel", "auto"),
         )
 
     @property
@@ -99,6 +106,7 @@ class ForceTorqueSensor(Component):
         return not m.sigma.any() and not m.bias.any() and not m.quantise
 
     def setup(self, t0: float, h: float) -> None:
+        self._sync()  # the noise rows a previous compiled step drew and did not use go back to the model
         # an ideal sensor without a rated range passes finite wrenches through unchanged
         # (the model adds zero bias and zero noise): the per-sample path skips the model
         self._pass = self.ideal and bool(np.isinf(self.model.rated).all())
@@ -108,8 +116,25 @@ class ForceTorqueSensor(Component):
         self.error_samples = 0
         self.saturated_samples = 0
         self._held = [0.0] * 6 + [0.0, 0.0, 0.0]
+        from ._kernel import SensorKernel
+        from .components import _build_kernel
+        self._ck = _build_kernel(self, lambda lib: SensorKernel(self, lib, t0, self._pass))
+
+    def _sync(self):
+        """Counters and unused noise rows of the compiled step back into the component and the model."""
+        ck = self._ck
+        if ck is not None:
+            self.samples, self.error_samples, self.saturated_samples = ck.counters()
+            self.model._rows, self.model._next = ck.unused_rows(), 0
+            self._ck = None
 
     def output(self, t: float) -> None:
+        ck = self._ck
+        if ck is not None:  # the compiled step: every sample (noise, rounding, clipping, errors)
+            if ck.fn(*ck.address, t) == 4:  # NOISE: the block is used up
+                ck.refill()
+                ck.fn(*ck.address, t)
+            return
         index = self.model.sample_index(t, self._t0)
         if index != self._last_index:
             self._last_index = index
@@ -125,6 +150,8 @@ class ForceTorqueSensor(Component):
         self.y[:] = self._held
 
     def metrics(self) -> dict[str, Any]:
+        if self._ck is not None:
+            self.samples, self.error_samples, self.saturated_samples = self._ck.counters()
         return {
             f"{self.name}.samples": self.samples,
             f"{self.name}.error_samples": self.error_samples,
