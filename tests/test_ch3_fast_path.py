@@ -22,7 +22,8 @@ from hfcosim.estimation._reference import (
     estimate_cog_reference,
     use_reference,
 )
-from hfcosim.estimation.components import CogEstimator, ContactEstimator
+from hfcosim.estimation.components import CogEstimator, ContactEstimator, WrenchFilter
+from hfcosim.estimation.sensor import ForceTorqueSensor
 from hfcosim.estimation.kalman import KalmanBank, design_filter
 from hfcosim.experiments.kinds import ch3 as ch3_kind
 
@@ -192,6 +193,9 @@ def short_run(path, reference):
         metrics = ch3_kind.metrics(config, system, result)
         # estimators whose compiled step computed most outputs (they are valid on nearly every step)
         kernels = [c.name for c in system.components if getattr(c, "kernel_steps", 0) > 0.9 * result.steps]
+        # sensors and filters on the compiled step (the filters leave few steps to the Python path)
+        kernels += [c.name for c in system.components if isinstance(c, (ForceTorqueSensor, WrenchFilter))
+                    and c._ck is not None and getattr(c, "python_steps", 0) < 0.1 * result.steps]
     return result, metrics, changed, kernels
 
 
@@ -200,8 +204,12 @@ def test_every_ch3_scenario_equals_the_reference(path):
     new, new_metrics, _, new_kernels = short_run(path, reference=False)
     ref, ref_metrics, changed, ref_kernels = short_run(path, reference=True)
     assert any(c.startswith("cog") for c in changed) and any(c.startswith("contact") for c in changed)
-    estimators = [c for c in new.names if c.endswith(".valid") and c.split(".")[0].startswith(("contact", "cog"))]
-    assert ref_kernels == [] and len(new_kernels) == len(estimators), (ref_kernels, new_kernels)
+    system = build_system(load_config(path))
+    compiled = [c.name for c in system.components if isinstance(c, (ContactEstimator, CogEstimator, WrenchFilter,
+                                                                     ForceTorqueSensor))]
+    assert any(isinstance(c, ForceTorqueSensor) for c in system.components)
+    assert any(isinstance(c, WrenchFilter) for c in system.components)
+    assert ref_kernels == [] and sorted(new_kernels) == sorted(compiled), (ref_kernels, new_kernels, compiled)
     assert new.names == ref.names
     for name in new.names:
         np.testing.assert_allclose(new.column(name), ref.column(name), rtol=TOL, atol=TOL, err_msg=name)
@@ -308,7 +316,6 @@ def test_the_kernel_layout_matches_the_library():
 
 def test_ideal_sensor_pass_through_equals_the_sensor_model():
     from hal.ftmodel import FTSensorModel
-    from hfcosim.estimation.sensor import ForceTorqueSensor
 
     options = dict(sigma_force=0.0, sigma_moment=0.0, quantise=False)
     sensor = bound(ForceTorqueSensor("s", **options))
@@ -331,3 +338,145 @@ def test_ideal_sensor_pass_through_equals_the_sensor_model():
         expected = wrench + [0.0 if error else 1.0, float(i + 1), 1.0 if saturated else 0.0]
         assert sensor.y.tolist() == expected, (i, sensor.y.tolist(), expected)
     assert sensor.metrics() == {"s.samples": 300, "s.error_samples": 60, "s.saturated_samples": 0}
+
+
+# -- the compiled F/T sensor and wrench filter ------------------------------------------------
+
+
+def sensor_inputs(rng, i):
+    u = (rng.normal(scale=20.0, size=6) * np.array([1, 1, 1, 0.05, 0.05, 0.05])).tolist()
+    if i % 37 == 1:
+        u[3] = math.nan            # error sample: zero counts, the noise row is used all the same
+    if i % 37 == 2:
+        u[1] = math.inf
+    if i % 23 == 5:
+        u[0] = 900.0               # beyond the 16-bit count range at 50 counts/N: clipped
+    if i % 29 == 7:
+        u[4] = -0.5 * (i % 3)      # beyond the rated moment range (when set)
+    if i % 41 == 3:
+        u[2] = 0.01 + 0.5 / 50.0   # near a half count
+    if i % 2:
+        u[5] = 0.125 * (i % 7)     # exact half counts at 4 counts/(N m) without noise: round half to even
+    return u
+
+
+@pytest.mark.parametrize("options", [
+    dict(),                                                        # the defaults: noise, counts, int16
+    dict(sigma_force=0.3, bias_force=[0.1, -0.2, 0.3], bias_moment=[0.01, 0.0, -0.01], force_range=300.0,
+         moment_range=0.4, block=7),                               # a block boundary every 7 samples
+    dict(sigma_force=0.0, sigma_moment=0.0, quantise=False, moment_range=0.4),   # ideal, with a rated range
+    dict(quantise=False, count_limits=None),
+    dict(sigma_moment=0.0, counts_per_force=3.0, count_limits=(-100, 100), sample_rate=400.0),
+    dict(sigma_moment=0.0, counts_per_moment=4.0),
+])
+def test_compiled_sensor_equals_the_python_path_bit_for_bit(options):
+    """Same noise numbers in the same order (across blocks and a second run), rounding, clipping, errors."""
+    options = {"rng": 11, **options}
+    new = bound(ForceTorqueSensor("s", kernel="c", **options))
+    ref = bound(ForceTorqueSensor("s", kernel="python", **options))
+    assert new._ck is not None and ref._ck is None
+    rng = np.random.default_rng(4)
+    for run in range(2):
+        if run:   # the generator goes on; the rows the compiled step drew ahead are used first
+            new.setup(0.0, 1e-3)
+            ref.setup(0.0, 1e-3)
+        for i in range(1500):
+            new.u[:] = ref.u[:] = sensor_inputs(rng, i)
+            t = i * 1e-3 + 1e-4 * (i % 3)   # steps off the sample clock hold the last sample
+            new.output(t)
+            ref.output(t)
+            assert new.y.tolist() == ref.y.tolist(), (run, i, new.y.tolist(), ref.y.tolist())
+        assert new.metrics() == ref.metrics()
+    metrics = ref.metrics()
+    assert metrics["s.error_samples"] > 0 and 0 < metrics["s.samples"] <= 1500
+
+
+def test_compiled_sensor_draws_the_stream_of_one_sample_at_a_time():
+    """The block of the compiled step gives the numbers of ``FTSensorModel.measure`` drawn one sample at a time."""
+    from hal.ftmodel import FTSensorModel
+    sensor = bound(ForceTorqueSensor("s", kernel="c", rng=5))
+    model = FTSensorModel(rng=5, block=1)
+    rng = np.random.default_rng(6)
+    for i in range(2100):   # over two blocks of 1024
+        u = rng.normal(scale=5.0, size=6).tolist()
+        sensor.u[:] = u
+        sensor.output(i * 1e-3)
+        sample = model.measure(u[:3], u[3:])
+        assert sensor.y[:6].tolist() == sample.wrench.tolist(), i
+        assert sensor.y[8] == float(sample.saturated)
+
+
+def filter_inputs(rng, i, seq, gaps):
+    """Sensor samples: mostly one new sample a step, some held steps; with ``gaps`` skipped, invalid and NaN
+    samples (none between 1202 and 4949: the recursion converges there)."""
+    if i % 5 != 2:
+        seq += 1.0
+    if gaps and i in (1200, 1201, 5500):
+        seq += 3.0                                 # skipped samples
+    z = (rng.normal(size=6) * [0.05, 0.05, 0.05, 0.0025, 0.0025, 0.0025] + np.sin(1e-3 * i)).tolist()
+    valid = 0.0 if gaps and i in (300, 5200, 5201) else 1.0
+    if gaps and i in (4950, 5800):
+        z[2] = math.nan
+    return z + [valid, seq], seq
+
+
+@pytest.mark.parametrize("model", ["random_walk", "constant_velocity"])
+@pytest.mark.parametrize("smoother", ["none", "rts"])
+def test_compiled_wrench_filter_equals_the_reference(model, smoother, monkeypatch):
+    """Holds, gaps, invalid samples, convergence, the end of the gain sequence (the gap-free second run), full
+    smoother logs."""
+    from hfcosim.estimation import _kernel
+    from hfcosim.estimation._reference import ReferenceWrenchFilter
+    monkeypatch.setattr(_kernel, "LOG_ROWS", 333)   # the logs fill up many times
+    tau = 0.2 if model == "random_walk" else 0.05
+    new = bound(WrenchFilter("f", model=model, time_constant=tau, smoother=smoother, kernel="c"))
+    ref = bound(ReferenceWrenchFilter("f", model=model, time_constant=tau, smoother=smoother))
+    assert new._ck is not None and ref._ck is None
+    rng = np.random.default_rng(9)
+    for run in range(2):
+        if run:
+            new.setup(0.0, 1e-3)
+            ref.setup(0.0, 1e-3)
+        seq = 0.0
+        for i in range(6000 - 2000 * run):
+            u, seq = filter_inputs(rng, i, seq, gaps=run == 0)
+            new.u[:] = ref.u[:] = u
+            new.output(i * 1e-3)
+            ref.output(i * 1e-3)
+            np.testing.assert_allclose(new.y, ref.y, rtol=TOL, atol=TOL, err_msg=f"{run} {i}")
+        assert close(new.metrics(), ref.metrics()), (new.metrics(), ref.metrics())
+        if smoother == "rts":
+            np.testing.assert_allclose(new.smoothed_on_grid(), ref.smoothed_on_grid(), rtol=TOL, atol=TOL)
+        if run == 0:  # converged, with gaps; the compiled step ran nearly every step
+            assert ref.metrics()["f.steps_to_converge"] is not None and ref.metrics()["f.missing_samples"] > 10
+        else:
+            assert ref.metrics()["f.steps_to_converge"] is not None and ref.metrics()["f.missing_samples"] == 0
+            assert 0 < new.python_steps < 0.05 * 6000, new.python_steps
+
+
+def test_without_a_compiler_the_sensor_and_the_filter_fall_back(monkeypatch):
+    from hfcosim.errors import CompilerNotFoundError, ConfigError
+    from hfcosim.estimation import _kernel
+    from hfcosim.fmu import compiler
+
+    def no_compiler():
+        raise CompilerNotFoundError("no C compiler found (tried cc, gcc, clang)")
+
+    monkeypatch.setattr(compiler, "find_compiler", no_compiler)
+    monkeypatch.setattr(_kernel, "_TRIED", False)
+    monkeypatch.setattr(_kernel, "_LIBRARY", None)
+    sensor, filt = bound(ForceTorqueSensor("s", rng=3)), bound(WrenchFilter("f"))
+    assert sensor._ck is None and filt._ck is None
+    for make in (lambda: ForceTorqueSensor("s", kernel="c"), lambda: WrenchFilter("f", kernel="c")):
+        with pytest.raises(ConfigError, match='kernel = "c"'):
+            bound(make())
+    reference = bound(ForceTorqueSensor("r", rng=3, kernel="python"))
+    rng = np.random.default_rng(2)
+    for i in range(100):
+        sensor.u[:] = reference.u[:] = sensor_inputs(rng, i)
+        sensor.output(i * 1e-3)
+        reference.output(i * 1e-3)
+        filt.u[:] = sensor.y[:8]
+        filt.output(i * 1e-3)
+        assert sensor.y.tolist() == reference.y.tolist()
+    assert filt.metrics()["f.updates"] == 100

@@ -264,6 +264,7 @@ class WrenchFilter(Component):
         self.bank.reset()
         self._reset_log()
         self._out = [0.0] * 7
+        self.python_steps = 0  # steps the compiled step left to the Python path
         self._ck = _build_kernel(self, lambda lib: FilterKernel(self, lib))
         if self._ck is not None:
             self._ck.push(self)
@@ -278,6 +279,7 @@ class WrenchFilter(Component):
         if ck is not None:  # the compiled step: held samples and the precomputed or steady gains
             if ck.fn(*ck.args) == _OK:
                 return
+            self.python_steps += 1
             ck.pull(self)
             self._python_output()
             ck.push(self)
