@@ -480,3 +480,19 @@ def test_without_a_compiler_the_sensor_and_the_filter_fall_back(monkeypatch):
         filt.output(i * 1e-3)
         assert sensor.y.tolist() == reference.y.tolist()
     assert filt.metrics()["f.updates"] == 100
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_compiled_arm_poses_equal_the_python_chain(arm):
+    """The compiled chain (new joint angles while the arms move) gives the pose block of ``_poses`` bit for bit."""
+    est = bound(ContactEstimator("c", arm, contacts=2, kernel="c", sensor_roll=0.3, shoulder_offset=7.5,
+                                 links=(0.21, 0.1, 0.12, 0.11, 0.045, 0.07)))
+    ck = est._ck
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        q = tuple(rng.normal(scale=1.5, size=5).tolist())
+        est.u[7:12] = q
+        ck.poses(*ck.pose_args)
+        est._q = None
+        est._poses(q)
+        assert ck.params[11:41].tolist() == list(est._poses_cache[4]), q

@@ -326,6 +326,62 @@ static int contact_two(const double *f, const double *m, double r, double big_r,
 
 /* u: fx fy fz mx my mz valid qA qB qD qE qH; y: the point(s) and force(s) in the origin
  * frame, valid, residual (ContactEstimator port order). */
+/* _rot_t of components.py: Rot(axis, angle)^T, row-major */
+static void rot_t(int axis, double angle, double *r) {
+    double c = cos(angle), s = sin(angle);
+    if (axis == 0) { r[0] = 1.0; r[1] = 0.0; r[2] = 0.0; r[3] = 0.0; r[4] = c; r[5] = s; r[6] = 0.0; r[7] = -s; r[8] = c; }
+    else if (axis == 1) { r[0] = c; r[1] = 0.0; r[2] = -s; r[3] = 0.0; r[4] = 1.0; r[5] = 0.0; r[6] = s; r[7] = 0.0; r[8] = c; }
+    else { r[0] = c; r[1] = s; r[2] = 0.0; r[3] = -s; r[4] = c; r[5] = 0.0; r[6] = 0.0; r[7] = 0.0; r[8] = 1.0; }
+}
+
+/* _matmul of components.py */
+static void matmul(const double *a, const double *b, double *out) {
+    int i, j;
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++)
+            out[3 * i + j] = a[3 * i] * b[j] + a[3 * i + 1] * b[3 + j] + a[3 * i + 2] * b[6 + j];
+}
+
+/* ContactEstimator._poses with _chain_floats (components.py) for the joint angles u[7..11]: the pose
+ * block C_Q ... C_P_OH.  kin: sign, the six link lengths, sign * shoulder offset (rad), sensor roll. */
+void hf_contact_poses(double *P, const double *u, const double *kin) {
+    static const int axes[6] = {2, 0, 2, 2, 2, 1};
+    double angles[6], rot[9], pos[3], rd[9] = {0}, rs[9] = {0}, ps[3] = {0}, r[9], tmp[9], d[3], rho[9];
+    int f, i, j;
+    angles[0] = u[7];
+    angles[1] = u[8] + kin[7];
+    angles[2] = u[9];
+    angles[3] = kin[8];
+    angles[4] = u[10];
+    angles[5] = u[11];
+    for (i = 0; i < 9; i++) rot[i] = (i % 4 == 0) ? 1.0 : 0.0;
+    pos[0] = pos[1] = pos[2] = 0.0;
+    for (f = 0; f < 6; f++) {
+        double z = kin[0] * kin[1 + f];
+        pos[0] = pos[0] + (rot[0] * 0.0 + rot[1] * 0.0 + rot[2] * z);
+        pos[1] = pos[1] + (rot[3] * 0.0 + rot[4] * 0.0 + rot[5] * z);
+        pos[2] = pos[2] + (rot[6] * 0.0 + rot[7] * 0.0 + rot[8] * z);
+        if (f == 4) for (i = 0; i < 9; i++) rot[i] = rd[i];  /* E is oriented relative to D */
+        rot_t(axes[f], angles[f], r);
+        matmul(rot, r, tmp);
+        for (i = 0; i < 9; i++) rot[i] = tmp[i];
+        if (f == 2) for (i = 0; i < 9; i++) rd[i] = rot[i];
+        if (f == 3) { for (i = 0; i < 9; i++) rs[i] = rot[i]; ps[0] = pos[0]; ps[1] = pos[1]; ps[2] = pos[2]; }
+    }
+    /* rot, pos: oR_h, o p_h */
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) rho[3 * i + j] = rot[3 * j + i];
+    d[0] = ps[0] - pos[0];
+    d[1] = ps[1] - pos[1];
+    d[2] = ps[2] - pos[2];
+    for (i = 0; i < 5; i++) P[C_Q + i] = u[7 + i];
+    P[C_HAVE_POSES] = 1.0;
+    matmul(rho, rs, P + C_R_HS);
+    mv(rho, d, P + C_P_HS);
+    for (i = 0; i < 9; i++) P[C_R_OH + i] = rot[i];
+    for (i = 0; i < 3; i++) P[C_P_OH + i] = pos[i];
+}
+
 int hf_contact_step(const double *P, const double *u, double *y) {
     const double *r_hs = P + C_R_HS, *p_hs = P + C_P_HS, *r_oh = P + C_R_OH, *p_oh = P + C_P_OH;
     double f_h[3], m_h[3], m0[3], residual = 0.0;

@@ -53,6 +53,7 @@ LOG_ROWS = 4096
 
 _LIBRARY = None
 _TRIED = False
+_DEG = math.pi / 180.0  # as in .components
 
 
 def _open(path: Path) -> ctypes.CDLL:
@@ -61,6 +62,8 @@ def _open(path: Path) -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    lib.hf_contact_poses.restype = None
+    lib.hf_contact_poses.argtypes = [ctypes.c_void_p] * 3
     lib.hf_ft_step.restype = ctypes.c_int
     lib.hf_ft_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
     lib.hf_kf_step.restype = ctypes.c_int
@@ -147,6 +150,11 @@ class ContactKernel:
         self.params = p
         self.fn = lib.hf_contact_step
         self.args = (p.ctypes.data, _address(est.u), _address(est.y))
+        k = est.kinematics
+        # the constants of the arm's chain, as _chain_floats combines them
+        self.kinematics = np.array([k.sign, *k.links, k.sign * k.shoulder_offset * _DEG, k.sensor_roll])
+        self.poses = lib.hf_contact_poses
+        self.pose_args = (p.ctypes.data, self.args[1], self.kinematics.ctypes.data)
         self.usable = None not in self.args and len(est.u) == 12 and len(est.y) == 6 * est.contacts + 2
 
     def set_pose_block(self, block: Any) -> None:

@@ -629,10 +629,8 @@ class ContactEstimator(Component):
         ck = self._ck
         if ck is not None:  # the compiled step: valid estimates only, else the Python path below
             rc = ck.fn(*ck.args)
-            if rc == _POSES:
-                q = tuple(self.u[7:12].tolist())
-                self._poses(q)
-                ck.set_pose_block(self._poses_cache[4])
+            if rc == _POSES:  # the chain of the new joint angles, compiled (the numbers of _poses)
+                ck.poses(*ck.pose_args)
                 rc = ck.fn(*ck.args)
             if rc == _OK:
                 self._validity.samples += 1
