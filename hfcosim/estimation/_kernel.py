@@ -254,6 +254,21 @@ class SensorKernel:
         return int(p[S_SAMPLES]), int(p[S_ERRORS]), int(p[S_SATURATED])
 
 
+#: Gain sequences as arrays, by ``id`` of the (shared, read-only) sequence list, kept alive here.
+_GAIN_ARRAYS = {}
+
+
+def _gain_array(sequence: list) -> np.ndarray:
+    """The gains of a bank's precomputed sequence as one array (samples, 6 n), made once per sequence."""
+    found = _GAIN_ARRAYS.get(id(sequence))
+    if found is None or found[0] is not sequence:
+        if len(_GAIN_ARRAYS) >= 16:
+            _GAIN_ARRAYS.clear()
+        array = np.array(sequence, dtype=float).reshape(len(sequence), -1) if sequence else np.zeros(1)
+        found = _GAIN_ARRAYS[id(sequence)] = (sequence, array)
+    return found[1]
+
+
 class FilterKernel:
     """The C step of one :class:`~hfcosim.estimation.components.WrenchFilter` (no smoother).
 
@@ -284,7 +299,7 @@ class FilterKernel:
         bank, p = self.bank, self.params
         if bank._sequence is not None and p[K_SEQ_LEN] != len(bank._sequence):
             n = len(bank._sequence)
-            self.sequence = np.array(bank._sequence, dtype=float).reshape(n, -1) if n else np.zeros(1)
+            self.sequence = _gain_array(bank._sequence)
             p[K_SEQ_LEN] = n
             self.args = self.args[:3] + (self.sequence.ctypes.data,) + self.args[4:]
         p[K_MODE] = 1.0 if bank._lazy else 2.0 if bank._steady is not None else 0.0

@@ -53,6 +53,9 @@ __all__ = ["MODELS", "KalmanDesign", "design_filter", "KalmanBank", "rts_smooth"
 
 #: State models of :func:`design_filter`.
 MODELS = ("random_walk", "constant_velocity")
+#: Gain sequences of gap-free runs (:meth:`KalmanBank._gain_sequence`) by the numbers of the recursion; read
+#: only: the same numbers give the same sequence, so banks of one design (in one or several runs) share it.
+_SEQUENCES = {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,15 +252,23 @@ class KalmanBank:
         reads its gains from here instead of running the recursion at every sample.
         """
         if self._sequence is None:
-            self._start_recursion()
-            sequence = []
-            while len(sequence) < limit and not self.converged:
-                self._recursion_step()
-                sequence.append(self._channel_gains())
-            self._sequence, self._sequence_converged = sequence, self.converged
-            # the recursion state at the end of the sequence (a run that goes on without a gap)
-            self._sequence_end = ([[list(row) for row in p] for p in self._p], [list(k) for k in self._gain],
-                                  list(self._converged))
+            # the recursion depends on these numbers only: banks of the same design share one sequence
+            key = (self.n, self.dt, limit, tuple(self._group_of), repr((self._q, self._r, self._p0, self._k_ss)))
+            found = _SEQUENCES.get(key)
+            if found is None:
+                self._start_recursion()
+                sequence = []
+                while len(sequence) < limit and not self.converged:
+                    self._recursion_step()
+                    sequence.append(self._channel_gains())
+                # the recursion state at the end of the sequence (a run that goes on without a gap)
+                end = ([[list(row) for row in p] for p in self._p], [list(k) for k in self._gain],
+                       list(self._converged))
+                found = (sequence, self.converged, end)
+                if len(_SEQUENCES) >= 16:
+                    _SEQUENCES.clear()
+                _SEQUENCES[key] = found
+            self._sequence, self._sequence_converged, self._sequence_end = found
         return self._sequence
 
     def _materialise(self):
