@@ -44,6 +44,16 @@ _CH3_CONDITIONS = ("sensor noise sigma_F = 0.05 N, sigma_M = 0.0025 N m plus qua
                    "Kalman filter, time constant 0.2 s (the thesis uses the per-sample estimate)",
                    "error window from 1 s on (not in the thesis)")
 
+
+def _effort_claim(cid: str, name: str, statement: str, expected: str, reason: str,
+                  docs: str = "docs/hil.md#actuator-effort-and-the-hil-claims",
+                  conditions: tuple[str, ...] = ()) -> Claim:
+    """The HIL effort claim of the rehearsal ``hil/<name>`` (:func:`_hil_effort`, its effort.png)."""
+    run = f"hil/{name}"
+    return Claim(cid, "HIL", "rehearsal", statement, (run,), _hil_effort(run), "HIL/direct", "<= 1.2 (peak)",
+                 expected, reason, docs, f"{run}/effort.png",
+                 "the HIL command (orange) against the direct one (blue)", conditions=conditions)
+
 CLAIMS = [
     Claim("2.4-impedance-force", "Foundation", "2.4.1-2.4.2",
           "Impedance control with an exact model: the contact force settles to the impedance "
@@ -266,81 +276,73 @@ CLAIMS = [
     # -- HIL claims against the direct run (hfcosim.hil.effort.HIL_CLAIM_BOUNDS): peak
     #    command within 1.2x, chatter <= 0.05 per cycle, positions within 5 mrad / 5 mm,
     #    passive.  A rehearsal that breaks one is the finding, shown with its figures.
-    Claim("hil-pric-case4-effort", "HIL", "rehearsal",
-          "PRIC case (4) over classic CAN, coarse feedback layout (1e-3 rad, 1e-3 rad/s): "
-          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
-          "within 5 mrad / 5 mm, passive", ("hil/pric_case4",), _hil_effort("hil/pric_case4"),
-          "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
-          "the observer turns one position count into newtons: the commands chatter at the "
-          "driver's limit", "docs/hil.md#actuator-effort-and-the-hil-claims",
-          "hil/pric_case4/effort.png", "the HIL command (orange) against the direct one (blue)"),
-    Claim("hil-pric-case4-encoder-effort", "HIL", "rehearsal",
-          "PRIC case (4) with 2^17-count encoders over CAN FD and the encoder estimator: "
-          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
-          "within 5 mrad / 5 mm, passive", ("hil/pric_case4_encoder",),
-          _hil_effort("hil/pric_case4_encoder"), "HIL/direct", "<= 1.2 (peak)", CHOSEN,
-          "the estimator takes the position from the velocity and only low-frequency "
-          "corrections from the counts, outside the observer loop",
-          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder/effort.png",
-          "the HIL command (orange) against the direct one (blue)",
-          conditions=("2^17 counts per revolution", "estimator velocity_noise 1e-4 rad/s")),
-    Claim("hil-pric-case4-encoder-delay-effort", "HIL", "rehearsal",
-          "PRIC case (4), 2^17-count encoders, estimator, one cycle of measurement delay: "
-          "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
-          "within 5 mrad / 5 mm, passive", ("hil/pric_case4_encoder_delay",),
-          _hil_effort("hil/pric_case4_encoder_delay"), "HIL/direct", "<= 1.2 (peak)", CHOSEN,
-          "1 ms costs the observer loop 3 degrees of phase at its crossover",
-          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder_delay/effort.png",
-          "the HIL command (orange) against the direct one (blue)",
-          conditions=("2^17 counts per revolution", "estimator velocity_noise 1e-4 rad/s")),
-    Claim("hil-pric-case4-encoder-ftnoise-effort", "HIL", "rehearsal",
-          "PRIC case (4), 2^17-count encoders, estimator, F/T noise 0.05 N: commands within "
-          "1.2x of the direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / "
-          "5 mm, passive", ("hil/pric_case4_encoder_ftnoise",),
-          _hil_effort("hil/pric_case4_encoder_ftnoise"), "HIL/direct", "<= 1.2 (peak)", NOT_REPRODUCED,
-          "the measured force enters the command unfiltered (impedance bracket and -J^T f_e): "
-          "chatter and peak fail, positions and passivity hold",
-          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_encoder_ftnoise/effort.png",
-          "the HIL command (orange) against the direct one (blue)"),
-    Claim("hil-pric-case4-faults-effort", "HIL", "rehearsal",
-          "PRIC case (4) with injected faults, coarse layout: commands within 1.2x of the "
-          "direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / 5 mm, passive",
-          ("hil/pric_case4_faults",), _hil_effort("hil/pric_case4_faults"), "HIL/direct",
-          "<= 1.2 (peak)", NOT_REPRODUCED, "as the coarse rehearsal, plus the faults",
-          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/pric_case4_faults/effort.png",
-          "the HIL command (orange) against the direct one (blue)"),
-    Claim("hil-cable-gamma1-effort", "HIL", "rehearsal",
-          "Cable PVFC gamma = 1 over CAN FD: tensions within 1.2x of the direct run, chatter "
-          "<= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
-          ("hil/cable_gamma1_fd",), _hil_effort("hil/cable_gamma1_fd"), "HIL/direct",
-          "<= 1.2 (peak)", CHOSEN, "the FD layouts carry the states finer than the kernel needs",
-          "docs/hil.md#actuator-effort-and-the-hil-claims", "hil/cable_gamma1_fd/effort.png",
-          "the HIL command (orange) against the direct one (blue)",
-          conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
-                      "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)")),
-    Claim("hil-pric-case4-cia402-effort", "HIL", "rehearsal",
-          "PRIC case (4) with CiA 402 joint drives over classic CAN (2^17-count encoders, torque "
-          "in per mille of 10 N m, two TPDOs per drive) and the encoder estimator: commands "
-          "within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / "
-          "5 mm, passive", ("hil/pric_case4_cia402",), _hil_effort("hil/pric_case4_cia402"),
-          "HIL/direct", "<= 1.2 (peak)", CHOSEN,
-          "the int32 counts carry the encoder's resolution on classic CAN; the estimator keeps "
-          "them out of the observer loop", "docs/hil.md#the-pric-rehearsal-with-cia-402-drives",
-          "hil/pric_case4_cia402/effort.png", "the HIL command (orange) against the direct one (blue)",
-          conditions=("2^17 counts per revolution", "estimator velocity_noise 1e-4 rad/s",
-                      "rated torque 10 N m", "lockstep bus without a bandwidth limit: the frames need "
-                      "109.6 % of one 1 Mbit/s classic bus at 1 kHz (two buses or CAN FD on hardware)")),
-    Claim("hil-cable-gamma1-cia402-effort", "HIL", "rehearsal",
-          "Cable PVFC gamma = 1 over CAN FD with CiA 402 winch drives (tension in per mille of "
-          "5 N from the load cell, 2^17-count encoders): tensions within 1.2x of the direct run, "
-          "chatter <= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
-          ("hil/cable_gamma1_cia402_fd",), _hil_effort("hil/cable_gamma1_cia402_fd"), "HIL/direct",
-          "<= 1.2 (peak)", CHOSEN, "one per mille of the rated tension (0.005 N) is fine enough for the kernel",
-          "docs/hil.md#the-cable-arm-with-cia-402-winch-drives", "hil/cable_gamma1_cia402_fd/effort.png",
-          "the HIL command (orange) against the direct one (blue)",
-          conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
-                      "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)",
-                      "rated tension 5 N (chosen: the maximum tension)")),
+    _effort_claim("hil-pric-case4-effort", "pric_case4",
+                  "PRIC case (4) over classic CAN, coarse feedback layout (1e-3 rad, 1e-3 rad/s): "
+                  "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+                  "within 5 mrad / 5 mm, passive",
+                  NOT_REPRODUCED,
+                  "the observer turns one position count into newtons: the commands chatter at the "
+                  "driver's limit"),
+    _effort_claim("hil-pric-case4-encoder-effort", "pric_case4_encoder",
+                  "PRIC case (4) with 2^17-count encoders over CAN FD and the encoder estimator: "
+                  "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+                  "within 5 mrad / 5 mm, passive",
+                  CHOSEN,
+                  "the estimator takes the position from the velocity and only low-frequency "
+                  "corrections from the counts, outside the observer loop",
+                  conditions=("2^17 counts per revolution",
+                              "estimator velocity_noise 1e-4 rad/s")),
+    _effort_claim("hil-pric-case4-encoder-delay-effort", "pric_case4_encoder_delay",
+                  "PRIC case (4), 2^17-count encoders, estimator, one cycle of measurement delay: "
+                  "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+                  "within 5 mrad / 5 mm, passive",
+                  CHOSEN,
+                  "1 ms costs the observer loop 3 degrees of phase at its crossover",
+                  conditions=("2^17 counts per revolution",
+                              "estimator velocity_noise 1e-4 rad/s")),
+    _effort_claim("hil-pric-case4-encoder-ftnoise-effort", "pric_case4_encoder_ftnoise",
+                  "PRIC case (4), 2^17-count encoders, estimator, F/T noise 0.05 N: commands within "
+                  "1.2x of the direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / 5"
+                  " mm, passive",
+                  NOT_REPRODUCED,
+                  "the measured force enters the command unfiltered (impedance bracket and -J^T f_e):"
+                  " chatter and peak fail, positions and passivity hold"),
+    _effort_claim("hil-pric-case4-faults-effort", "pric_case4_faults",
+                  "PRIC case (4) with injected faults, coarse layout: commands within 1.2x of the "
+                  "direct run, chatter <= 0.05 N m per cycle, positions within 5 mrad / 5 mm, passive",
+                  NOT_REPRODUCED,
+                  "as the coarse rehearsal, plus the faults"),
+    _effort_claim("hil-cable-gamma1-effort", "cable_gamma1_fd",
+                  "Cable PVFC gamma = 1 over CAN FD: tensions within 1.2x of the direct run, chatter "
+                  "<= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
+                  CHOSEN,
+                  "the FD layouts carry the states finer than the kernel needs",
+                  conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
+                              "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)")),
+    _effort_claim("hil-pric-case4-cia402-effort", "pric_case4_cia402",
+                  "PRIC case (4) with CiA 402 joint drives over classic CAN (2^17-count encoders, "
+                  "torque in per mille of 10 N m, two TPDOs per drive) and the encoder estimator: "
+                  "commands within 1.2x of the direct run, chatter <= 0.05 N m per cycle, positions "
+                  "within 5 mrad / 5 mm, passive",
+                  CHOSEN,
+                  "the int32 counts carry the encoder's resolution on classic CAN; the estimator "
+                  "keeps them out of the observer loop",
+                  docs="docs/hil.md#the-pric-rehearsal-with-cia-402-drives",
+                  conditions=("2^17 counts per revolution",
+                              "estimator velocity_noise 1e-4 rad/s",
+                              "rated torque 10 N m",
+                              "lockstep bus without a bandwidth limit: the frames need 109.6 % of one 1 Mbit/s "
+                              "classic bus at 1 kHz (two buses or CAN FD on hardware)")),
+    _effort_claim("hil-cable-gamma1-cia402-effort", "cable_gamma1_cia402_fd",
+                  "Cable PVFC gamma = 1 over CAN FD with CiA 402 winch drives (tension in per mille "
+                  "of 5 N from the load cell, 2^17-count encoders): tensions within 1.2x of the "
+                  "direct run, chatter <= 0.05 N per cycle, positions within 5 mrad / 5 mm, passive",
+                  CHOSEN,
+                  "one per mille of the rated tension (0.005 N) is fine enough for the kernel",
+                  docs="docs/hil.md#the-cable-arm-with-cia-402-winch-drives",
+                  conditions=("link masses m1 = m2 = 0.5 kg (Table 5.1 lost)",
+                              "chatter bound 0.05 N per cycle (the joint bound in the winch's unit)",
+                              "rated tension 5 N (chosen: the maximum tension)")),
     Claim("hil-cog-single", "HIL", "3.2.3 over CAN",
           "CoG estimation from the CAN F/T sensors, single contact: maximum error 0.2 mm",
           ("hil/cog_single",), _cog_filtered("hil/cog_single", 0.2), "mm", "<= 0.2", CHOSEN,
