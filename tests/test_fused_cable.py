@@ -11,7 +11,6 @@ on the other two paths; a wrapper set on the controller keeps it out of the step
 """
 
 import ctypes
-import json
 import math
 
 import numpy as np
@@ -22,6 +21,7 @@ from hfcosim.control.cable_pvfc import CablePVFCController
 from hfcosim.cosim.builder import build_system, load_config
 from hfcosim.fmu import stepper
 
+from _runs import assert_close, assert_same, fused_names
 from conftest import ROOT
 
 needs_c = pytest.mark.skipif(_kernel.load() is None or stepper.load() is None,
@@ -32,7 +32,6 @@ PVFC_SCENARIOS = [p for p in SCENARIOS if load_config(p)["components"]["ctrl"]["
 TOL = 1e-9
 MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
          "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
-TIMING = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "cpu_us_per_step", "results_write_s")
 
 
 def short(path, seconds=0.4, arm=None, **ctrl):
@@ -62,31 +61,6 @@ def run(cfg, mode, monkeypatch, hook=None):
     return result, system.batches, state
 
 
-def strip(metrics):
-    return {k: v for k, v in metrics.items() if k not in TIMING}
-
-
-def assert_same(a, b):
-    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
-    assert np.array_equal(a.time, b.time) and np.array_equal(a.data, b.data, equal_nan=True)
-    assert json.dumps(strip(a.metrics), sort_keys=True, default=repr) == \
-        json.dumps(strip(b.metrics), sort_keys=True, default=repr)
-
-
-def assert_close(a, b):
-    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
-    assert a.data.shape == b.data.shape and len(a.data) > 50
-    assert np.all(np.abs(a.data - b.data) <= TOL * np.maximum(1.0, np.abs(b.data)))
-    for key, value in strip(b.metrics).items():
-        if isinstance(value, float) and math.isfinite(value):
-            assert abs(a.metrics[key] - value) <= TOL * max(1.0, abs(value)), key
-
-
-def fused_names(batches, phase):
-    """The components of the batches of ``phase`` that also drive the FMU ('arm')."""
-    return {n for p, names in batches if p == phase and "arm" in names for n in names}
-
-
 @needs_c
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_fused_equals_unfused_and_python(path, monkeypatch):
@@ -105,7 +79,7 @@ def test_fused_equals_unfused_and_python(path, monkeypatch):
                                                                 python.metrics["gamma_at_t0_interval"][k] or ()))
     assert_same(fused, unfused)
     assert state == unfused_state   # also what the results do not show (the virtual velocities)
-    assert_close(fused, python)
+    assert_close(fused, python, TOL, 50)
 
 
 def centre_start(cfg):

@@ -11,15 +11,14 @@ other two paths; a wrapper set on a component's method keeps it out of the stepp
 """
 
 import ctypes
-import json
 
-import numpy as np
 import pytest
 
 from hfcosim.control import _arm_kernel
 from hfcosim.cosim.builder import build_system, load_config
 from hfcosim.fmu import stepper
 
+from _runs import assert_close, assert_same, fused_names
 from conftest import ROOT
 
 needs_c = pytest.mark.skipif(_arm_kernel.load() is None or stepper.load() is None,
@@ -57,27 +56,6 @@ def run(cfg, mode, monkeypatch, hook=None):
     return result, system.batches, state
 
 
-def assert_same(a, b):
-    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
-    assert np.array_equal(a.time, b.time) and np.array_equal(a.data, b.data, equal_nan=True)
-    assert json.dumps(a.metrics, sort_keys=True, default=repr) == json.dumps(b.metrics, sort_keys=True, default=repr)
-
-
-def assert_close(a, b):
-    assert (a.status, a.error, a.steps, a.names) == (b.status, b.error, b.steps, b.names)
-    assert a.data.shape == b.data.shape and len(a.data) > 100
-    assert np.all(np.abs(a.data - b.data) <= TOL * np.maximum(1.0, np.abs(b.data)))
-    for key, value in b.metrics.items():
-        timing = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "results_write_s")
-        if isinstance(value, float) and key not in timing:
-            assert abs(a.metrics[key] - value) <= TOL * max(1.0, abs(value)), key
-
-
-def fused_names(batches, phase):
-    """The components of the batches of ``phase`` that also drive an FMU ('arm')."""
-    return {n for p, names in batches if p == phase and "arm" in names for n in names}
-
-
 @needs_c
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_fused_equals_unfused_and_python(path, monkeypatch):
@@ -92,7 +70,7 @@ def test_fused_equals_unfused_and_python(path, monkeypatch):
     assert "ctrl" in state
     assert_same(fused, unfused)
     assert state == unfused_state   # also what the results do not show (a monitor's grid index)
-    assert_close(fused, python)
+    assert_close(fused, python, TOL, 100)
 
 
 @needs_c

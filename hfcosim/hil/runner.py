@@ -109,7 +109,7 @@ def _run(session: Any, cfg: HILConfig, plan: HILPlan, role: str, outdir: Path, p
             # real time: the rows stay in memory until the last cycle (a chunk written to disk
             # during the run stalled the paced loop by about 40 ms)
             outcome = run_scenario(derived, outdir, progress=progress, plots=plots,
-                                   stream=getattr(session, "mode", "lockstep") != "realtime")
+                                   stream=session.mode != "realtime")
     finally:
         session.close()
     return outcome, left_out
