@@ -145,7 +145,15 @@ def _wait_listening(pid: int, deadline: float) -> float:
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
     def has_socket() -> bool:
-        return any(os.readlink(f).startswith("socket:") for f in Path(f"/proc/{pid}/fd").iterdir())
+        # A descriptor listed by iterdir can be closed before readlink reads it (the
+        # emulator opens and closes files while it imports): such a one is not a socket.
+        for f in Path(f"/proc/{pid}/fd").iterdir():
+            try:
+                if os.readlink(f).startswith("socket:"):
+                    return True
+            except FileNotFoundError:
+                continue
+        return False
 
     last = cpu()
     while time.monotonic() < deadline:
