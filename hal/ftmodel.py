@@ -266,7 +266,10 @@ class FTSensorModel:
             if abs(m) > rated[i]:
                 saturated = True
             if quantise:
-                c = float(round(m / lsb[i]))
+                q = m / lsb[i]
+                # a finite reading beyond about 1e308 counts overflows to an infinite quotient: the
+                # count limits clip it, as measure() clips np.round of it
+                c = float(round(q)) if q - q == 0.0 else q
                 if c < lo:
                     c, saturated = lo, True
                 elif c > hi:

@@ -62,6 +62,12 @@ def test_rounding_clipping_saturation_and_errors():
     bad = exact.measure([math.nan, 0, 0], [0, 0, 0])
     assert bad.error and not bad.wrench.any() and not bad.counts.any()
     assert exact.measure_values([0, math.inf, 0, 0, 0, 0]) == ([0.0] * 6, False, True)
+    # finite readings whose count overflows a double: saturated at the count limit on both paths
+    for huge in (1e307, 1.7e308, -1.7e308):
+        row = [huge, 0.0, 0.0, 0.0, 0.0, huge / 1e300]
+        sample = exact.measure(row[:3], row[3:])
+        assert sample.saturated and abs(int(sample.counts[0])) in (INT16_LIMITS[1], -INT16_LIMITS[0])
+        assert exact.measure_values(row) == (sample.wrench.tolist(), True, False)
     ideal = FTSensorModel(sigma_force=0, sigma_moment=0, quantise=False, rng=0)
     assert ideal.measure_values(TRUE)[0] == TRUE  # passes the true wrench through
     for kwargs in (dict(sigma_force=-1), dict(counts_per_force=0), dict(sample_rate=math.nan),
