@@ -17,6 +17,9 @@
    frames on the bus) p50 / p99 / max and deadline misses (latency > 1 ms).  Targets:
    p99 <= 300 us, 0 misses.  ``--priority`` / ``--cpus`` run it with SCHED_FIFO / a CPU
    affinity (``[hil] realtime_priority`` / ``cpus``).
+3. The frame floor: the 7 frames of a classic cycle through the codec, ``can.Message``, the
+   loopback bus, the CAN log and back, with no emulator or device logic, us per cycle, and
+   the cycles/s bound it sets for a device layer written in Python (see :func:`frame_floor`).
 
 Usage::
 
@@ -283,6 +286,51 @@ def realtime(seconds, priority, cpus, repeats):
     return median
 
 
+def frame_floor(number=20000):
+    """The per-frame work of one PRIC classic cycle alone, in this process (us per cycle).
+
+    The 7 frames of a cycle (SYNC, 2 F/T frames and 2 drive feedback frames up, 2 command
+    frames down), each through only what any Python device layer does to a frame: the hal
+    codec's encode, a ``can.Message``, the loopback bus (send and receive), the run's CAN log
+    and the codec's decode (no emulator or device logic, no checks, no state).  Best of 5
+    blocks of ``number`` cycles.  The bound it gives: a Python session costs at least this per
+    cycle, so the lockstep runs at most 1e6 / (floor + the direct step) cycles/s.
+    """
+    import timeit
+    import can
+    from hal.codecs import get_codec
+    from hal.interfaces.loopback import LoopbackBus
+    from hfcosim.hil.canlog import open_run_log
+    fb, cmd = get_codec("motor_driver", "MD_Feedback"), get_codec("motor_driver", "MD_Command")
+    force, moment = get_codec("ft_sensor", "FT_Force"), get_codec("ft_sensor", "FT_Moment")
+    frames = [(force, 0x190, (1.24, -0.5, 0.0, 3, 0, 0, 0)), (moment, 0x290, (0.0, 0.0, 0.0, 3, 0, 0, 0)),
+              (fb, 0x181, (0.512, -0.031, 0.7, 3, 1, 0, 0, 0)), (fb, 0x182, (1.03, 0.002, -0.25, 3, 1, 0, 0, 0)),
+              (cmd, 0x201, (0.7, 10, 1, 0, 3)), (cmd, 0x202, (-0.25, 10, 1, 0, 3))]
+    channel = f"floor-{os.getpid()}"
+    with tempfile.TemporaryDirectory() as tmp:
+        a, b = LoopbackBus(channel, copy=False), LoopbackBus(channel, copy=False)
+        log = open_run_log(Path(tmp) / "floor.asc")
+        try:
+            def cycle():
+                sync = can.Message(arbitration_id=0x80, data=b"", is_extended_id=False, check=False)
+                a.send(sync)
+                log.on_message_received(b.recv(timeout=0.0))
+                for codec, cid, values in frames:
+                    msg = can.Message(arbitration_id=cid, data=codec.encode(values, cid), is_extended_id=False,
+                                      is_fd=False, bitrate_switch=False, check=False)
+                    b.send(msg)
+                    got = a.recv(timeout=0.0)
+                    log.on_message_received(got)
+                    codec.decode(got.data, cid)
+            cycle()
+            best = min(timeit.repeat(cycle, number=number, repeat=5)) / number
+        finally:
+            log.stop()
+            a.shutdown()
+            b.shutdown()
+    return 1e6 * best
+
+
 def _fig(figure, value, unit, target=None, met=None, baseline=None, baseline_value=None, issue=None):
     out = {"figure": figure, "value": value, "unit": unit, "target": target, "met": met,
            "baseline": baseline, "baseline_value": baseline_value}
@@ -310,6 +358,7 @@ def main(argv=None):
     direct = direct_us_per_step(args.stop_time)
     ls = lockstep(args.repeats, args.stop_time)
     ref = classic_against_reference(args.reference, args.repeats, args.stop_time)
+    floor = frame_floor()
     rt = None if args.skip_realtime else realtime(args.realtime_seconds, args.priority, args.cpus,
                                                   args.realtime_repeats)
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
@@ -344,6 +393,14 @@ def main(argv=None):
             ref["session_calls_per_cycle"], "calls", None, None,
             f"the same, revision {ref['reference']}" if ref["reference"] else None,
             ref["reference_session_calls_per_cycle"], issue="#15"),
+        "frame_floor_us_per_cycle": _fig(
+            "PRIC case, classic profile: the 7 frames of a cycle through encode, can.Message, loopback bus, "
+            "CAN log and decode only (no device logic), us per cycle (best of 5)", floor, "us", None, None,
+            "session alone, CPU per cycle (median), same run", ref["session_cpu_us_median"], issue="#15"),
+        "frame_floor_cycles_per_s": _fig(
+            "PRIC case lockstep: the most a Python device layer could reach, 1e6 / (frame floor + direct step)",
+            1e6 / (floor + direct), "cycles/s", None, None, "lockstep, classic profile (median), same run",
+            ref["median"], issue="#15"),
         "lockstep_cycles_per_s_best": _fig("PRIC case lockstep: best run", ls["best"], "cycles/s"),
         "lockstep_us_per_cycle": _fig("PRIC case lockstep: time per cycle (median)", 1e6 / ls["median"], "us",
                                       None, None, "direct co-simulation, us per step", direct),
@@ -388,6 +445,8 @@ def main(argv=None):
               f"{', '.join(f'{r:.0f}' for r in ref['reference_session_cpu_us'])})")
         print(f"  session alone, calls per cycle: {ref['session_calls_per_cycle']:8.0f} / "
               f"{ref['reference_session_calls_per_cycle']:.0f}  (cProfile)")
+    print(f"  frames alone (no device logic): {floor:8.1f} us/cycle: at most {1e6 / (floor + direct):.0f} "
+          f"cycles/s for a Python device layer")
     print(f"  lockstep, python-can virtual:  {ls['python_can_virtual']:8.0f} cycles/s")
     print(f"  lockstep, CAN FD layouts:      {ls['fd']:8.0f} cycles/s")
     for name, p in ls["profiles"].items():
