@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -77,28 +76,31 @@ def test_run_writes_run_folder_with_default_name(tmp_path, fmu_paths):
 
 
 def test_ctrl_c_leaves_partial_results(tmp_path, fmu_paths):
+    # long enough that no machine finishes it before the interrupt (10^9 steps), and Ctrl-C
+    # only once the first progress line shows the loop stepping: no sleep to guess with
+    stop = 1.0e6
     config = tmp_path / "long.toml"
     config.write_text((ROOT / "configs" / "impedance_wall.toml").read_text()
-                      .replace("stop_time = 5.0", "stop_time = 3000.0")
-                      .replace("output_interval = 1e-3", "output_interval = 1e-2"))
+                      .replace("stop_time = 5.0", f"stop_time = {stop}")
+                      .replace("output_interval = 1e-3", "output_interval = 1e-1"))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "hfcosim", "run", str(config), "-o", str(out),
                              "--no-plots"], env=ENV, cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        metrics = out / "metrics.json"
-        if metrics.exists() and json.loads(metrics.read_text())["status"] == "running":
-            break
-        time.sleep(0.05)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+    try:
+        first = proc.stderr.readline()
+        assert "%" in first and "t = " in first, first
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, first + err
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "interrupted" and metrics["partial"] is True
     rows = (out / "results.csv").read_text().strip().splitlines()
     assert len(rows) > 10  # what was recorded before Ctrl-C is kept
     last_t = float(rows[-1].split(",")[0])
-    assert 0 < last_t < 3000.0
+    assert float(first.split("t = ")[1].split()[0]) <= last_t < stop
     assert metrics["steps"] >= int(round(last_t / 1e-3))
