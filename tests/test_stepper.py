@@ -453,3 +453,128 @@ def test_fuse_refuses_copies_outside_the_signals():
         stepper.fuse("output", [(None, np.array([1]), np.array([4]))], signals)
     with pytest.raises(ValueError, match="float64"):
         stepper.fuse("output", [], np.zeros(4, dtype=np.float32))
+
+
+# -- whole steps in one call (stepper.steps): every component in the stepper's calls ---------
+
+def _master_steps(n, every, rows):
+    """The steps the master makes itself (the master's docstring, "Batches"): the first and the
+    last, each one after which it checks the signals (k + 1 a multiple of 256), each one that
+    records the last row of the recorder's buffers of ``rows`` rows."""
+    own = {0, n} | {k for k in range(n) if (k + 1) % 256 == 0}
+    return own | {k for k in range(0, n + 1, every) if (k // every) % rows == rows - 1}
+
+
+def _run_with(config, mode, monkeypatch, recorder=None):
+    monkeypatch.setenv(stepper.ENV, mode)
+    with build_system(config) as system:
+        result = system.run(recorder=recorder)
+    return result, system.loop_steps
+
+
+@needs_c
+@pytest.mark.parametrize("every, chunk", [(1, None), (3, None), (3, 5), (1, 7)])
+def test_whole_steps_in_one_call_equal_the_python_path(every, chunk, tmp_path, monkeypatch):
+    """impedance_wall, 0.7 s (700 steps; with every 3rd recorded the last step records no row):
+    whole steps in one call, one call per phase and the Python path give the same arrays bit
+    for bit, in memory and streamed in chunks of ``chunk`` rows (a flush inside the runs)."""
+    from hfcosim.cosim.recorder import StreamRecorder
+
+    config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 0.7, output_interval=every * 1e-3)
+    results, loops = {}, {}
+    for mode in ("off", stepper.PHASES, "auto"):
+        recorder = None if chunk is None else StreamRecorder(tmp_path / f"{mode}.csv", chunk_rows=chunk)
+        results[mode], loops[mode] = _run_with(config, mode, monkeypatch, recorder)
+    reference = results["off"]
+    assert reference.status == "complete", reference.error
+    assert reference.steps == 700 and len(reference.time) == 700 // every + 1
+    assert loops["off"] == loops[stepper.PHASES] == 0
+    rows = chunk or len(reference.time)
+    assert loops["auto"] == 701 - len(_master_steps(700, every, rows))
+    for mode in (stepper.PHASES, "auto"):
+        assert_same(results[mode], reference)
+    for r in results.values():
+        r.record.close()
+
+
+@needs_c
+@pytest.mark.parametrize("fail_at", [None, 0.3, 0.511])
+def test_a_kernel_failing_inside_whole_steps_raises_the_same_error(fmu_paths, fail_at, call_path, monkeypatch):
+    """arm, a compiled filter and the wall, the torques held: every component is in the stepper's
+    calls, so whole steps run in one call; the filter's kernel failing at 0.3 s (inside a run of
+    steps) or at 0.511 s (a step the master makes) gives the error and the rows of the Python path."""
+    results, loops = {}, {}
+    for mode in ("off", stepper.PHASES, "auto"):
+        monkeypatch.setenv(stepper.ENV, mode)
+        base = _split_system(fmu_paths)
+        filt = KernelFilter("filter", 4, fail_at=fail_at)
+        conns = [c for c in base.connections if c.source[0] != "torque"]
+        held = {("arm", "tau1"): 0.4, ("arm", "tau2"): -0.1}
+        with System([base["arm"], filt, base["wall"]], conns, 0.0, 0.8, 1e-3, input_values=held) as system:
+            results[mode] = system.run()
+            loops[mode] = system.loop_steps
+            batches = system.batches
+    reference = results["off"]
+    if fail_at is None:
+        assert reference.status == "complete", reference.error
+        assert np.max(reference.column("wall.penetration")) > 0.0
+        assert loops["auto"] == 801 - len(_master_steps(800, 1, 801))
+    else:
+        assert reference.status == "failed"
+        assert reference.error == f"component 'filter': state update failed (status 7) at t = {fail_at}"
+        assert loops["auto"] > 0
+    assert batches == [("output", ["arm", "filter", "wall"]), ("advance", ["arm", "filter", "wall"])]
+    assert loops[stepper.PHASES] == 0
+    for mode in (stepper.PHASES, "auto"):
+        assert_same(results[mode], reference)
+
+
+@needs_c
+def test_buffers_the_call_cannot_fill_keep_one_call_per_phase(monkeypatch):
+    """A recorder whose buffers are column-major: the call for whole steps is not made (the
+    master fills the rows itself), with the same results."""
+    from hfcosim.cosim.recorder import Recorder
+
+    class ColumnMajor(Recorder):
+        def _buffers(self):
+            self._data = np.asfortranarray(np.empty((self.capacity, len(self.names))))
+            self._time = np.empty(self.capacity)
+            return self._data, self._time
+
+    config = short(load_config(ROOT / "configs" / "impedance_wall.toml"), 0.4)
+    reference, _ = _run_with(config, "auto", monkeypatch)
+    result, loop = _run_with(config, "auto", monkeypatch, ColumnMajor())
+    assert loop == 0 and not result.data.flags.c_contiguous
+    assert_same(result, reference)
+
+
+@needs_c
+def test_steps_call_records_fails_and_never_writes_past_the_buffers():
+    """stepper.steps on a fake FMU: the steps' times are t0 + k*h as the master computes them, a row
+    every ``every`` steps, a failed call returns its step and its error, and a stop past the
+    buffers' rows stops before writing outside them."""
+    from hfcosim.errors import FMUError
+
+    signals = np.zeros(6)
+    fmu = FakeFMU(signals, 0, 2, 2, 2)
+    unit = stepper.Unit(fmu)
+    output = stepper.fuse("output", [(unit, np.array([0, 1]), np.array([4, 5]))], signals)
+    advance = stepper.fuse("advance", [(unit, None, None)], signals)
+    rec, times = np.full((3, 2), -1.0), np.full(3, -1.0)
+    call = stepper.steps(output, advance, rec, times, np.array([3, 2]), 2, 0.5, 0.1)
+    signals[4:6] = [1.5, -2.0]
+    assert call(1, 6, 0) == (6, 2, None)
+    assert [c for c in fmu.calls if c[0] == "step"] == [("step", 0.5 + k * 0.1, 0.1) for k in range(1, 6)]
+    assert [c[0] for c in fmu.calls[:2]] == ["set", "get"] and ("set",) not in [c[:1] for c in fmu.calls[2:]]
+    assert times[:2].tolist() == [0.5 + 2 * 0.1, 0.5 + 4 * 0.1] and rec[:2].tolist() == [[-20.0, 15.0]] * 2
+    fmu.status["step"] = 3  # step 6 records its row, then its doStep fails
+    k, row, error = call(6, 9, 2)
+    assert (k, row) == (6, 3) and isinstance(error, RuntimeError) and "DoStep failed with 3" in str(error)
+    assert fmu.failures == [("fmi2DoStep", 3, 0.5 + 6 * 0.1)]
+    with pytest.raises(FMUError, match="past the recorder's 3 rows at step 8"):
+        call(7, 20, 3)  # step 8 would record a fourth row
+    assert rec[2].tolist() == [-20.0, 15.0] and times[2] == 0.5 + 6 * 0.1
+    assert [c for c in fmu.calls if c[0] == "step"][-1] == ("step", 0.5 + 7 * 0.1, 0.1)
+    # buffers the call cannot fill: none
+    assert stepper.steps(output, advance, np.asfortranarray(rec), times, np.array([3, 2]), 2, 0.5, 0.1) is None
+    assert stepper.steps(output, advance, rec[:, :1], times, np.array([3, 2]), 2, 0.5, 0.1) is None

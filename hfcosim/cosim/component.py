@@ -113,8 +113,10 @@ class Component:
         Asked once per run, after :meth:`setup`.  A handle has a ``fuse`` attribute, a
         callable ``fuse(phase, items, signals)`` that returns one callable for a run of
         consecutive components of a phase (see :mod:`hfcosim.cosim.master`, "Batches");
-        the master fuses neighbours whose handles have the same ``fuse``.  The base class
-        returns None: the component is called on its own, as always.
+        the master fuses neighbours whose handles have the same ``fuse``.  A handle may also
+        have a ``steps`` attribute, with which the master runs whole steps in one call when
+        each phase is one batch (same docstring).  The base class returns None: the
+        component is called on its own, as always.
         """
         return None
 

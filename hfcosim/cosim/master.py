@@ -42,6 +42,18 @@ order of the components, and so every value, is the same as without batches; a c
 without a handle (every Python component) is called as always, between the batches.  The
 co-simulation FMUs use this for the compiled stepper (:mod:`hfcosim.fmu.stepper`);
 :attr:`System.batches` lists the batches of the last run as ``(phase, [names])``.
+
+When after ``t0`` the output phase is one batch and the advance phase one batch that makes
+every input copy (no Python component in the loop) and their handles have a ``steps``
+attribute, the master asks it for one call that runs whole steps,
+``steps(output, advance, rec, times, record_idx, record_every, t0, h)`` (None: no such call):
+``call(k, stop, row)`` makes steps ``k .. stop - 1`` exactly as the loop below makes them
+(``t = t0 + k*h``, output batch, the recorded row, advance batch) and returns
+``(k, row, error)``, the step and the buffer row reached and None, or the failed step and
+the exception to raise.  The master still makes every step at which it has more to do
+itself: the first, each one after which it checks the signals and reports progress (every
+256 steps), the one that fills the recorder's buffers and the last one; the others go to
+the call, in runs of up to 255 steps.  :attr:`System.loop_steps` counts them.
 """
 
 from __future__ import annotations
@@ -249,6 +261,9 @@ class System:
     batches : list of (str, list of str)
         The batches of the last :meth:`run` (module docstring, "Batches"): the phase and
         the names of the components driven in one call.
+    loop_steps : int
+        The steps of the last :meth:`run` made by the batches' call for whole steps
+        (module docstring, "Batches"); 0 when there was none.
 
     Raises
     ------
@@ -287,6 +302,7 @@ class System:
             raise ConfigError(f"output_interval {interval} must be a positive multiple of the "
                               f"step {self.step}")
         self.batches: list[tuple[str, list[str]]] = []
+        self.loop_steps = 0
         self._by_name = {}
         for c in self.components:
             if not isinstance(c, Component):
@@ -475,11 +491,12 @@ class System:
         has_delay = len(delay_src) > 0
         wall0, cpu0 = time.perf_counter(), time.process_time()
         next_report = wall0 + progress_every
-        self.batches = []
+        self.batches, self.loop_steps = [], 0
         try:
             for c in self.order:
                 c.setup(t0, h)
             plan, step_plan, stateful, copy_inputs = self._fuse_batches(plan, step_plan, stateful)
+            steps = self._steps_call(step_plan, stateful, copy_inputs, rec, times, t0, h)
             wall0, cpu0 = time.perf_counter(), time.process_time()
             while True:
                 t = t0 + k * h
@@ -511,6 +528,17 @@ class System:
                         if now >= next_report:
                             progress(k / n, t + h)
                             next_report = now + progress_every
+                if steps is not None:
+                    # whole steps in one call, up to (not including) the next step at which
+                    # the loop has more to do: the check above, a flush, the last step
+                    stop = min(k | 255, n, -(-k // every) * every + (last - (j - base)) * every)
+                    if stop > k:
+                        k0 = k
+                        k, r, failure = steps(k, stop, j - base)
+                        j = base + r
+                        self.loop_steps += k - k0
+                        if failure is not None:
+                            raise failure
             self._check_finite(t)
         except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP as hfcosim.cosim.interrupts.Terminated
             status, error = "interrupted", str(exc)
@@ -604,7 +632,8 @@ class System:
                          for b, (_, dst, src) in zip(group, members)] + hoisted
                 names = [c.name for c, _, _ in members]
                 self.batches.append(("output", names))
-                plan_out.append((_Batch(names, output=group[0].fuse("output", items, signals)), None, None))
+                plan_out.append((_Batch(names, getattr(group[0], "steps", None),
+                                        output=group[0].fuse("output", items, signals)), None, None))
             return plan_out
 
         new_plan = fuse_outputs(plan)
@@ -623,8 +652,24 @@ class System:
                 copy_inputs = False
             names = [c.name for c, _, _ in members]
             self.batches.append(("advance", names))
-            new_stateful.append(_Batch(names, advance=group[0].fuse("advance", items, signals)))
+            new_stateful.append(_Batch(names, getattr(group[0], "steps", None),
+                                       advance=group[0].fuse("advance", items, signals)))
         return new_plan, new_step_plan, new_stateful, copy_inputs
+
+    def _steps_call(self, step_plan, stateful, copy_inputs, rec, times, t0, h):
+        """The handles' call for whole steps ("Batches"), or None.
+
+        Only when the output phase after ``t0`` is one batch, the advance phase one batch
+        that makes every input copy, and both come with the same ``steps``: then no Python
+        component is in the loop.
+        """
+        if copy_inputs or len(step_plan) != 1 or len(stateful) != 1:
+            return None
+        out, adv = step_plan[0][0], stateful[0]
+        if not (isinstance(out, _Batch) and isinstance(adv, _Batch) and out.steps is not None
+                and out.steps is adv.steps and "output" in out.__dict__ and "advance" in adv.__dict__):
+            return None
+        return out.steps(out.output, adv.advance, rec, times, self._record_idx, self.record_every, t0, h)
 
     def log_lines(self) -> list[str]:
         """The log messages the components kept (an FMU's ``log``), one line each."""
@@ -676,8 +721,9 @@ class System:
 class _Batch:
     """Stands in a plan for a run of batched components: one ``output(t)`` or ``advance(t, h)`` call."""
 
-    def __init__(self, names, output=None, advance=None):
+    def __init__(self, names, steps=None, output=None, advance=None):
         self.name = "+".join(names)
+        self.steps = steps  # the handles' call for whole steps (System._steps_call), or None
         if output is not None:
             self.output = output
         if advance is not None:

@@ -176,13 +176,75 @@ int hf_stepper_run(hf_plan *plan, double t, double h)
     return 0;
 }
 
-/* Layout checks for the ctypes mirrors: sizes of the three structs. */
+/* Whole steps of the master in one call (mirrored by hfcosim.fmu.stepper.Loop): when every
+ * component of a system is in the output plan and in the advance plan, the master's step is
+ *
+ *   t = t0 + k h; run the output plan at t; record (every `every` steps); run the advance plan
+ *
+ * and hf_stepper_steps runs steps k .. stop - 1 of it, the master deciding the stop so that
+ * every step at which Python has something to do (a buffer flush, the periodic finiteness
+ * check and progress report, the last step) is still run by the master itself. */
+typedef struct {
+    hf_plan *output, *advance;
+    const int64_t *rec_idx; /* the recorded signals */
+    double *rec;            /* the recorder's rows (row-major, n_rec columns) */
+    double *times;          /* the recorder's times */
+    double t0, h;
+    int64_t n_rec;
+    int64_t rows;           /* the rows of the buffers: a row past them is never written */
+    int64_t every;          /* record when k % every == 0 */
+    int64_t k;              /* out: the step reached (the failed step after a failure) */
+    int64_t row;            /* out: the next row of the buffers */
+    int32_t failed;         /* out: 0, 1 (the output plan failed), 2 (the advance plan), 3 (no row left) */
+    int32_t reserved;
+} hf_loop;
+
+/* Run steps k .. stop - 1, recording into row `row` on; returns loop->failed. */
+int hf_stepper_steps(hf_loop *loop, int64_t k, int64_t stop, int64_t row)
+{
+    const double *s = loop->output->signals;
+    const int64_t *idx = loop->rec_idx;
+    int64_t n_rec = loop->n_rec, every = loop->every, i;
+
+    loop->failed = 0;
+    for (; k < stop; k++) {
+        double t = loop->t0 + (double)k * loop->h; /* as the master computes it: t0 + k * h */
+
+        if (hf_stepper_run(loop->output, t, 0.0)) {
+            loop->failed = 1;
+            break;
+        }
+        if (k % every == 0) {
+            double *r = loop->rec + row * n_rec;
+
+            if (row >= loop->rows) { /* the caller's stop is wrong: stop before writing */
+                loop->failed = 3;
+                break;
+            }
+            for (i = 0; i < n_rec; i++) {
+                r[i] = s[idx[i]];
+            }
+            loop->times[row] = t;
+            row++;
+        }
+        if (hf_stepper_run(loop->advance, t, loop->h)) {
+            loop->failed = 2;
+            break;
+        }
+    }
+    loop->k = k;
+    loop->row = row;
+    return loop->failed;
+}
+
+/* Layout checks for the ctypes mirrors: sizes of the four structs. */
 int hf_stepper_sizes(int which)
 {
     switch (which) {
     case 0: return (int)sizeof(hf_fmu);
     case 1: return (int)sizeof(hf_op);
     case 2: return (int)sizeof(hf_plan);
+    case 3: return (int)sizeof(hf_loop);
     default: return -1;
     }
 }

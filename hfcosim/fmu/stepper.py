@@ -19,13 +19,20 @@ runs, unless it has a compiled step of its own and hands it over as a :class:`Ke
 (``int kernel(void *context, const double *u, double *y, double t, double h)``): then it
 runs inside the same call as its FMU neighbours.
 
+When every component of a system is in these calls (each phase one call, no Python
+component in the loop), :func:`steps` gives the master one call for whole steps:
+``hf_stepper_steps`` makes the output call, the recorded row and the advance call of up to
+255 steps in C, the master keeping the steps at which it has more to do (the master's
+docstring, "Batches").
+
 The C source is compiled once with :func:`hfcosim.fmu.compiler.cached_library` into
 ``<cache>/kernels/`` (like the cable kernel): as a CPython extension when Python's headers
 are installed (its ``run`` costs about a tenth of a ctypes call), else as a plain library
 called through ctypes.  Without a compiler, or
 when the build or the layout check fails, :func:`load` returns ``None`` and says so in one
 line (a warning of the ``hfcosim`` logger, once per process); the Python path runs, with
-the same results.  ``HFCOSIM_FMU_STEPPER=off`` (:data:`ENV`) forces the Python path.
+the same results.  ``HFCOSIM_FMU_STEPPER=off`` (:data:`ENV`) forces the Python path;
+``HFCOSIM_FMU_STEPPER=phases`` keeps one call per phase of each step (no :func:`steps`).
 """
 
 from __future__ import annotations
@@ -50,10 +57,14 @@ from . import compiler
 if TYPE_CHECKING:
     from .component import FMUComponent
 
-__all__ = ["ENV", "SOURCE", "KERNEL_TYPE", "load", "enabled", "Unit", "Kernel", "fuse", "layout_mismatches"]
+__all__ = ["ENV", "PHASES", "SOURCE", "KERNEL_TYPE", "load", "enabled", "Unit", "Kernel", "fuse", "steps",
+           "layout_mismatches"]
 
-#: Environment variable: ``off`` (or ``python``, ``0``) forces the Python path.
+#: Environment variable: ``off`` (or ``python``, ``0``) forces the Python path; ``phases``
+#: keeps one call per phase of each step (no :func:`steps`).
 ENV = "HFCOSIM_FMU_STEPPER"
+#: The value of :data:`ENV` that keeps one call per phase.
+PHASES = "phases"
 #: The C source of the stepper.
 SOURCE = Path(__file__).with_name("_stepper.c")
 
@@ -93,19 +104,32 @@ class Plan(ctypes.Structure):
                 ("failed_status", ctypes.c_int32)]
 
 
+class Loop(ctypes.Structure):
+    """Mirror of ``hf_loop`` in ``_stepper.c``."""
+
+    _fields_ = [("output", ctypes.c_void_p), ("advance", ctypes.c_void_p), ("rec_idx", ctypes.c_void_p),
+                ("rec", ctypes.c_void_p), ("times", ctypes.c_void_p), ("t0", ctypes.c_double),
+                ("h", ctypes.c_double), ("n_rec", ctypes.c_int64), ("rows", ctypes.c_int64),
+                ("every", ctypes.c_int64),
+                ("k", ctypes.c_int64), ("row", ctypes.c_int64), ("failed", ctypes.c_int32),
+                ("reserved", ctypes.c_int32)]
+
+
 _STATE: dict[str, Any] = {}
 
 
 def layout_mismatches(lib: ctypes.CDLL) -> list[str]:
     """Where the ctypes mirrors differ in size from the structs of the compiled stepper."""
     return [f"{mirror.__name__}: {ctypes.sizeof(mirror)} bytes, C: {lib.hf_stepper_sizes(k)}"
-            for k, mirror in enumerate((Fmu, Op, Plan)) if ctypes.sizeof(mirror) != lib.hf_stepper_sizes(k)]
+            for k, mirror in enumerate((Fmu, Op, Plan, Loop)) if ctypes.sizeof(mirror) != lib.hf_stepper_sizes(k)]
 
 
 def _open(path: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     lib.hf_stepper_run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
     lib.hf_stepper_run.restype = ctypes.c_int
+    lib.hf_stepper_steps.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64]
+    lib.hf_stepper_steps.restype = ctypes.c_int
     lib.hf_stepper_sizes.argtypes = [ctypes.c_int]
     lib.hf_stepper_sizes.restype = ctypes.c_int
     return lib
@@ -196,6 +220,7 @@ class Unit:
     def __init__(self, comp: FMUComponent) -> None:
         self.comp = comp
         self.fuse = fuse  # the master fuses consecutive batches with the same fuse
+        self.steps = steps  # and runs whole steps in one call when its phases are one call each
         self.feed = bool(comp._feed)
         self.fmi3 = bool(comp.fmi3)
         self._last = (ctypes.c_double * max(comp._n_in, 1))()
@@ -251,7 +276,7 @@ class Kernel:
 
     def __init__(self, comp: Any, output: int | None, advance: int | None, context: int | None,
                  error: Callable[[int, float, float], BaseException]) -> None:
-        self.comp, self.fuse = comp, fuse
+        self.comp, self.fuse, self.steps = comp, fuse, steps
         self.kernels = {"output": output, "advance": advance}
         self.context, self._error = context, error
 
@@ -316,9 +341,12 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
     keep.append(plan)
     ref = ctypes.addressof(plan)
 
-    def fail(t, h=0.0):
+    def error(t, h=0.0):
         unit = items[plan.failed_op][0]
-        raise unit.error(plan.failed_call, plan.failed_status, t, h)
+        return unit.error(plan.failed_call, plan.failed_status, t, h)
+
+    def fail(t, h=0.0):
+        raise error(t, h)
 
     extension = _STATE.get("extension")
     if extension is not None:  # run(ref, fail, t[, h]) in C: no Python frame per call
@@ -336,4 +364,83 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
             if run(ref, t, h):
                 fail(t, h)
     call.keep = keep  # the structs and arrays the C side points into live as long as the call
+    # what steps() needs: the plan, its signals and the error of its failed call
+    call.plan_address, call.signals, call.phase, call.error = ref, signals, phase, error
+    return call
+
+
+def steps(output: Callable[..., None], advance: Callable[..., None], rec: np.ndarray, times: np.ndarray,
+          rec_idx: np.ndarray, every: int, t0: float, h: float) -> Callable[[int, int, int], tuple] | None:
+    """One call for whole steps of a master whose phases are one :func:`fuse` call each.
+
+    When every component of a system is in the stepper's output call and in its advance
+    call (``output`` and ``advance``, what :func:`fuse` returned; the advance call makes
+    every input copy), the master's step ``k`` is: run ``output`` at ``t = t0 + k h``,
+    record ``signals[rec_idx]`` into the next row of ``rec`` and ``t`` into ``times`` when
+    ``k % every == 0``, run ``advance`` at ``t``.  ``hf_stepper_steps`` in ``_stepper.c``
+    makes those steps in C, with the same arithmetic, so the results are bit for bit the
+    master's; the master keeps every step at which it has more to do (module docstring of
+    :mod:`hfcosim.cosim.master`, "Batches").
+
+    Parameters
+    ----------
+    output, advance : callable
+        The output and advance calls of :func:`fuse` over the master's signal array.
+    rec, times : numpy.ndarray
+        The recorder's buffers: float64, C-contiguous, ``rec`` of shape ``(rows, len(rec_idx))``,
+        ``times`` of shape ``(rows,)``.
+    rec_idx : numpy.ndarray
+        Indices of the recorded signals.
+    every : int
+        Record every ``every`` steps.
+    t0, h : float
+        The start time and the step.
+
+    Returns
+    -------
+    callable or None
+        ``call(k, stop, row)`` runs steps ``k .. stop - 1``, recording from row ``row`` of
+        the buffers on (the caller makes sure the rows fit), and returns ``(k, row, error)``:
+        the step and row reached and None, or, when a call failed, the failed step, its
+        row and the exception the master raises for it (the one the Python path raises).
+        None when the buffers or the calls do not fit, when the stepper is not compiled, or
+        when ``HFCOSIM_FMU_STEPPER=phases`` asks for one call per phase.
+    """
+    lib = load()
+    if lib is None or os.environ.get(ENV, "").strip().lower() == PHASES:
+        return None
+    try:
+        out_ref, adv_ref = output.plan_address, advance.plan_address
+        signals = output.signals
+        fits = (output.phase == "output" and advance.phase == "advance" and advance.signals is signals)
+    except AttributeError:
+        return None
+    idx = np.ascontiguousarray(rec_idx, dtype=np.int64)
+    fits = (fits and isinstance(rec, np.ndarray) and isinstance(times, np.ndarray)
+            and rec.dtype == np.float64 and times.dtype == np.float64 and rec.ndim == 2 and times.ndim == 1
+            and rec.flags.c_contiguous and times.flags.c_contiguous and rec.flags.writeable
+            and times.flags.writeable and rec.shape == (len(times), len(idx)) and len(idx) > 0
+            and idx.ndim == 1 and int(idx.min()) >= 0 and int(idx.max()) < signals.size
+            and int(every) >= 1)
+    if not fits:
+        return None
+    loop = Loop()
+    loop.output, loop.advance = out_ref, adv_ref
+    loop.rec_idx, loop.rec, loop.times = idx.ctypes.data, rec.ctypes.data, times.ctypes.data
+    loop.t0, loop.h, loop.n_rec, loop.rows, loop.every = float(t0), float(h), len(idx), len(times), int(every)
+    ref, run = ctypes.addressof(loop), lib.hf_stepper_steps
+    t0, h = float(t0), float(h)
+
+    def call(k, stop, row):
+        failed = run(ref, k, stop, row)
+        k, row = loop.k, loop.row
+        if not failed:
+            return k, row, None
+        if failed == 3:
+            raise FMUError(f"the FMU stepper was asked to record past the recorder's {len(times)} rows "
+                           f"at step {k} (a fault of the caller)")
+        t = t0 + k * h
+        return k, row, (output.error(t) if failed == 1 else advance.error(t, h))
+
+    call.keep = (loop, idx, rec, times, output, advance)
     return call
