@@ -10,7 +10,11 @@ Side by side in the same run (interleaved, best of ``--repeat`` each):
 
 - the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``), in which
   the compiled ramp, controller and contact monitor (``hfcosim/control/_arm_kernel.c``) run
-  as kernels inside the FMUs' call (``CompiledStep.step_batch``: one foreign call per phase);
+  as kernels inside the FMUs' call (``CompiledStep.step_batch``: one foreign call per phase)
+  and, every component being in those calls, whole steps run in one call (``stepper.steps``,
+  up to 255 steps a call); the same with one call per phase of each step
+  (``HFCOSIM_FMU_STEPPER=phases``, the master before whole steps went to C; its results are
+  checked equal to the default's);
   the same with those three called one by one, each from its own ``output`` (one Python
   method call and one ctypes call each: ``step_batch`` switched off on the instances, the
   master before the compiled components joined the stepper; its results are checked equal
@@ -247,8 +251,9 @@ def before_runs(rev, config_path, repeat):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def per_step(config, repeat, fmu_stepper="auto", cpu=False):
-    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs)."""
+def per_step(config, repeat, fmu_stepper="auto", cpu=False, results=False):
+    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs);
+    with ``results`` also the result of the last run."""
     saved = os.environ.get(stepper.ENV)
     os.environ[stepper.ENV] = fmu_stepper
     try:
@@ -260,8 +265,10 @@ def per_step(config, repeat, fmu_stepper="auto", cpu=False):
             os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
     if cpu:
-        return [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
-    return [1e6 * r.wall_time_s / r.steps for r in runs]
+        out = [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
+    else:
+        out = [1e6 * r.wall_time_s / r.steps for r in runs]
+    return (out, runs[-1]) if results else out
 
 
 def stepper_comparison(config, repeat):
@@ -270,7 +277,7 @@ def stepper_comparison(config, repeat):
     Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
     time of the process (steadier on a loaded machine).
     """
-    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_unfused": []}
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_unfused": [], "stepper_phases": []}
     cpu = {k: [] for k in wall}
     controller = []
     check = timed_run(config)
@@ -278,16 +285,19 @@ def stepper_comparison(config, repeat):
     with build_system(config) as system:  # the compiled components in the FMUs' call
         system.run()
         fused = [names for phase, names in system.batches if phase == "output" and "arm" in names]
+        loop_steps = system.loop_steps
     assert fused and {"centre", "ctrl", "contact"} <= set(fused[0]), system.batches
     with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
         exe = build_c_floor(folder)
         spec = c_floor_spec(config, folder)
-        finals, same = {}, True
+        finals, same, same_phases = {}, True, True
         for _ in range(repeat):
-            for key, mode in (("stepper", "auto"), ("python", "off")):
-                (w, c), = per_step(config, 1, mode, cpu=True)
+            for key, mode in (("stepper", "auto"), ("python", "off"), ("stepper_phases", stepper.PHASES)):
+                [(w, c)], result = per_step(config, 1, mode, cpu=True, results=True)
                 wall[key].append(w)
                 cpu[key].append(c)
+                if key == "stepper_phases":
+                    same_phases = same_phases and np.array_equal(result.data, check.data)
             w, c = bare_fmpy_loop(config, cpu=True)
             wall["bare"].append(w)
             cpu["bare"].append(c)
@@ -320,6 +330,12 @@ def stepper_comparison(config, repeat):
         "stepper_unfused_results_equal": bool(same),
         "stepper_unfused_to_bare_fmpy": best["stepper_unfused"] / best["bare"],
         "stepper_unfused_to_c_floor": best["stepper_unfused"] / best["c_floor"],
+        "master_stepper_phases_us_per_step_best": best["stepper_phases"],
+        "stepper_phases_results_equal": bool(same_phases),
+        "stepper_phases_to_c_floor": best["stepper_phases"] / best["c_floor"],
+        "cpu_stepper_phases_to_c_floor": best_cpu["stepper_phases"] / best_cpu["c_floor"],
+        "loop_steps": loop_steps,
+        "steps": check.steps,
         "cpu_us_per_step_best": best_cpu,
         "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
         "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
@@ -397,6 +413,10 @@ def main(argv=None):
           f"{cmp['master_stepper_unfused_us_per_step_best']:.2f} us/step "
           f"({cmp['stepper_unfused_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_unfused_to_c_floor']:.2f}x "
           f"the C floor; results equal: {cmp['stepper_unfused_results_equal']})")
+    print(f"    whole steps in one call for {cmp['loop_steps']} of {cmp['steps']} steps; one call per phase "
+          f"(HFCOSIM_FMU_STEPPER=phases) {cmp['master_stepper_phases_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_phases_to_c_floor']:.2f}x the C floor; "
+          f"results equal: {cmp['stepper_phases_results_equal']})")
     print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
           f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
           f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")

@@ -19,7 +19,7 @@
  *   h steps
  *
  * and reads stdout: "us_per_step <the loop, wall clock>", "cpu_us_per_step <the loop, CPU time>",
- * "controller_us_per_step <ramp and controller>",
+ * "controller_us_per_step <ramp and controller, timed in a loop of their own after the run>",
  * then "arm <outputs after the last step>" and "wall <outputs>" (%.17g) for the check against
  * the master. The arm's outputs must start q1 q2 qd1 qd2 x y xd yd and its inputs be
  * tau1 tau2 fx fy; the wall's inputs x y xd yd and its outputs start fx fy. */
@@ -258,7 +258,8 @@ int main(void)
 {
     fmu_t arm, wall;
     ctrl_t p;
-    double h, start, cpu_start, ctrl_time = 0.0, elapsed, cpu;
+    double h, start, cpu_start, ctrl_time, elapsed, cpu, c0;
+    volatile double sink = 0.0; /* keeps the controller-only loop from being optimised away */
     long steps, k;
     size_t i;
 
@@ -279,7 +280,7 @@ int main(void)
     start = now();
     cpu_start = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     for (k = 0; k < steps; k++) {
-        double t = (double)k * h, xc, yc, tau1, tau2, c0;
+        double t = (double)k * h, xc, yc, tau1, tau2;
 
         check(arm.get_real(arm.c, arm.vr_out, arm.n_out, arm.y), "arm fmi2GetReal");
         for (i = 0; i < 4; i++) {
@@ -287,13 +288,11 @@ int main(void)
         }
         check(wall.set_real(wall.c, wall.vr_in, 4, wall.u), "wall fmi2SetReal");
         check(wall.get_real(wall.c, wall.vr_out, wall.n_out, wall.y), "wall fmi2GetReal");
-        c0 = now();
         ramp(&p, t, &xc, &yc);
         if (torque(&p, arm.y[0], arm.y[1], arm.y[2], arm.y[3], wall.y[0], wall.y[1], xc, yc,
                    &tau1, &tau2)) {
             die("arm Jacobian singular", NULL);
         }
-        ctrl_time += now() - c0;
         arm.u[0] = tau1;
         arm.u[1] = tau2;
         arm.u[2] = wall.y[0];
@@ -304,6 +303,18 @@ int main(void)
     }
     elapsed = now() - start;
     cpu = clock_s(CLOCK_PROCESS_CPUTIME_ID) - cpu_start;
+    /* the ramp and the controller alone, timed in a loop of their own (a clock read around
+     * each call in the loop above would add about as much as they cost): the same number of
+     * calls at the same times, on the arm's and the wall's outputs at the end */
+    c0 = now();
+    for (k = 0; k < steps; k++) {
+        double xc, yc, tau1, tau2;
+
+        ramp(&p, (double)k * h, &xc, &yc);
+        torque(&p, arm.y[0], arm.y[1], arm.y[2], arm.y[3], wall.y[0], wall.y[1], xc, yc, &tau1, &tau2);
+        sink += tau1 + tau2;
+    }
+    ctrl_time = now() - c0;
     /* the outputs at the end of the run, t = steps * h */
     check(arm.get_real(arm.c, arm.vr_out, arm.n_out, arm.y), "arm fmi2GetReal");
     for (i = 0; i < 4; i++) {

@@ -58,6 +58,9 @@ def rows_stepper(s):
              f"(not in the stepper's call; results equal: {'yes' if s['stepper_unfused_results_equal'] else 'NO'})"
              " / bare fmpy loop", s["stepper_unfused_to_bare_fmpy"], "x", "bare fmpy loop, us/step",
              s["bare_fmpy_loop_us_per_step_best"], None, None),
+        _row("15", "master loop with the stepper, one call per phase of each step (HFCOSIM_FMU_STEPPER=phases; "
+             f"results equal: {'yes' if s.get('stepper_phases_results_equal') else 'NO'}) / C floor",
+             s.get("stepper_phases_to_c_floor"), "x", "C floor, us/step", s["c_floor_us_per_step_best"], None, None),
         _row("15", "impedance_wall master loop with the stepper: time per step",
              s["master_stepper_us_per_step_best"], "us", "master, Python path (HFCOSIM_FMU_STEPPER=off)",
              s["master_python_path_us_per_step_best"], None, None),
