@@ -30,11 +30,16 @@ Side by side in the same run (interleaved, best of ``--repeat`` each):
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
   CVode) against the same binary as co-simulation, and the FMI 3.0 build against FMI 2.0.
 
+Every run of one benchmark is pinned to one CPU (``--cpu``, default the CPU it starts on;
+the C floor and ``--before`` subprocesses inherit it): on the shared 2-CPU machine the two
+CPUs were seen to differ by up to 1.5x at the same moment (the C floor 0.59 us/step on one,
+0.90 on the other), so figures taken on different CPUs do not compare.
+
 Targets: >= 50x real time, <= 20 us per step on one core (issue: foundation); the master
 loop with the stepper at most 0.35x the bare fmpy loop, stretch within 2x of the C floor
 (issue 15).
 
-Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV]
+Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV] [--cpu N]
 """
 
 import argparse
@@ -346,13 +351,30 @@ def stepper_comparison(config, repeat):
     }
 
 
+def pin(cpu):
+    """Pin this process (and the subprocesses it starts) to ``cpu``: None, the CPU it runs on;
+    -1, no pinning.  Returns the CPU, or None when not pinned."""
+    if cpu == -1 or not hasattr(os, "sched_setaffinity"):
+        return None
+    if cpu is None:
+        try:  # field 39 of /proc/self/stat: the CPU the process last ran on
+            cpu = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[36])
+        except (OSError, ValueError, IndexError):
+            cpu = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    return cpu
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--config", default=str(ROOT / "configs" / "impedance_wall.toml"))
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--before", metavar="REV", help="also time the master loop of git revision REV")
+    parser.add_argument("--cpu", type=int, default=None,
+                        help="pin the run to this CPU (default: the CPU it starts on; -1: no pinning)")
     args = parser.parse_args(argv)
+    cpu = pin(args.cpu)
     config = load_config(args.config)
     assert config["scenario"]["step"] == 1e-3
     half = max(args.repeat // 2, 1)
@@ -373,6 +395,7 @@ def main(argv=None):
     figures = {
         "scenario": config["scenario"]["name"],
         "step_s": config["scenario"]["step"],
+        "cpu": cpu,
         "steps": round(config["scenario"]["stop_time"] / config["scenario"]["step"]),
         "us_per_step_best": best,
         "us_per_step_median": statistics.median(us),
@@ -392,7 +415,8 @@ def main(argv=None):
         figures["before_revision"] = args.before
         figures["before_us_per_step_best"] = min(before)
         figures["before_us_per_step_median"] = statistics.median(before)
-    print(f"impedance_wall, h = 1 ms, {figures['steps']} steps, best of {args.repeat}:")
+    print(f"impedance_wall, h = 1 ms, {figures['steps']} steps, best of {args.repeat}"
+          f"{'' if cpu is None else f', pinned to CPU {cpu}'}:")
     print(f"  {best:.2f} us/step  ({1e3 / best:.1f}x real time)   "
           f"median {statistics.median(us):.2f} us/step   target <= 20 us/step (>= 50x)")
     if before is not None:
