@@ -318,14 +318,14 @@ def stepper_comparison(config, repeat):
     diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
     best = {k: min(v) for k, v in wall.items()}
     best_cpu = {k: min(v) for k, v in cpu.items()}
-    i = wall["c_floor"].index(best["c_floor"])
+    ctrl_best = min(controller)  # timed in a loop of its own: its own best (a preemption there is not the floor's)
     return {
         "master_stepper_us_per_step_best": best["stepper"],
         "master_python_path_us_per_step_best": best["python"],
         "bare_fmpy_loop_us_per_step_best": best["bare"],
         "c_floor_us_per_step_best": best["c_floor"],
-        "c_floor_controller_us_per_step": controller[i],
-        "c_floor_fmu_calls_us_per_step": best["c_floor"] - controller[i],
+        "c_floor_controller_us_per_step": ctrl_best,
+        "c_floor_fmu_calls_us_per_step": best["c_floor"] - ctrl_best,
         "c_floor_max_abs_difference_vs_master": diff,
         "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
         "python_path_to_bare_fmpy": best["python"] / best["bare"],
