@@ -10,7 +10,11 @@ Side by side in the same run (interleaved, best of ``--repeat`` each):
 
 - the master with the compiled FMU stepper (the default, ``hfcosim.fmu.stepper``), in which
   the compiled ramp, controller and contact monitor (``hfcosim/control/_arm_kernel.c``) run
-  as kernels inside the FMUs' call (``CompiledStep.step_batch``: one foreign call per phase);
+  as kernels inside the FMUs' call (``CompiledStep.step_batch``: one foreign call per phase)
+  and, every component being in those calls, whole steps run in one call (``stepper.steps``,
+  up to 255 steps a call); the same with one call per phase of each step
+  (``HFCOSIM_FMU_STEPPER=phases``, the master before whole steps went to C; its results are
+  checked equal to the default's);
   the same with those three called one by one, each from its own ``output`` (one Python
   method call and one ctypes call each: ``step_batch`` switched off on the instances, the
   master before the compiled components joined the stepper; its results are checked equal
@@ -26,11 +30,16 @@ Side by side in the same run (interleaved, best of ``--repeat`` each):
 - the arm as a model-exchange FMU (the master's RK4 on the FMU's own 1e-4 s substep, and
   CVode) against the same binary as co-simulation, and the FMI 3.0 build against FMI 2.0.
 
+Every run of one benchmark is pinned to one CPU (``--cpu``, default the CPU it starts on;
+the C floor and ``--before`` subprocesses inherit it): on the shared 2-CPU machine the two
+CPUs were seen to differ by up to 1.5x at the same moment (the C floor 0.59 us/step on one,
+0.90 on the other), so figures taken on different CPUs do not compare.
+
 Targets: >= 50x real time, <= 20 us per step on one core (issue: foundation); the master
 loop with the stepper at most 0.35x the bare fmpy loop, stretch within 2x of the C floor
 (issue 15).
 
-Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV]
+Usage: python benchmarks/bench_cosim.py [--repeat 5] [--json PATH] [--before REV] [--cpu N]
 """
 
 import argparse
@@ -247,8 +256,9 @@ def before_runs(rev, config_path, repeat):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def per_step(config, repeat, fmu_stepper="auto", cpu=False):
-    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs)."""
+def per_step(config, repeat, fmu_stepper="auto", cpu=False, results=False):
+    """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs);
+    with ``results`` also the result of the last run."""
     saved = os.environ.get(stepper.ENV)
     os.environ[stepper.ENV] = fmu_stepper
     try:
@@ -260,8 +270,10 @@ def per_step(config, repeat, fmu_stepper="auto", cpu=False):
             os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
     if cpu:
-        return [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
-    return [1e6 * r.wall_time_s / r.steps for r in runs]
+        out = [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
+    else:
+        out = [1e6 * r.wall_time_s / r.steps for r in runs]
+    return (out, runs[-1]) if results else out
 
 
 def stepper_comparison(config, repeat):
@@ -270,7 +282,7 @@ def stepper_comparison(config, repeat):
     Each figure is the best of ``repeat`` runs, by wall clock (the targets) and by the CPU
     time of the process (steadier on a loaded machine).
     """
-    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_unfused": []}
+    wall = {"stepper": [], "python": [], "bare": [], "c_floor": [], "stepper_unfused": [], "stepper_phases": []}
     cpu = {k: [] for k in wall}
     controller = []
     check = timed_run(config)
@@ -278,16 +290,19 @@ def stepper_comparison(config, repeat):
     with build_system(config) as system:  # the compiled components in the FMUs' call
         system.run()
         fused = [names for phase, names in system.batches if phase == "output" and "arm" in names]
+        loop_steps = system.loop_steps
     assert fused and {"centre", "ctrl", "contact"} <= set(fused[0]), system.batches
     with tempfile.TemporaryDirectory(prefix="bench-floor-") as folder:
         exe = build_c_floor(folder)
         spec = c_floor_spec(config, folder)
-        finals, same = {}, True
+        finals, same, same_phases = {}, True, True
         for _ in range(repeat):
-            for key, mode in (("stepper", "auto"), ("python", "off")):
-                (w, c), = per_step(config, 1, mode, cpu=True)
+            for key, mode in (("stepper", "auto"), ("python", "off"), ("stepper_phases", stepper.PHASES)):
+                [(w, c)], result = per_step(config, 1, mode, cpu=True, results=True)
                 wall[key].append(w)
                 cpu[key].append(c)
+                if key == "stepper_phases":
+                    same_phases = same_phases and np.array_equal(result.data, check.data)
             w, c = bare_fmpy_loop(config, cpu=True)
             wall["bare"].append(w)
             cpu["bare"].append(c)
@@ -303,14 +318,14 @@ def stepper_comparison(config, repeat):
     diff = max(abs(finals[name] - last[check.names.index(name)]) for name in finals)
     best = {k: min(v) for k, v in wall.items()}
     best_cpu = {k: min(v) for k, v in cpu.items()}
-    i = wall["c_floor"].index(best["c_floor"])
+    ctrl_best = min(controller)  # timed in a loop of its own: its own best (a preemption there is not the floor's)
     return {
         "master_stepper_us_per_step_best": best["stepper"],
         "master_python_path_us_per_step_best": best["python"],
         "bare_fmpy_loop_us_per_step_best": best["bare"],
         "c_floor_us_per_step_best": best["c_floor"],
-        "c_floor_controller_us_per_step": controller[i],
-        "c_floor_fmu_calls_us_per_step": best["c_floor"] - controller[i],
+        "c_floor_controller_us_per_step": ctrl_best,
+        "c_floor_fmu_calls_us_per_step": best["c_floor"] - ctrl_best,
         "c_floor_max_abs_difference_vs_master": diff,
         "stepper_to_bare_fmpy": best["stepper"] / best["bare"],
         "python_path_to_bare_fmpy": best["python"] / best["bare"],
@@ -320,6 +335,12 @@ def stepper_comparison(config, repeat):
         "stepper_unfused_results_equal": bool(same),
         "stepper_unfused_to_bare_fmpy": best["stepper_unfused"] / best["bare"],
         "stepper_unfused_to_c_floor": best["stepper_unfused"] / best["c_floor"],
+        "master_stepper_phases_us_per_step_best": best["stepper_phases"],
+        "stepper_phases_results_equal": bool(same_phases),
+        "stepper_phases_to_c_floor": best["stepper_phases"] / best["c_floor"],
+        "cpu_stepper_phases_to_c_floor": best_cpu["stepper_phases"] / best_cpu["c_floor"],
+        "loop_steps": loop_steps,
+        "steps": check.steps,
         "cpu_us_per_step_best": best_cpu,
         "cpu_stepper_to_bare_fmpy": best_cpu["stepper"] / best_cpu["bare"],
         "cpu_stepper_to_c_floor": best_cpu["stepper"] / best_cpu["c_floor"],
@@ -330,13 +351,30 @@ def stepper_comparison(config, repeat):
     }
 
 
+def pin(cpu):
+    """Pin this process (and the subprocesses it starts) to ``cpu``: None, the CPU it runs on;
+    -1, no pinning.  Returns the CPU, or None when not pinned."""
+    if cpu == -1 or not hasattr(os, "sched_setaffinity"):
+        return None
+    if cpu is None:
+        try:  # field 39 of /proc/self/stat: the CPU the process last ran on
+            cpu = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[36])
+        except (OSError, ValueError, IndexError):
+            cpu = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    return cpu
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--config", default=str(ROOT / "configs" / "impedance_wall.toml"))
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--before", metavar="REV", help="also time the master loop of git revision REV")
+    parser.add_argument("--cpu", type=int, default=None,
+                        help="pin the run to this CPU (default: the CPU it starts on; -1: no pinning)")
     args = parser.parse_args(argv)
+    cpu = pin(args.cpu)
     config = load_config(args.config)
     assert config["scenario"]["step"] == 1e-3
     half = max(args.repeat // 2, 1)
@@ -357,6 +395,7 @@ def main(argv=None):
     figures = {
         "scenario": config["scenario"]["name"],
         "step_s": config["scenario"]["step"],
+        "cpu": cpu,
         "steps": round(config["scenario"]["stop_time"] / config["scenario"]["step"]),
         "us_per_step_best": best,
         "us_per_step_median": statistics.median(us),
@@ -376,7 +415,8 @@ def main(argv=None):
         figures["before_revision"] = args.before
         figures["before_us_per_step_best"] = min(before)
         figures["before_us_per_step_median"] = statistics.median(before)
-    print(f"impedance_wall, h = 1 ms, {figures['steps']} steps, best of {args.repeat}:")
+    print(f"impedance_wall, h = 1 ms, {figures['steps']} steps, best of {args.repeat}"
+          f"{'' if cpu is None else f', pinned to CPU {cpu}'}:")
     print(f"  {best:.2f} us/step  ({1e3 / best:.1f}x real time)   "
           f"median {statistics.median(us):.2f} us/step   target <= 20 us/step (>= 50x)")
     if before is not None:
@@ -397,6 +437,10 @@ def main(argv=None):
           f"{cmp['master_stepper_unfused_us_per_step_best']:.2f} us/step "
           f"({cmp['stepper_unfused_to_bare_fmpy']:.3f}x bare fmpy, {cmp['stepper_unfused_to_c_floor']:.2f}x "
           f"the C floor; results equal: {cmp['stepper_unfused_results_equal']})")
+    print(f"    whole steps in one call for {cmp['loop_steps']} of {cmp['steps']} steps; one call per phase "
+          f"(HFCOSIM_FMU_STEPPER=phases) {cmp['master_stepper_phases_us_per_step_best']:.2f} us/step "
+          f"({cmp['stepper_phases_to_c_floor']:.2f}x the C floor; "
+          f"results equal: {cmp['stepper_phases_results_equal']})")
     print(f"    by CPU time: {', '.join(f'{k} {v:.2f}' for k, v in cmp['cpu_us_per_step_best'].items())} "
           f"us/step; stepper {cmp['cpu_stepper_to_bare_fmpy']:.3f}x bare fmpy, "
           f"{cmp['cpu_stepper_to_c_floor']:.2f}x the C floor")
