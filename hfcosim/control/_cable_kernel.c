@@ -694,3 +694,492 @@ int hf_cable_fused_advance(void *context, const double *u, double *y, double t, 
     f->gamma_prev = f->out.gamma;
     return HF_OK;
 }
+
+/*
+ * ==== Computed torque with the QP or the closed-form tension distribution ====
+ * (hfcosim.control.cable_baselines.CableComputedTorqueController.step)
+ *
+ * tau = M(q) (V_dot + Kv (V - qd)) + C(q, qd) qd + g(q) on the controller's model and
+ * field (arm_terms, joint_field above), A(q) by structure_rows, then
+ *
+ * - distribution qp: min ||T - T0||^2 s.t. A T = tau, T_min <= T <= T_max by an exact dual
+ *   active-set method (Goldfarb-Idnani, specialised to an identity Hessian, two equality
+ *   rows and bounds: hf_qp_equality_box); when no tension in the box gives tau (the
+ *   method proves it), the relaxed problem min w ||A T - tau||^2 + ||T - T0||^2 over the
+ *   box by an exact primal active-set method (hf_qp_box) and the step is flagged, as the
+ *   Python reference (hfcosim.control.tension.qp_tensions, quadprog) does;
+ * - distribution closed_form: Pott's closed form clipped to the box (flagged when clipped).
+ *
+ * Both methods end when the KKT conditions hold exactly up to the rounding of their own
+ * arithmetic (no iteration tolerance); the unique minimiser is what quadprog computes.
+ */
+#define HF_QP_FAILED 8           /* the active-set method did not end (iteration cap) */
+#define HF_DIST_QP 0
+#define HF_DIST_CLOSED_FORM 1
+#define HF_QP_MAX_ITERATIONS 500
+#define HF_QP_FEASIBILITY_N 1e-12 /* a bound overshoot below this is met (rounding) */
+#define HF_QP_DEPENDENT 1e-12     /* ||z||^2 of a unit bound normal: dependent below */
+
+typedef struct {
+    hf_cable_params cable;  /* model, field, routing and box (the PVFC members are unused) */
+    double Kv;              /* velocity-field error gain, 1/s */
+    double relax_weight;    /* weight w of the relaxed problem */
+    int distribution;       /* HF_DIST_QP or HF_DIST_CLOSED_FORM */
+} hf_ct_params;
+
+/* One step; tau1 ... contour_error are the controller's outputs after T1 ... Tn, in port order. */
+typedef struct {
+    double T[HF_MAX_CABLES];
+    double tau1, tau2, saturated, tension_violation, torque_error, virtual_energy, contour_error;
+    double x, y;            /* end effector, m */
+    double rank_det;        /* det A A^T on HF_RANK_LOST, else 0 */
+    int iterations;         /* active-set iterations of the step (both problems) */
+    int feasible;           /* qp: 1 when A T = tau was met inside the box */
+} hf_ct_out;
+
+/* What CableComputedTorqueController keeps between steps (its accounting). */
+typedef struct {
+    const hf_ct_params *params;
+    hf_ct_out out;
+    double max_violation, max_torque_error;
+    long steps, saturated_steps;
+} hf_ct_fused;
+
+static const hf_field hf_ct_params_fields[] = {
+    HF_MEMBER(hf_ct_params, cable), HF_MEMBER(hf_ct_params, Kv),
+    HF_MEMBER(hf_ct_params, relax_weight), HF_MEMBER(hf_ct_params, distribution),
+};
+
+static const hf_field hf_ct_out_fields[] = {
+    HF_MEMBER(hf_ct_out, T), HF_MEMBER(hf_ct_out, tau1), HF_MEMBER(hf_ct_out, tau2),
+    HF_MEMBER(hf_ct_out, saturated), HF_MEMBER(hf_ct_out, tension_violation),
+    HF_MEMBER(hf_ct_out, torque_error), HF_MEMBER(hf_ct_out, virtual_energy),
+    HF_MEMBER(hf_ct_out, contour_error), HF_MEMBER(hf_ct_out, x), HF_MEMBER(hf_ct_out, y),
+    HF_MEMBER(hf_ct_out, rank_det), HF_MEMBER(hf_ct_out, iterations),
+    HF_MEMBER(hf_ct_out, feasible),
+};
+
+static const hf_field hf_ct_fused_fields[] = {
+    HF_MEMBER(hf_ct_fused, params), HF_MEMBER(hf_ct_fused, out),
+    HF_MEMBER(hf_ct_fused, max_violation), HF_MEMBER(hf_ct_fused, max_torque_error),
+    HF_MEMBER(hf_ct_fused, steps), HF_MEMBER(hf_ct_fused, saturated_steps),
+};
+
+/* Member i of hf_ct_params (which = 0), hf_ct_out (1) or hf_ct_fused (2); NULL past the last. */
+const char *hf_ct_field(int which, int i, int *offset, int *size)
+{
+    const hf_field *fields;
+    int count;
+    if (which == 0) {
+        fields = hf_ct_params_fields;
+        count = (int)(sizeof hf_ct_params_fields / sizeof hf_ct_params_fields[0]);
+    } else if (which == 1) {
+        fields = hf_ct_out_fields;
+        count = (int)(sizeof hf_ct_out_fields / sizeof hf_ct_out_fields[0]);
+    } else {
+        fields = hf_ct_fused_fields;
+        count = (int)(sizeof hf_ct_fused_fields / sizeof hf_ct_fused_fields[0]);
+    }
+    if (i < 0 || i >= count) return 0;
+    *offset = fields[i].offset;
+    *size = fields[i].size;
+    return fields[i].name;
+}
+
+/* sizeof hf_ct_params (which = 0), hf_ct_out (1), hf_ct_fused (2). */
+int hf_ct_size(int which)
+{
+    return which == 0 ? (int)sizeof(hf_ct_params)
+                      : which == 1 ? (int)sizeof(hf_ct_out) : (int)sizeof(hf_ct_fused);
+}
+
+/*
+ * The minimiser of ||T - ref||^2 over A T = tau with the bounds in `state` held
+ * (state[i] = +1: T_i = lo_i, -1: T_i = hi_i, 0: free), its equality multipliers y and
+ * the bounds' multipliers u (>= 0 at an optimum).  0 when A restricted to the free
+ * cables lost rank.
+ */
+static int qp_subspace(int n, const double *r1, const double *r2, double tau1, double tau2,
+                       const double *ref, const double *lo, const double *hi, const int *state,
+                       double *T, double y[2], double *u)
+{
+    double m11 = 0.0, m12 = 0.0, m22 = 0.0, e1 = tau1, e2 = tau2, det, tr;
+    int i;
+
+    for (i = 0; i < n; ++i) {
+        if (state[i]) {
+            const double b = state[i] > 0 ? lo[i] : hi[i];
+            e1 -= r1[i] * b;
+            e2 -= r2[i] * b;
+        } else {
+            m11 += r1[i] * r1[i];
+            m12 += r1[i] * r2[i];
+            m22 += r2[i] * r2[i];
+            e1 -= r1[i] * ref[i];
+            e2 -= r2[i] * ref[i];
+        }
+    }
+    det = m11 * m22 - m12 * m12;
+    tr = m11 + m22;
+    if (!(det > 1e-18 * (tr * tr))) return 0;
+    y[0] = (m22 * e1 - m12 * e2) / det;
+    y[1] = (-m12 * e1 + m11 * e2) / det;
+    for (i = 0; i < n; ++i) {
+        const double g = r1[i] * y[0] + r2[i] * y[1];
+        if (state[i]) {
+            const double b = state[i] > 0 ? lo[i] : hi[i];
+            const double m = (double)state[i] * (b - ref[i] - g);
+            T[i] = b;
+            u[i] = m > 0.0 ? m : 0.0;
+        } else {
+            T[i] = ref[i] + g;
+            u[i] = 0.0;
+        }
+    }
+    return 1;
+}
+
+/*
+ * min ||T - ref||^2 s.t. A T = tau (rows r1, r2), lo <= T <= hi: the dual active-set
+ * method of Goldfarb and Idnani with an identity Hessian.  It starts from the minimiser
+ * on A T = tau alone and adds a violated bound p at a time; along the step its multiplier
+ * t grows from 0 (primal direction z, the bounds' multipliers change by du), a held bound
+ * whose multiplier reaches 0 is released (partial step), and p is held when it is met
+ * (full step).  When p's normal depends on the held constraints (z = 0) and no multiplier
+ * can reach 0, no T in the box gives tau: infeasible.
+ * Returns 1 (solved), 0 (infeasible), -1 (A lost rank on the free cables: not expected,
+ * the held set stays independent) or -2 (iteration cap); *iterations counts the steps.
+ */
+static int hf_qp_equality_box(int n, const double *r1, const double *r2, double tau1,
+                              double tau2, const double *ref, const double *lo,
+                              const double *hi, double *T, int *iterations)
+{
+    int state[HF_MAX_CABLES], i, p;
+    double u[HF_MAX_CABLES], y[2];
+
+    for (i = 0; i < n; ++i) state[i] = 0;
+    if (!qp_subspace(n, r1, r2, tau1, tau2, ref, lo, hi, state, T, y, u)) return -1;
+    for (;;) {
+        double worst = 0.0, bp;
+        int sp;
+        p = -1;
+        for (i = 0; i < n; ++i) {
+            if (state[i]) continue;
+            if (lo[i] - T[i] > HF_QP_FEASIBILITY_N && lo[i] - T[i] > worst) {
+                worst = lo[i] - T[i];
+                p = i;
+            } else if (T[i] - hi[i] > HF_QP_FEASIBILITY_N && T[i] - hi[i] > worst) {
+                worst = T[i] - hi[i];
+                p = i;
+            }
+        }
+        if (p < 0) return 1;
+        sp = T[p] < lo[p] ? 1 : -1;
+        bp = sp > 0 ? lo[p] : hi[p];
+        for (;;) {
+            double m11 = 0.0, m12 = 0.0, m22 = 0.0, det, tr, dy1, dy2, primal, t1, t2;
+            double z[HF_MAX_CABLES], du[HF_MAX_CABLES];
+            int k = -1;
+
+            if (++*iterations > HF_QP_MAX_ITERATIONS) return -2;
+            for (i = 0; i < n; ++i) {
+                if (state[i]) continue;
+                m11 += r1[i] * r1[i];
+                m12 += r1[i] * r2[i];
+                m22 += r2[i] * r2[i];
+            }
+            det = m11 * m22 - m12 * m12;
+            tr = m11 + m22;
+            if (!(det > 1e-18 * (tr * tr))) return -1;
+            /* (A_F A_F^T) dy = -sp a_p */
+            dy1 = -(double)sp * (m22 * r1[p] - m12 * r2[p]) / det;
+            dy2 = -(double)sp * (-m12 * r1[p] + m11 * r2[p]) / det;
+            for (i = 0; i < n; ++i) {
+                const double g = r1[i] * dy1 + r2[i] * dy2;
+                if (state[i]) {
+                    z[i] = 0.0;
+                    du[i] = -(double)state[i] * g;
+                } else {
+                    z[i] = g;
+                    du[i] = 0.0;
+                }
+            }
+            z[p] += (double)sp;
+            primal = (double)sp * z[p]; /* = ||z||^2 = z^T n_p */
+            t2 = primal > HF_QP_DEPENDENT ? (double)sp * (bp - T[p]) / primal : INFINITY;
+            t1 = INFINITY;
+            for (i = 0; i < n; ++i) {
+                if (state[i] && du[i] < 0.0) {
+                    const double r = u[i] / -du[i];
+                    if (r < t1) {
+                        t1 = r;
+                        k = i;
+                    }
+                }
+            }
+            if (t1 == INFINITY && t2 == INFINITY) return 0;
+            if (t2 <= t1) { /* full step: hold p at its bound */
+                state[p] = sp;
+                if (!qp_subspace(n, r1, r2, tau1, tau2, ref, lo, hi, state, T, y, u)) return -1;
+                break;
+            }
+            /* partial step: release k (its multiplier reaches 0), p's multiplier grows */
+            for (i = 0; i < n; ++i) {
+                if (t2 != INFINITY) T[i] += t1 * z[i];
+                if (state[i]) u[i] += t1 * du[i];
+            }
+            y[0] += t1 * dy1;
+            y[1] += t1 * dy2;
+            state[k] = 0;
+            u[k] = 0.0;
+        }
+    }
+}
+
+/* Cholesky factor (lower, row-major, in place) of the m x m SPD matrix a; 0 if not SPD. */
+static int cholesky(int m, double *a)
+{
+    int i, j, k;
+    for (j = 0; j < m; ++j) {
+        double d = a[j * m + j];
+        for (k = 0; k < j; ++k) d -= a[j * m + k] * a[j * m + k];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        a[j * m + j] = d;
+        for (i = j + 1; i < m; ++i) {
+            double s = a[i * m + j];
+            for (k = 0; k < j; ++k) s -= a[i * m + k] * a[j * m + k];
+            a[i * m + j] = s / d;
+        }
+    }
+    return 1;
+}
+
+/*
+ * min 1/2 x^T G x - c^T x over lo <= x <= hi (G n x n SPD, row-major): the primal
+ * active-set method from the box centre.  Each iteration minimises over the free
+ * variables with the held ones fixed and steps towards it up to the first bound met
+ * (which is then held); at the minimiser of the free subspace the held bound with the
+ * most negative multiplier beyond the rounding bound of its gradient is released; none:
+ * optimal.  Returns 1, or -1 (G_FF not SPD), -2 (iteration cap).
+ */
+static int hf_qp_box(int n, const double *G, const double *c, const double *lo,
+                     const double *hi, double *x, int *iterations)
+{
+    int state[HF_MAX_CABLES], free_idx[HF_MAX_CABLES], i, j;
+    double L[HF_MAX_CABLES * HF_MAX_CABLES], b[HF_MAX_CABLES], xs[HF_MAX_CABLES];
+
+    for (i = 0; i < n; ++i) {
+        state[i] = 0; /* +1 held at lo, -1 held at hi */
+        x[i] = 0.5 * (lo[i] + hi[i]);
+    }
+    for (;;) {
+        int m = 0, block = -1, block_state = 0, drop = -1;
+        double alpha = 1.0, most = 0.0;
+
+        if (++*iterations > HF_QP_MAX_ITERATIONS) return -2;
+        for (i = 0; i < n; ++i)
+            if (!state[i]) free_idx[m++] = i;
+        if (m > 0) {
+            for (i = 0; i < m; ++i) {
+                const int fi = free_idx[i];
+                double s = c[fi];
+                for (j = 0; j < n; ++j)
+                    if (state[j]) s -= G[fi * n + j] * x[j];
+                b[i] = s;
+                for (j = 0; j < m; ++j) L[i * m + j] = G[fi * n + free_idx[j]];
+            }
+            if (!cholesky(m, L)) return -1;
+            for (i = 0; i < m; ++i) { /* L w = b, then L^T xs = w */
+                double s = b[i];
+                for (j = 0; j < i; ++j) s -= L[i * m + j] * xs[j];
+                xs[i] = s / L[i * m + i];
+            }
+            for (i = m - 1; i >= 0; --i) {
+                double s = xs[i];
+                for (j = i + 1; j < m; ++j) s -= L[j * m + i] * xs[j];
+                xs[i] = s / L[i * m + i];
+            }
+            for (i = 0; i < m; ++i) {
+                const int fi = free_idx[i];
+                const double d = xs[i] - x[fi];
+                if (xs[i] < lo[fi] && d < 0.0) {
+                    const double r = (lo[fi] - x[fi]) / d;
+                    if (r < alpha) {
+                        alpha = r;
+                        block = fi;
+                        block_state = 1;
+                    }
+                } else if (xs[i] > hi[fi] && d > 0.0) {
+                    const double r = (hi[fi] - x[fi]) / d;
+                    if (r < alpha) {
+                        alpha = r;
+                        block = fi;
+                        block_state = -1;
+                    }
+                }
+            }
+            if (block >= 0) {
+                for (i = 0; i < m; ++i) {
+                    const int fi = free_idx[i];
+                    x[fi] += alpha * (xs[i] - x[fi]);
+                }
+                x[block] = block_state > 0 ? lo[block] : hi[block];
+                state[block] = block_state;
+                continue;
+            }
+            for (i = 0; i < m; ++i) x[free_idx[i]] = xs[i];
+        }
+        /* multipliers of the held bounds: lambda = +-(G x - c)_i must be >= 0 */
+        for (i = 0; i < n; ++i) {
+            double g, bound;
+            if (!state[i]) continue;
+            g = -c[i];
+            bound = fabs(c[i]);
+            for (j = 0; j < n; ++j) {
+                g += G[i * n + j] * x[j];
+                bound += fabs(G[i * n + j] * x[j]);
+            }
+            g *= (double)state[i];
+            if (g < -64.0 * 2.220446049250313e-16 * bound && g < most) {
+                most = g;
+                drop = i;
+            }
+        }
+        if (drop < 0) return 1;
+        state[drop] = 0;
+    }
+}
+
+/*
+ * The tension QP of qp_tensions: min ||T - ref||^2 s.t. A T = tau, lo <= T <= hi, and when
+ * infeasible the relaxed problem min w ||A T - tau||^2 + ||T - ref||^2 over the box
+ * (clipped to the box).  n <= HF_MAX_CABLES.  Returns 1 (A T = tau met), 0 (relaxed) or
+ * a negative failure: -1 (A lost rank / relaxed Hessian not SPD), -2 (iteration cap),
+ * -3 (n out of range); *iterations counts the active-set steps.
+ */
+int hf_tension_qp(int n, const double *r1, const double *r2, double tau1, double tau2,
+                  const double *ref, const double *lo, const double *hi, double w, double *T,
+                  int *iterations)
+{
+    double G[HF_MAX_CABLES * HF_MAX_CABLES], c[HF_MAX_CABLES];
+    int i, j, status;
+
+    *iterations = 0;
+    if (n < 1 || n > HF_MAX_CABLES) return -3;
+    status = hf_qp_equality_box(n, r1, r2, tau1, tau2, ref, lo, hi, T, iterations);
+    if (status != 0) return status;
+    /* G = w A^T A + I, c = w A^T tau + ref (the expressions of qp_tensions) */
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j)
+            G[i * n + j] = w * (r1[i] * r1[j] + r2[i] * r2[j]) + (i == j ? 1.0 : 0.0);
+        c[i] = w * (r1[i] * tau1 + r2[i] * tau2) + ref[i];
+    }
+    status = hf_qp_box(n, G, c, lo, hi, T, iterations);
+    if (status != 1) return status;
+    for (i = 0; i < n; ++i) {
+        if (T[i] < lo[i]) T[i] = lo[i];
+        else if (T[i] > hi[i]) T[i] = hi[i];
+    }
+    return 0;
+}
+
+/* CableComputedTorqueController.step: the torque, the tensions, the flags. */
+int hf_ct_step(const hf_ct_params *cp, double q1, double q2, double qd1, double qd2,
+               hf_ct_out *out)
+{
+    const hf_cable_params *p = &cp->cable;
+    const int n = p->n;
+    hf_arm_terms t;
+    double V[4], row1[HF_MAX_CABLES], row2[HF_MAX_CABLES], a1, a2, tau1, tau2, e1, e2;
+    double a11 = 0.0, a12 = 0.0, a22 = 0.0, detA;
+    int i, status, saturated = 0;
+
+    if (n < 3 || n > HF_MAX_CABLES) return HF_BAD_SIZE;
+    out->rank_det = 0.0;
+    out->iterations = 0;
+    out->feasible = 1;
+    arm_terms(p, q1, q2, qd1, qd2, &t);
+    out->x = t.x;
+    out->y = t.y;
+    status = joint_field(p, &t, qd1, qd2, V);
+    if (status != HF_OK) return status;
+    a1 = V[2] + cp->Kv * (V[0] - qd1);
+    a2 = V[3] + cp->Kv * (V[1] - qd2);
+    tau1 = t.M11 * a1 + t.M12 * a2 + t.h * qd2 * qd1 + t.h * (qd1 + qd2) * qd2 + t.g1;
+    tau2 = t.M12 * a1 + t.M22 * a2 - t.h * qd1 * qd1 + t.g2;
+    structure_rows(p, &t, row1, row2);
+    for (i = 0; i < n; ++i) { /* pinv_rows' rank check */
+        a11 += row1[i] * row1[i];
+        a12 += row1[i] * row2[i];
+        a22 += row2[i] * row2[i];
+    }
+    detA = a11 * a22 - a12 * a12;
+    if (!(detA > 1e-18 * ((a11 + a22) * (a11 + a22)))) {
+        out->rank_det = detA;
+        return HF_RANK_LOST;
+    }
+    if (cp->distribution == HF_DIST_QP) {
+        status = hf_tension_qp(n, row1, row2, tau1, tau2, p->T0, p->T_min, p->T_max,
+                               cp->relax_weight, out->T, &out->iterations);
+        if (status < 0) return HF_QP_FAILED;
+        out->feasible = status;
+        saturated = !status;
+    } else {
+        const double inv = 1.0 / detA;
+        const double s11 = a22 * inv, sx = -a12 * inv, s22 = a11 * inv;
+        double d1 = 0.0, d2 = 0.0, y1, y2;
+        for (i = 0; i < n; ++i) d1 += row1[i] * p->T0[i];
+        for (i = 0; i < n; ++i) d2 += row2[i] * p->T0[i];
+        d1 = tau1 - d1;
+        d2 = tau2 - d2;
+        y1 = s11 * d1 + sx * d2;
+        y2 = sx * d1 + s22 * d2;
+        for (i = 0; i < n; ++i) {
+            double v = p->T0[i] + row1[i] * y1 + row2[i] * y2;
+            if (v < p->T_min[i]) {
+                v = p->T_min[i];
+                saturated = 1;
+            } else if (v > p->T_max[i]) {
+                v = p->T_max[i];
+                saturated = 1;
+            }
+            out->T[i] = v;
+        }
+    }
+    out->tension_violation = violation(p, out->T);
+    e1 = 0.0;
+    e2 = 0.0;
+    for (i = 0; i < n; ++i) e1 += row1[i] * out->T[i];
+    for (i = 0; i < n; ++i) e2 += row2[i] * out->T[i];
+    out->tau1 = tau1;
+    out->tau2 = tau2;
+    out->saturated = saturated ? 1.0 : 0.0;
+    out->torque_error = hypot(e1 - tau1, e2 - tau2);
+    out->virtual_energy = 0.0;
+    out->contour_error = hypot(t.x - p->centre_x, t.y - p->centre_y) - p->radius;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(out->T[i])) return HF_NONFINITE;
+    return HF_OK;
+}
+
+/* CableComputedTorqueController.output in the FMU stepper's kernel signature. */
+int hf_ct_fused_output(void *context, const double *u, double *y, double t, double h)
+{
+    hf_ct_fused *f = (hf_ct_fused *)context;
+    const int n = f->params->cable.n;
+    hf_ct_out *o = &f->out;
+    int i, status;
+
+    (void)t;
+    (void)h;
+    status = hf_ct_step(f->params, u[0], u[1], u[2], u[3], o);
+    if (status != HF_OK) return status;
+    for (i = 0; i < n; ++i) y[i] = o->T[i];
+    memcpy(y + n, &o->tau1, offsetof(hf_ct_out, x) - offsetof(hf_ct_out, tau1));
+    f->steps += 1;
+    if (o->tension_violation > f->max_violation) f->max_violation = o->tension_violation;
+    if (o->saturated != 0.0) f->saturated_steps += 1;
+    if (o->torque_error > f->max_torque_error) f->max_torque_error = o->torque_error;
+    return HF_OK;
+}

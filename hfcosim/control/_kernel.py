@@ -32,13 +32,15 @@ if TYPE_CHECKING:
     from .cable_pvfc import CablePVFCController
 
 __all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES", "Params", "Outputs", "Fused",
-           "layout_mismatches"]
+           "layout_mismatches", "CTParams", "CTOutputs", "CTFused", "CT_PORT_FIELDS",
+           "ComputedTorqueKernel", "tension_qp"]
 
 SOURCE = Path(__file__).with_name("_cable_kernel.c")
 MAX_CABLES = 16
 _RULES = {"fixed": 0, "a": 1, "b": 2, "c": 3}
 (OK, FIELD_AT_CENTRE, JACOBIAN_SINGULAR, EBAR_BELOW_FIELD, RANK_LOST, NONFINITE, BAD_SIZE,
- KINETIC_ABOVE_EBAR) = range(8)
+ KINETIC_ABOVE_EBAR, QP_FAILED) = range(9)
+_DISTRIBUTIONS = {"qp": 0, "closed_form": 1}
 
 _c_double_p = ctypes.POINTER(ctypes.c_double)
 _ARR_D = ctypes.c_double * MAX_CABLES
@@ -101,6 +103,41 @@ class Fused(ctypes.Structure):
         (name, ctypes.c_int) for name in ("has_speed0", "initialised", "have_first")]
 
 
+class CTParams(ctypes.Structure):
+    """Mirror of ``hf_ct_params``: the parameters of the computed-torque step.
+
+    ``cable`` (:class:`Params`: model, field, routing, box; the PVFC members unused), ``Kv``
+    (1/s), ``relax_weight`` (w of the relaxed QP), ``distribution`` (0 qp, 1 closed form).
+    """
+
+    _fields_ = [("cable", Params), ("Kv", ctypes.c_double), ("relax_weight", ctypes.c_double),
+                ("distribution", ctypes.c_int)]
+
+
+#: Members of :class:`CTOutputs` that are the computed-torque controller's outputs after
+#: ``T1 ... Tn``, in port order.
+CT_PORT_FIELDS = ("tau1", "tau2", "saturated", "tension_violation", "torque_error",
+                  "virtual_energy", "contour_error")
+
+
+class CTOutputs(ctypes.Structure):
+    """Mirror of ``hf_ct_out``: ``T`` (N, first n used), :data:`CT_PORT_FIELDS`, ``x``,
+    ``y`` (m), ``rank_det`` (det A A^T when A lost rank), ``iterations`` (active-set steps),
+    ``feasible`` (qp: 1 when ``A T = tau`` was met inside the box)."""
+
+    _fields_ = ([("T", _ARR_D)] + [(name, ctypes.c_double) for name in CT_PORT_FIELDS]
+                + [("x", ctypes.c_double), ("y", ctypes.c_double), ("rank_det", ctypes.c_double),
+                   ("iterations", ctypes.c_int), ("feasible", ctypes.c_int)])
+
+
+class CTFused(ctypes.Structure):
+    """Mirror of ``hf_ct_fused``: the computed-torque controller's accounting between steps."""
+
+    _fields_ = [("params", ctypes.c_void_p), ("out", CTOutputs),
+                ("max_violation", ctypes.c_double), ("max_torque_error", ctypes.c_double),
+                ("steps", ctypes.c_long), ("saturated_steps", ctypes.c_long)]
+
+
 def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:
     """(name, offset, size) of every member of a ctypes mirror, in declaration order."""
     return [(name, getattr(structure, name).offset, getattr(structure, name).size)
@@ -109,11 +146,14 @@ def _mirror(structure: type[ctypes.Structure]) -> list[tuple[str, int, int]]:
 
 def c_layout(lib: ctypes.CDLL, which: int) -> list[tuple[str, int, int]]:
     """(name, offset, size) of every member of ``hf_cable_params`` (``which = 0``),
-    ``hf_cable_out`` (1) or ``hf_cable_fused`` (2), as the compiled kernel declares them."""
+    ``hf_cable_out`` (1), ``hf_cable_fused`` (2), ``hf_ct_params`` (3), ``hf_ct_out`` (4)
+    or ``hf_ct_fused`` (5), as the compiled kernel declares them."""
     offset, size = ctypes.c_int(), ctypes.c_int()
     members = []
     while True:
-        if which == 2:
+        if which >= 3:
+            name = lib.hf_ct_field(which - 3, len(members), ctypes.byref(offset), ctypes.byref(size))
+        elif which == 2:
             name = lib.hf_cable_fused_field(len(members), ctypes.byref(offset), ctypes.byref(size))
         else:
             name = lib.hf_cable_field(which, len(members), ctypes.byref(offset), ctypes.byref(size))
@@ -124,18 +164,24 @@ def c_layout(lib: ctypes.CDLL, which: int) -> list[tuple[str, int, int]]:
 
 def layout_mismatches(lib: ctypes.CDLL, params: type[ctypes.Structure] = Params,
                       outputs: type[ctypes.Structure] = Outputs,
-                      fused: type[ctypes.Structure] = Fused) -> list[str]:
+                      fused: type[ctypes.Structure] = Fused,
+                      ct_params: type[ctypes.Structure] = CTParams,
+                      ct_outputs: type[ctypes.Structure] = CTOutputs,
+                      ct_fused: type[ctypes.Structure] = CTFused) -> list[str]:
     """Where the ctypes mirrors differ from the structs of the compiled kernel ([] if nowhere).
 
     Compares every member's name, byte offset and size, the struct sizes and
-    :data:`MAX_CABLES`.
+    :data:`MAX_CABLES`, for the cable PVFC's structs and the computed torque's.
     """
     problems = []
     if lib.hf_cable_max_cables() != MAX_CABLES:
         problems.append(f"HF_MAX_CABLES = {lib.hf_cable_max_cables()}, MAX_CABLES = {MAX_CABLES}")
     for which, mirror, size in ((0, params, lib.hf_cable_params_size()),
                                 (1, outputs, lib.hf_cable_out_size()),
-                                (2, fused, lib.hf_cable_fused_size())):
+                                (2, fused, lib.hf_cable_fused_size()),
+                                (3, ct_params, lib.hf_ct_size(0)),
+                                (4, ct_outputs, lib.hf_ct_size(1)),
+                                (5, ct_fused, lib.hf_ct_size(2))):
         c_members, py_members = c_layout(lib, which), _mirror(mirror)
         if ctypes.sizeof(mirror) != size:
             problems.append(f"{mirror.__name__}: {ctypes.sizeof(mirror)} bytes, C: {size}")
@@ -174,6 +220,19 @@ def _open(path: Path) -> ctypes.CDLL:
     lib.hf_cable_field.restype = ctypes.c_char_p
     lib.hf_cable_field.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(ctypes.c_int),
                                    ctypes.POINTER(ctypes.c_int)]
+    lib.hf_ct_field.restype = ctypes.c_char_p
+    lib.hf_ct_field.argtypes = lib.hf_cable_field.argtypes
+    lib.hf_ct_size.restype = ctypes.c_int
+    lib.hf_ct_size.argtypes = [ctypes.c_int]
+    lib.hf_ct_step.restype = ctypes.c_int
+    lib.hf_ct_step.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 4 + [ctypes.c_void_p]
+    lib.hf_ct_fused_output.restype = ctypes.c_int
+    lib.hf_ct_fused_output.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_double, ctypes.c_double]
+    lib.hf_tension_qp.restype = ctypes.c_int
+    lib.hf_tension_qp.argtypes = ([ctypes.c_int, _c_double_p, _c_double_p, ctypes.c_double,
+                                   ctypes.c_double] + [_c_double_p] * 3
+                                  + [ctypes.c_double, _c_double_p, ctypes.POINTER(ctypes.c_int)])
     return lib
 
 
@@ -348,3 +407,128 @@ class CableKernel:
                 "tau_v": self.tau_v.tolist(), "gamma": o.gamma, "intervals": intervals,
                 "interval": intervals["abc"[o.active_rule]], "saturated": bool(o.saturated),
                 "violation": o.tension_violation, "x": o.x, "y": o.y, "margin": o.margin}
+
+
+def _fill_cable(p: Params, model: Any, field: Any, cables: Any, limits: Any) -> None:
+    """The model, field, routing and box members of ``p``."""
+    for name in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity"):
+        setattr(p, name, float(getattr(model, name)))
+    p.centre_x, p.centre_y = field.centre
+    p.radius, p.sigma, p.speed, p.normal_gain = field.radius, field.sigma, field.speed, field.normal_gain
+    p.direction = field.direction
+    p.n, p.nv = cables.n, cables.n - 2
+    for i, (a, ax, ay, b, bx, by) in enumerate(cables._spec):
+        p.from_body[i], p.from_x[i], p.from_y[i] = a, ax, ay
+        p.to_body[i], p.to_x[i], p.to_y[i] = b, bx, by
+        p.T_min[i], p.T_max[i], p.T0[i] = limits.T_min[i], limits.T_max[i], limits.T0[i]
+    p.r = limits.r
+
+
+def tension_qp(lib: ctypes.CDLL, row1: Sequence[float], row2: Sequence[float], tau: Sequence[float],
+               T_min: Sequence[float], T_max: Sequence[float], T_ref: Sequence[float],
+               relax_weight: float = 1e6) -> tuple[np.ndarray, int, int]:
+    """The compiled tension QP (``hf_tension_qp``) on one problem, for tests.
+
+    Returns ``(T, status, iterations)``: status 1 (``A T = tau`` met in the box), 0 (the
+    relaxed problem was solved, T clipped to the box), negative on a failure (-1 rank,
+    -2 iteration cap, -3 size); the same problem as
+    :func:`hfcosim.control.tension.qp_tensions`.
+    """
+    n = len(row1)
+    if not 1 <= n <= MAX_CABLES or not len(row2) == len(T_min) == len(T_max) == len(T_ref) == n:
+        raise ValueError(f"tension_qp: rows, limits and T_ref need 1 to {MAX_CABLES} equal lengths")
+    arrays = [np.ascontiguousarray(v, dtype=float) for v in (row1, row2, T_ref, T_min, T_max)]
+    T = np.zeros(n)
+    iterations = ctypes.c_int()
+    ptr = [a.ctypes.data_as(_c_double_p) for a in arrays]
+    status = lib.hf_tension_qp(n, ptr[0], ptr[1], float(tau[0]), float(tau[1]), ptr[2], ptr[3],
+                               ptr[4], float(relax_weight), T.ctypes.data_as(_c_double_p),
+                               ctypes.byref(iterations))
+    return T, status, iterations.value
+
+
+class ComputedTorqueKernel:
+    """The C step of one :class:`~hfcosim.control.cable_baselines.CableComputedTorqueController`.
+
+    Parameters
+    ----------
+    ctrl : CableComputedTorqueController
+        Read once (model, field, routing, limits, Kv, distribution).
+    lib : ctypes.CDLL
+        From :func:`load`.
+
+    Attributes
+    ----------
+    out : CTOutputs
+        The results of the last :meth:`call` (inside :attr:`fused`).
+    fused : CTFused
+        The state of the step run by the FMU stepper (``hf_ct_fused_output``).
+    tensions, ports : numpy.ndarray
+        Views of ``out``: the n tensions (N) and the :data:`CT_PORT_FIELDS` block.
+
+    Raises
+    ------
+    ValueError
+        More cables than the kernel holds, an unknown distribution, or controller outputs
+        that are not ``T1 ... Tn`` followed by :data:`CT_PORT_FIELDS`.
+    """
+
+    def __init__(self, ctrl: Any, lib: ctypes.CDLL) -> None:
+        n = ctrl.n
+        if not 3 <= n <= MAX_CABLES:
+            raise ValueError(f"the C kernel holds 3 to {MAX_CABLES} cables, got {n}")
+        if list(ctrl.outputs[n:]) != list(CT_PORT_FIELDS):
+            raise ValueError(f"controller outputs after the tensions are {ctrl.outputs[n:]}, "
+                             f"the kernel writes {list(CT_PORT_FIELDS)}")
+        if ctrl.distribution not in _DISTRIBUTIONS:
+            raise ValueError(f"unknown distribution {ctrl.distribution!r}")
+        p = CTParams()
+        _fill_cable(p.cable, ctrl.model, ctrl.field, ctrl.cables, ctrl.limits)
+        p.Kv = ctrl.Kv
+        p.relax_weight = ctrl.relax_weight
+        p.distribution = _DISTRIBUTIONS[ctrl.distribution]
+        self.ctrl, self.lib, self.params, self.n = ctrl, lib, p, n
+        fused = CTFused()
+        fused.params = ctypes.addressof(p)
+        self.fused = fused
+        out = fused.out
+        self.out = out
+        self.tensions = np.ctypeslib.as_array(out.T)[:n]
+        block = ctypes.c_double * len(CT_PORT_FIELDS)
+        self.ports = np.ctypeslib.as_array(block.from_buffer(out, CTOutputs.tau1.offset))
+        self._fn = lib.hf_ct_step
+        self._p = ctypes.addressof(p)
+        self._out_p = ctypes.addressof(out)
+
+    def call(self, q1: float, q2: float, qd1: float, qd2: float) -> int:
+        """Run one step into :attr:`out`; the status code (0: OK)."""
+        return self._fn(self._p, q1, q2, qd1, qd2, self._out_p)
+
+    def error(self, status: int, q1: float, q2: float, t: float | None = None) -> Exception:
+        """The exception the Python path raises for a nonzero status."""
+        name = self.ctrl.name
+        where = f"at q = ({q1:.4f}, {q2:.4f}) rad"
+        if status == FIELD_AT_CENTRE:
+            return SimulationError(f"component {name!r}: the velocity field is undefined at "
+                                   f"the circle centre {where}")
+        if status == JACOBIAN_SINGULAR:
+            return SimulationError(f"component {name!r}: arm Jacobian singular {where}")
+        if status == RANK_LOST:
+            return SimulationError(f"component {name!r}: structure matrix A(q) lost rank "
+                                   f"(det A A^T = {self.out.rank_det:.3g}) {where}")
+        if status == NONFINITE:
+            return SimulationError(f"component {name!r}: non-finite tension at t = {t:g} s")
+        if status == QP_FAILED:
+            return SimulationError(f"component {name!r}: the tension QP's active-set method did "
+                                   f"not end {where}")
+        return SimulationError(f"component {name!r}: C kernel status {status}")
+
+    def step(self, q1: float, q2: float, qd1: float, qd2: float) -> dict[str, Any]:
+        """Same result as ``CableComputedTorqueController.step`` (a dict), computed in C."""
+        status = self.call(q1, q2, qd1, qd2)
+        if status not in (OK, NONFINITE):
+            raise self.error(status, q1, q2)
+        o = self.out
+        return {"T": self.tensions.tolist(), "tau": (o.tau1, o.tau2),
+                "saturated": bool(o.saturated), "violation": o.tension_violation,
+                "torque_error": o.torque_error, "x": o.x, "y": o.y}

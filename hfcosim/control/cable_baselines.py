@@ -18,19 +18,29 @@ with the exact ``V_dot`` along the motion.  The tensions are distributed by
 Neither law is passive: it injects whatever energy the tracking needs.  The ports are
 those of :class:`hfcosim.control.cable_pvfc.CablePVFCController` that apply (no gamma);
 ``virtual_energy`` is 0 (no virtual storage), so the same energy monitor can be wired.
+
+The step has a compiled form (``hf_ct_step`` in ``_cable_kernel.c``, loaded by
+:mod:`hfcosim.control._kernel`): the same torque law, the QP by an exact dual active-set
+method (and the relaxed problem by an exact primal active-set method), the closed form,
+the same flags; :meth:`CableComputedTorqueController.step` (quadprog) stays the reference
+and the fallback (``kernel`` key, ``HFCOSIM_KERNEL=python``, no C compiler).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 
 import numpy as np
 
 from ..config import Field
 from ..cosim.component import Component
+from ..errors import ConfigError, SimulationError
+from ._arm_kernel import ENV_VAR, KERNEL_FIELD, KERNELS
 from .cable_pvfc import CABLE_FIELDS, FIELD_FIELDS, cable_setup_from_config
 from .common import MODEL_FIELDS, field_at_state
-from .tension import closed_form, qp_tensions, saturate, violation
+from .tension import closed_form, pinv_rows, qp_tensions, saturate, violation
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +73,13 @@ class CableComputedTorqueController(Component):
     Kv : float
         Velocity-error gain, 1/s.
     distribution : {"qp", "closed_form"}
+    file : str, optional
+        Config file, for messages.
+    kernel : {"auto", "c", "python"}
+        Implementation of the step in :meth:`output`: the compiled C step
+        (:class:`hfcosim.control._kernel.ComputedTorqueKernel`, same values as :meth:`step`),
+        the Python :meth:`step` (quadprog), or C when it builds (default; Python without a
+        C compiler, or when ``HFCOSIM_KERNEL`` is ``python``).
 
     Metrics
     -------
@@ -76,11 +93,17 @@ class CableComputedTorqueController(Component):
         "distribution": Field(str, "qp", choices=("qp", "closed_form"),
                               doc="qp: min ||T - T0||^2 with A T = tau and the box (quadprog); "
                                   "closed_form: Pott's closed form clipped to the box"),
+        "kernel": KERNEL_FIELD,
         **MODEL_FIELDS,
     }
 
+    #: Weight w of the relaxed problem when no tension in the box produces tau
+    #: (:func:`hfcosim.control.tension.qp_tensions`).
+    relax_weight = 1e6
+
     def __init__(self, name: str, model: TwoLinkArm, cables: CableArm, limits: TensionLimits,
-                 field: CircleField, Kv: float = 10.0, distribution: str = "qp") -> None:
+                 field: CircleField, Kv: float = 10.0, distribution: str = "qp",
+                 file: str | None = None, kernel: str = "auto") -> None:
         n = cables.n
         self.n = n
         inputs = ["q1", "q2", "qd1", "qd2"]
@@ -93,7 +116,17 @@ class CableComputedTorqueController(Component):
         super().__init__(name, inputs, outputs, feedthrough=feed)
         self.model, self.cables, self.limits, self.field = model, cables, limits, field
         self.Kv = float(Kv)
+        if distribution not in ("qp", "closed_form"):
+            raise ConfigError(f"unknown distribution {distribution!r}; allowed: qp, closed_form",
+                              file=file, key=f"components.{name}.distribution")
+        if kernel not in KERNELS:
+            raise ConfigError(f"unknown kernel {kernel!r}; allowed: {', '.join(KERNELS)}",
+                              file=file, key=f"components.{name}.kernel")
         self.distribution = distribution
+        self.kernel = kernel
+        self._file = file
+        self._kernel = None
+        self._fused = False
         self.stateful = False
 
     @classmethod
@@ -104,13 +137,29 @@ class CableComputedTorqueController(Component):
     def from_config(cls, name: str, cfg: dict[str, Any], context: Any) -> CableComputedTorqueController:
         model, cables, limits, field = cable_setup_from_config(
             cfg, f"components.{name}", context.file, check_path=False)
-        return cls(name, model, cables, limits, field, cfg["Kv"], cfg["distribution"])
+        return cls(name, model, cables, limits, field, cfg["Kv"], cfg["distribution"],
+                   file=context.file, kernel=cfg.get("kernel", "auto"))
 
     def setup(self, t0: float, h: float) -> None:
         self.max_violation = 0.0
         self.saturated_steps = 0
         self.max_torque_error = 0.0
         self.steps = 0
+        self._kernel = None
+        self._fused = False
+        if self.kernel == "python" or (self.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"):
+            return
+        from ._kernel import MAX_CABLES, ComputedTorqueKernel, load
+        lib = load() if self.n <= MAX_CABLES else None
+        if lib is not None:
+            self._kernel = ComputedTorqueKernel(self, lib)
+        elif self.kernel == "auto" and self.n <= MAX_CABLES:
+            from ._arm_kernel import notice_fallback
+            notice_fallback()
+        elif self.kernel == "c":
+            raise ConfigError("the compiled C kernel is not available (no C compiler, or more "
+                              f"than {MAX_CABLES} cables); allowed: \"auto\" or \"python\"",
+                              file=self._file, key=f"components.{self.name}.kernel")
 
     def torque(self, q1: float, q2: float, qd1: float, qd2: float) -> tuple[float, float, float, float]:
         """Requested joint torque (N m) and the end effector (m): ``(tau1, tau2, x, y)``."""
@@ -130,10 +179,15 @@ class CableComputedTorqueController(Component):
         ``torque_error``, ``x``, ``y``."""
         tau1, tau2, x, y = self.torque(q1, q2, qd1, qd2)
         row1, row2, _ = self.cables.structure_rows(q1, q2)
+        try:
+            pinv_rows(row1, row2)
+        except ArithmeticError as exc:
+            raise SimulationError(f"component {self.name!r}: {exc} at q = ({q1:.4f}, "
+                                  f"{q2:.4f}) rad") from None
         lim = self.limits
         if self.distribution == "qp":
             A = np.array([row1, row2])
-            Tq, feasible = qp_tensions(A, np.array([tau1, tau2]), lim)
+            Tq, feasible = qp_tensions(A, np.array([tau1, tau2]), lim, relax_weight=self.relax_weight)
             T = Tq.tolist()
             saturated = not feasible
         else:
@@ -148,7 +202,28 @@ class CableComputedTorqueController(Component):
                 "torque_error": math.hypot(e1, e2), "x": x, "y": y}
 
     def output(self, t: float) -> None:
-        s = self.step(*self.u.tolist())
+        if self._fused:  # called on its own after a run in the stepper: continue from its state
+            self._sync()
+            self._fused = False
+        q1, q2, qd1, qd2 = self.u.tolist()
+        k = self._kernel
+        if k is not None:
+            status = k.call(q1, q2, qd1, qd2)
+            if status:
+                raise k.error(status, q1, q2, t)
+            n = self.n
+            y = self.y
+            y[:n] = k.tensions
+            y[n:] = k.ports
+            o = k.out
+            self.steps += 1
+            self.max_violation = max(self.max_violation, o.tension_violation)
+            self.saturated_steps += o.saturated != 0.0
+            self.max_torque_error = max(self.max_torque_error, o.torque_error)
+            return
+        s = self.step(q1, q2, qd1, qd2)
+        if not all(math.isfinite(v) for v in s["T"]):
+            raise SimulationError(f"component {self.name!r}: non-finite tension at t = {t:g} s")
         n = self.n
         y = self.y
         y[:n] = s["T"]
@@ -163,7 +238,51 @@ class CableComputedTorqueController(Component):
         self.saturated_steps += s["saturated"]
         self.max_torque_error = max(self.max_torque_error, s["torque_error"])
 
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (:class:`hfcosim.fmu.stepper.Kernel`), or None.
+
+        Not None while the step is compiled, ``output`` is the class's own (a wrapper set on
+        the instance keeps the Python call) and the stepper is compiled and not switched off
+        (``HFCOSIM_FMU_STEPPER=off``).  The master then runs ``hf_ct_fused_output``
+        (``_cable_kernel.c``) inside the stepper's call: the step and the accounting of
+        :meth:`output`, kept in the kernel's ``CTFused`` struct until :meth:`_sync` copies
+        it back (:meth:`metrics` does); a nonzero status raises the exception of :meth:`output`.
+        """
+        self._fused = False
+        k = self._kernel
+        if k is None or "output" in self.__dict__:
+            return None
+        from ..fmu import stepper
+        if not stepper.enabled() or stepper.load() is None:
+            return None
+        if not all(isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous
+                   for a in (self.u, self.y)):
+            return None
+        f = k.fused
+        f.steps, f.saturated_steps = self.steps, self.saturated_steps
+        f.max_violation, f.max_torque_error = self.max_violation, self.max_torque_error
+        address = ctypes.cast(k.lib.hf_ct_fused_output, ctypes.c_void_p).value
+        self._fused = True
+        handle = stepper.Kernel(self, address, None, ctypes.addressof(f), self._fused_error)
+        handle.keep = (f, k)  # what the C side points into, alive with the plan
+        return handle
+
+    def _fused_error(self, status: int, t: float, h: float) -> Exception:
+        self._sync()
+        return self._kernel.error(status, float(self.u[0]), float(self.u[1]), t)
+
+    def _sync(self) -> None:
+        """Copy the accounting of the step run in the FMU stepper into the attributes (else no-op)."""
+        if not self._fused:
+            return
+        f = self._kernel.fused
+        self.steps = int(f.steps)
+        self.saturated_steps = int(f.saturated_steps)
+        self.max_violation = f.max_violation
+        self.max_torque_error = f.max_torque_error
+
     def metrics(self) -> dict[str, Any]:
+        self._sync()
         if not getattr(self, "steps", 0):
             return {}
         return {"max_tension_violation_N": self.max_violation,
