@@ -706,7 +706,7 @@ int hf_cable_fused_advance(void *context, const double *u, double *y, double t, 
  *   active-set method (Goldfarb-Idnani, specialised to an identity Hessian, two equality
  *   rows and bounds: hf_qp_equality_box); when no tension in the box gives tau (the
  *   method proves it), the relaxed problem min w ||A T - tau||^2 + ||T - T0||^2 over the
- *   box by an exact primal active-set method (hf_qp_box) and the step is flagged, as the
+ *   box by an exact primal active-set method (hf_qp_relaxed) and the step is flagged, as the
  *   Python reference (hfcosim.control.tension.qp_tensions, quadprog) does;
  * - distribution closed_form: Pott's closed form clipped to the box (flagged when clipped).
  *
@@ -718,7 +718,7 @@ int hf_cable_fused_advance(void *context, const double *u, double *y, double t, 
 #define HF_DIST_CLOSED_FORM 1
 #define HF_QP_MAX_ITERATIONS 500
 #define HF_QP_FEASIBILITY_N 1e-12 /* a bound overshoot below this is met (rounding) */
-#define HF_QP_DEPENDENT 1e-12     /* ||z||^2 of a unit bound normal: dependent below */
+#define HF_QP_DEPENDENT 1e-12     /* det A_F A_F^T / tr^2 below this: rank < 2 */
 
 typedef struct {
     hf_cable_params cable;  /* model, field, routing and box (the PVFC members are unused) */
@@ -804,7 +804,7 @@ static int qp_subspace(int n, const double *r1, const double *r2, double tau1, d
                        double *T, double y[2], double *u)
 {
     double m11 = 0.0, m12 = 0.0, m22 = 0.0, e1 = tau1, e2 = tau2, det, tr;
-    int i;
+    int i, nf = 0;
 
     for (i = 0; i < n; ++i) {
         if (state[i]) {
@@ -812,6 +812,7 @@ static int qp_subspace(int n, const double *r1, const double *r2, double tau1, d
             e1 -= r1[i] * b;
             e2 -= r2[i] * b;
         } else {
+            ++nf;
             m11 += r1[i] * r1[i];
             m12 += r1[i] * r2[i];
             m22 += r2[i] * r2[i];
@@ -821,7 +822,7 @@ static int qp_subspace(int n, const double *r1, const double *r2, double tau1, d
     }
     det = m11 * m22 - m12 * m12;
     tr = m11 + m22;
-    if (!(det > 1e-18 * (tr * tr))) return 0;
+    if (nf < 2 || !(det > 1e-18 * (tr * tr))) return 0;
     y[0] = (m22 * e1 - m12 * e2) / det;
     y[1] = (-m12 * e1 + m11 * e2) / det;
     for (i = 0; i < n; ++i) {
@@ -878,6 +879,8 @@ static int hf_qp_equality_box(int n, const double *r1, const double *r2, double 
         bp = sp > 0 ? lo[p] : hi[p];
         for (;;) {
             double m11 = 0.0, m12 = 0.0, m22 = 0.0, det, tr, dy1, dy2, primal, t1, t2;
+            double n11, n12, n22, dep;
+            int nf;
             double z[HF_MAX_CABLES], du[HF_MAX_CABLES];
             int k = -1;
 
@@ -892,6 +895,19 @@ static int hf_qp_equality_box(int n, const double *r1, const double *r2, double 
             tr = m11 + m22;
             if (!(det > 1e-18 * (tr * tr))) return -1;
             /* (A_F A_F^T) dy = -sp a_p */
+            /* p depends on the held constraints iff A restricted to F \ {p} has rank < 2:
+               fewer than two columns, or det below HF_QP_DEPENDENT relative (about 1e4
+               times its rounding); else ||z||^2 = det(F \ {p}) / det(F) */
+            n11 = n12 = n22 = 0.0;
+            nf = 0;
+            for (i = 0; i < n; ++i) {
+                if (state[i] || i == p) continue;
+                n11 += r1[i] * r1[i];
+                n12 += r1[i] * r2[i];
+                n22 += r2[i] * r2[i];
+                ++nf;
+            }
+            dep = n11 * n22 - n12 * n12;
             dy1 = -(double)sp * (m22 * r1[p] - m12 * r2[p]) / det;
             dy2 = -(double)sp * (-m12 * r1[p] + m11 * r2[p]) / det;
             for (i = 0; i < n; ++i) {
@@ -905,8 +921,9 @@ static int hf_qp_equality_box(int n, const double *r1, const double *r2, double 
                 }
             }
             z[p] += (double)sp;
-            primal = (double)sp * z[p]; /* = ||z||^2 = z^T n_p */
-            t2 = primal > HF_QP_DEPENDENT ? (double)sp * (bp - T[p]) / primal : INFINITY;
+            primal = dep / det; /* = ||z||^2 = z^T n_p */
+            t2 = nf >= 2 && dep > HF_QP_DEPENDENT * ((n11 + n22) * (n11 + n22))
+                     ? (double)sp * (bp - T[p]) / primal : INFINITY;
             t1 = INFINITY;
             for (i = 0; i < n; ++i) {
                 if (state[i] && du[i] < 0.0) {
@@ -936,112 +953,96 @@ static int hf_qp_equality_box(int n, const double *r1, const double *r2, double 
     }
 }
 
-/* Cholesky factor (lower, row-major, in place) of the m x m SPD matrix a; 0 if not SPD. */
-static int cholesky(int m, double *a)
-{
-    int i, j, k;
-    for (j = 0; j < m; ++j) {
-        double d = a[j * m + j];
-        for (k = 0; k < j; ++k) d -= a[j * m + k] * a[j * m + k];
-        if (!(d > 0.0)) return 0;
-        d = sqrt(d);
-        a[j * m + j] = d;
-        for (i = j + 1; i < m; ++i) {
-            double s = a[i * m + j];
-            for (k = 0; k < j; ++k) s -= a[i * m + k] * a[j * m + k];
-            a[i * m + j] = s / d;
-        }
-    }
-    return 1;
-}
-
 /*
- * min 1/2 x^T G x - c^T x over lo <= x <= hi (G n x n SPD, row-major): the primal
- * active-set method from the box centre.  Each iteration minimises over the free
- * variables with the held ones fixed and steps towards it up to the first bound met
- * (which is then held); at the minimiser of the free subspace the held bound with the
- * most negative multiplier beyond the rounding bound of its gradient is released; none:
- * optimal.  Returns 1, or -1 (G_FF not SPD), -2 (iteration cap).
+ * min w ||A x - tau||^2 + ||x - ref||^2 over lo <= x <= hi (the relaxed problem): the primal
+ * active-set method from the box centre.  Each iteration minimises over the free variables
+ * F with the held ones fixed, x_F = ref_F + A_F^T s with (A_F A_F^T + I / w) s =
+ * tau - A_W x_W - A_F ref_F (a 2 x 2 system, positive definite), and steps towards it up to
+ * the first bound met (which is then held); at the minimiser of the free subspace the held
+ * bound with the most negative multiplier, beyond the rounding bound of its gradient
+ * w a_i.(A x - tau) + x_i - ref_i, is released; none: optimal.  Returns 1, or -2
+ * (iteration cap).
  */
-static int hf_qp_box(int n, const double *G, const double *c, const double *lo,
-                     const double *hi, double *x, int *iterations)
+static int hf_qp_relaxed(int n, const double *r1, const double *r2, double tau1, double tau2,
+                         const double *ref, const double *lo, const double *hi, double w,
+                         double *x, int *iterations)
 {
-    int state[HF_MAX_CABLES], free_idx[HF_MAX_CABLES], i, j;
-    double L[HF_MAX_CABLES * HF_MAX_CABLES], b[HF_MAX_CABLES], xs[HF_MAX_CABLES];
+    int state[HF_MAX_CABLES], i;
+    double xs[HF_MAX_CABLES];
+    const double eps = 2.220446049250313e-16, inv_w = 1.0 / w;
 
     for (i = 0; i < n; ++i) {
         state[i] = 0; /* +1 held at lo, -1 held at hi */
         x[i] = 0.5 * (lo[i] + hi[i]);
     }
     for (;;) {
-        int m = 0, block = -1, block_state = 0, drop = -1;
-        double alpha = 1.0, most = 0.0;
+        int block = -1, block_state = 0, drop = -1;
+        double alpha = 1.0, most = 0.0, m11 = inv_w, m12 = 0.0, m22 = inv_w, e1 = tau1, e2 = tau2;
+        double det, s1, s2, f1 = 0.0, f2 = 0.0, b1 = 0.0, b2 = 0.0;
 
         if (++*iterations > HF_QP_MAX_ITERATIONS) return -2;
-        for (i = 0; i < n; ++i)
-            if (!state[i]) free_idx[m++] = i;
-        if (m > 0) {
-            for (i = 0; i < m; ++i) {
-                const int fi = free_idx[i];
-                double s = c[fi];
-                for (j = 0; j < n; ++j)
-                    if (state[j]) s -= G[fi * n + j] * x[j];
-                b[i] = s;
-                for (j = 0; j < m; ++j) L[i * m + j] = G[fi * n + free_idx[j]];
+        for (i = 0; i < n; ++i) {
+            if (state[i]) {
+                e1 -= r1[i] * x[i];
+                e2 -= r2[i] * x[i];
+            } else {
+                m11 += r1[i] * r1[i];
+                m12 += r1[i] * r2[i];
+                m22 += r2[i] * r2[i];
+                e1 -= r1[i] * ref[i];
+                e2 -= r2[i] * ref[i];
             }
-            if (!cholesky(m, L)) return -1;
-            for (i = 0; i < m; ++i) { /* L w = b, then L^T xs = w */
-                double s = b[i];
-                for (j = 0; j < i; ++j) s -= L[i * m + j] * xs[j];
-                xs[i] = s / L[i * m + i];
-            }
-            for (i = m - 1; i >= 0; --i) {
-                double s = xs[i];
-                for (j = i + 1; j < m; ++j) s -= L[j * m + i] * xs[j];
-                xs[i] = s / L[i * m + i];
-            }
-            for (i = 0; i < m; ++i) {
-                const int fi = free_idx[i];
-                const double d = xs[i] - x[fi];
-                if (xs[i] < lo[fi] && d < 0.0) {
-                    const double r = (lo[fi] - x[fi]) / d;
-                    if (r < alpha) {
-                        alpha = r;
-                        block = fi;
-                        block_state = 1;
-                    }
-                } else if (xs[i] > hi[fi] && d > 0.0) {
-                    const double r = (hi[fi] - x[fi]) / d;
-                    if (r < alpha) {
-                        alpha = r;
-                        block = fi;
-                        block_state = -1;
-                    }
-                }
-            }
-            if (block >= 0) {
-                for (i = 0; i < m; ++i) {
-                    const int fi = free_idx[i];
-                    x[fi] += alpha * (xs[i] - x[fi]);
-                }
-                x[block] = block_state > 0 ? lo[block] : hi[block];
-                state[block] = block_state;
-                continue;
-            }
-            for (i = 0; i < m; ++i) x[free_idx[i]] = xs[i];
         }
-        /* multipliers of the held bounds: lambda = +-(G x - c)_i must be >= 0 */
+        det = m11 * m22 - m12 * m12;
+        s1 = (m22 * e1 - m12 * e2) / det;
+        s2 = (-m12 * e1 + m11 * e2) / det;
+        for (i = 0; i < n; ++i) {
+            double d;
+            if (state[i]) continue;
+            xs[i] = ref[i] + r1[i] * s1 + r2[i] * s2;
+            d = xs[i] - x[i];
+            if (xs[i] < lo[i] && d < 0.0) {
+                const double r = (lo[i] - x[i]) / d;
+                if (r < alpha) {
+                    alpha = r;
+                    block = i;
+                    block_state = 1;
+                }
+            } else if (xs[i] > hi[i] && d > 0.0) {
+                const double r = (hi[i] - x[i]) / d;
+                if (r < alpha) {
+                    alpha = r;
+                    block = i;
+                    block_state = -1;
+                }
+            }
+        }
+        if (block >= 0) {
+            for (i = 0; i < n; ++i)
+                if (!state[i]) x[i] += alpha * (xs[i] - x[i]);
+            x[block] = block_state > 0 ? lo[block] : hi[block];
+            state[block] = block_state;
+            continue;
+        }
+        for (i = 0; i < n; ++i)
+            if (!state[i]) x[i] = xs[i];
+        /* multipliers of the held bounds: +-(w A^T (A x - tau) + x - ref)_i must be >= 0 */
+        f1 = -tau1;
+        f2 = -tau2;
+        b1 = fabs(tau1);
+        b2 = fabs(tau2);
+        for (i = 0; i < n; ++i) {
+            f1 += r1[i] * x[i];
+            f2 += r2[i] * x[i];
+            b1 += fabs(r1[i] * x[i]);
+            b2 += fabs(r2[i] * x[i]);
+        }
         for (i = 0; i < n; ++i) {
             double g, bound;
             if (!state[i]) continue;
-            g = -c[i];
-            bound = fabs(c[i]);
-            for (j = 0; j < n; ++j) {
-                g += G[i * n + j] * x[j];
-                bound += fabs(G[i * n + j] * x[j]);
-            }
-            g *= (double)state[i];
-            if (g < -64.0 * 2.220446049250313e-16 * bound && g < most) {
+            g = (double)state[i] * (w * (r1[i] * f1 + r2[i] * f2) + (x[i] - ref[i]));
+            bound = w * (fabs(r1[i]) * b1 + fabs(r2[i]) * b2) + fabs(x[i]) + fabs(ref[i]);
+            if (g < -64.0 * eps * bound && g < most) {
                 most = g;
                 drop = i;
             }
@@ -1055,27 +1056,20 @@ static int hf_qp_box(int n, const double *G, const double *c, const double *lo,
  * The tension QP of qp_tensions: min ||T - ref||^2 s.t. A T = tau, lo <= T <= hi, and when
  * infeasible the relaxed problem min w ||A T - tau||^2 + ||T - ref||^2 over the box
  * (clipped to the box).  n <= HF_MAX_CABLES.  Returns 1 (A T = tau met), 0 (relaxed) or
- * a negative failure: -1 (A lost rank / relaxed Hessian not SPD), -2 (iteration cap),
+ * a negative failure: -1 (A lost rank on the free cables), -2 (iteration cap),
  * -3 (n out of range); *iterations counts the active-set steps.
  */
 int hf_tension_qp(int n, const double *r1, const double *r2, double tau1, double tau2,
                   const double *ref, const double *lo, const double *hi, double w, double *T,
                   int *iterations)
 {
-    double G[HF_MAX_CABLES * HF_MAX_CABLES], c[HF_MAX_CABLES];
-    int i, j, status;
+    int i, status;
 
     *iterations = 0;
     if (n < 1 || n > HF_MAX_CABLES) return -3;
     status = hf_qp_equality_box(n, r1, r2, tau1, tau2, ref, lo, hi, T, iterations);
     if (status != 0) return status;
-    /* G = w A^T A + I, c = w A^T tau + ref (the expressions of qp_tensions) */
-    for (i = 0; i < n; ++i) {
-        for (j = 0; j < n; ++j)
-            G[i * n + j] = w * (r1[i] * r1[j] + r2[i] * r2[j]) + (i == j ? 1.0 : 0.0);
-        c[i] = w * (r1[i] * tau1 + r2[i] * tau2) + ref[i];
-    }
-    status = hf_qp_box(n, G, c, lo, hi, T, iterations);
+    status = hf_qp_relaxed(n, r1, r2, tau1, tau2, ref, lo, hi, w, T, iterations);
     if (status != 1) return status;
     for (i = 0; i < n; ++i) {
         if (T[i] < lo[i]) T[i] = lo[i];
