@@ -187,7 +187,11 @@ class CableComputedTorqueController(Component):
         lim = self.limits
         if self.distribution == "qp":
             A = np.array([row1, row2])
-            Tq, feasible = qp_tensions(A, np.array([tau1, tau2]), lim, relax_weight=self.relax_weight)
+            try:
+                Tq, feasible = qp_tensions(A, np.array([tau1, tau2]), lim, relax_weight=self.relax_weight)
+            except ValueError as exc:  # quadprog gives up on the relaxed problem
+                raise SimulationError(f"component {self.name!r}: the tension QP (quadprog) failed: "
+                                      f"{exc} at q = ({q1:.4f}, {q2:.4f}) rad") from None
             T = Tq.tolist()
             saturated = not feasible
         else:
