@@ -5,7 +5,9 @@
    ``CablePVFCController.step``) and with the compiled C kernel the controller uses by
    default (``pvfc_c_rule_<r>``: the whole C branch of ``output()``: kernel call, outputs,
    accounting), the computed-torque baseline with the QP distribution (quadprog) and with Pott's
-   closed form plus clipping; and the distribution stage alone (given the torques).
+   closed form plus clipping; the computed-torque baseline's compiled step (``qp_baseline_c``:
+   the whole compiled branch of its ``output()``, the QP by the C active-set method); and the
+   distribution stage alone (given the torques).
 2. Over ``--states`` random states on the task circle (joint velocities around the field,
    virtual velocities giving the augmented energy E_bar), how often each method delivers
    in-limit tensions, and for the PVFC rules how often an admissible gamma exists.
@@ -182,6 +184,15 @@ def main(argv=None):
                 c._output_c(0.0, s[0], s[1], s[2], s[3])
             timing[f"pvfc_c_rule_{rule}"] = per_step(control_step, states, args.repeat)
     timing["qp_baseline"] = per_step(lambda s: qp.step(*s[:4]), states, args.repeat)
+    if c_available:
+        qp_c = controllers(gamma=1.0)[1]   # kernel "auto": the compiled step
+        inputs = [np.array(s[:4]) for s in states]
+
+        def qp_c_step(u, c=qp_c):
+            # the whole compiled branch of output(): kernel call, outputs, accounting
+            c.u = u
+            c.output(0.0)
+        timing["qp_baseline_c"] = per_step(qp_c_step, inputs, args.repeat)
     timing["pott_closed_form"] = per_step(lambda s: pott.step(*s[:4]), states, args.repeat)
     # distribution stage alone: from the torques to the tensions
     c = pvfc["c"]

@@ -141,6 +141,10 @@ def rows_ch5(d):
             out.append(_row("chapter 5", f"cable PVFC, gamma rule {rule} (plain Python "
                             "reference): time per control step", t[f"pvfc_rule_{rule}"], "us",
                             "computed torque + QP (quadprog)", qp, None, None))
+    if "qp_baseline_c" in t:
+        out.append(_row("speed (15)", "computed torque + QP, compiled C step (the default): time per "
+                        "control step", t["qp_baseline_c"], "us", "computed torque + QP (quadprog)", qp,
+                        None, None))
     out.append(_row("chapter 5", "Pott's closed form + clipping: time per control step",
                     t["pott_closed_form"], "us", "computed torque + QP (quadprog)", qp, None, None))
     for gamma, methods in d["in_limit"].items():

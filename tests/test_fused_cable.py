@@ -1,4 +1,5 @@
-"""The cable PVFC step runs inside the FMU stepper's call (``CablePVFCController.step_batch``).
+"""The cable PVFC step runs inside the FMU stepper's call (``CablePVFCController.step_batch``),
+and so does the computed-torque baseline's (``CableComputedTorqueController.step_batch``).
 
 Three paths of each chapter-5 scenario: fused (the default: ``hf_cable_fused_output`` /
 ``hf_cable_fused_advance`` of ``_cable_kernel.c`` as a kernel of the FMU stepper, beside
@@ -70,9 +71,11 @@ def test_fused_equals_unfused_and_python(path, monkeypatch):
     python, _, python_state = run(cfg, "python", monkeypatch)
     assert none == []
     assert fused.status == "complete", fused.error
+    # every chapter-5 controller (the cable PVFC, the computed-torque baseline) runs inside the
+    # stepper's call with the FMU
+    assert "ctrl" in fused_names(batches, "output"), batches
     if path in PVFC_SCENARIOS:
-        # the controller runs inside the stepper's call with the FMU, in both phases
-        assert "ctrl" in fused_names(batches, "output") and "ctrl" in fused_names(batches, "advance"), batches
+        assert "ctrl" in fused_names(batches, "advance"), batches
         assert int(state["steps"]) == fused.steps + 1   # the outputs at t0 and after every step
         assert fused.metrics["gamma_at_t0_interval"] == python.metrics["gamma_at_t0_interval"] or \
             all(abs(a - b) <= TOL for k in "abc" for a, b in zip(fused.metrics["gamma_at_t0_interval"][k] or (),

@@ -10,6 +10,10 @@
  * reference evaluates it, so the results agree to rounding (the only libm functions are
  * sqrt, exp, sin, cos and hypot).
  *
+ * Below it, the step of hfcosim.control.cable_baselines.CableComputedTorqueController
+ * (hf_ct_step: computed torque on the same arm terms and field, and the tension QP
+ * hf_tension_qp by exact active-set methods, or the clipped closed form).
+ *
  * Plain C99, no global state: the parameters are a struct filled once at setup, the step
  * reads the state and writes its results into a struct (hf_cable_out below).
  * Build: cc -std=c99 -O2 -fPIC -shared -Wall -Wextra -Werror -o k.so _cable_kernel.c -lm

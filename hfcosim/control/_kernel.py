@@ -1,4 +1,4 @@
-"""Compiled hot path of the chapter-5 cable PVFC (``_cable_kernel.c``), built and loaded once.
+"""Compiled hot paths of the chapter-5 cable controllers (``_cable_kernel.c``), built and loaded once.
 
 :func:`load` compiles ``_cable_kernel.c`` with :func:`hfcosim.fmu.compiler.cached_library`
 (the compiler and flags of the FMU builds) into ``<cache>/kernels/`` (a sibling of the FMU
@@ -12,6 +12,12 @@ once per process: :func:`hfcosim.control._arm_kernel.notice_fallback`; nothing r
 struct and evaluates one control step: :meth:`CableKernel.call` (flat output buffer, the
 controller's ``output()``) and :meth:`CableKernel.step` (the same dict as
 ``CablePVFCController.step``, for tests).
+
+:class:`ComputedTorqueKernel` does the same for a
+:class:`~hfcosim.control.cable_baselines.CableComputedTorqueController` (``hf_ct_step``:
+the computed-torque law and the QP tensions by an exact active-set method, or the clipped
+closed form); :func:`tension_qp` runs the compiled QP alone (``hf_tension_qp``, the
+problem of :func:`hfcosim.control.tension.qp_tensions`).
 """
 
 from __future__ import annotations
