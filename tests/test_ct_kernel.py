@@ -292,8 +292,44 @@ def test_a_failing_fused_step_raises_the_python_steps_exception(monkeypatch):
         assert (results[mode].status, results[mode].error) == (results["fused"].status, results["fused"].error)
 
 
-def test_auto_falls_back_to_python_without_a_compiler(monkeypatch):
+@needs_c
+def test_a_wrapped_output_keeps_the_controller_out_of_the_stepper(monkeypatch):
+    if stepper.load() is None:
+        pytest.skip("no C compiler: the FMU stepper is not built")
+    cfg = load_config(SCENARIO)
+    cfg["scenario"]["stop_time"] = 0.1
+    for key in (stepper.ENV, "HFCOSIM_KERNEL"):
+        monkeypatch.delenv(key, raising=False)
+    calls = []
+    with build_system(cfg) as system:
+        ctrl = next(c for c in system.components if c.name == "ctrl")
+        inner = ctrl.output
+
+        def output(t):
+            calls.append(t)
+            return inner(t)
+        ctrl.output = output
+        wrapped = system.run()
+        batches = system.batches
+    assert "ctrl" not in fused_names(batches, "output")
+    assert len(calls) == wrapped.steps + 1
+    plain, plain_batches = run("fused", monkeypatch, load_config(SCENARIO) | {"scenario": cfg["scenario"]})
+    assert "ctrl" in fused_names(plain_batches, "output")
+    assert_same(wrapped, plain)
+
+
+@needs_c
+def test_the_environment_variable_selects_the_python_step(monkeypatch):
+    monkeypatch.setenv("HFCOSIM_KERNEL", "python")
+    assert controller(kernel="auto")._kernel is None
+    assert controller(kernel="c")._kernel is not None     # an explicit "c" is kept
+    monkeypatch.delenv("HFCOSIM_KERNEL")
+    assert controller(kernel="auto")._kernel is not None
+
+
+def test_auto_falls_back_to_python_without_a_compiler(monkeypatch, capsys):
     import hfcosim.fmu.compiler as compiler
+    from hfcosim.control import _arm_kernel
 
     def no_compiler():
         raise CompilerNotFoundError("no compiler")
@@ -301,7 +337,12 @@ def test_auto_falls_back_to_python_without_a_compiler(monkeypatch):
     monkeypatch.setattr(compiler, "find_compiler", no_compiler)
     assert _kernel._build() is None                    # no crash, no library
     monkeypatch.setattr(_kernel, "load", lambda: None)
+    monkeypatch.setattr(_arm_kernel, "_NOTICED", False)
+    capsys.readouterr()
     c = controller(kernel="auto")
+    controller(kernel="auto")
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "using the Python steps" in err[0]   # said once, in one line
     assert c._kernel is None and c.step_batch() is None
     c.u = np.array([*PATH[3], 0.4, -0.2])
     c.output(0.0)                                      # the Python path runs
