@@ -313,19 +313,8 @@ class CableKernel:
         if list(ctrl.outputs[n:]) != list(PORT_FIELDS):
             raise ValueError(f"controller outputs after the tensions are {ctrl.outputs[n:]}, "
                              f"the kernel writes {list(PORT_FIELDS)}")
-        m, f, lim = ctrl.model, ctrl.field, ctrl.limits
         p = Params()
-        for name in ("m1", "m2", "L1", "L2", "lc1", "lc2", "I1", "I2", "gravity"):
-            setattr(p, name, float(getattr(m, name)))
-        p.centre_x, p.centre_y = f.centre
-        p.radius, p.sigma, p.speed, p.normal_gain = f.radius, f.sigma, f.speed, f.normal_gain
-        p.direction = f.direction
-        p.n, p.nv = n, nv
-        for i, (a, ax, ay, b, bx, by) in enumerate(ctrl.cables._spec):
-            p.from_body[i], p.from_x[i], p.from_y[i] = a, ax, ay
-            p.to_body[i], p.to_x[i], p.to_y[i] = b, bx, by
-            p.T_min[i], p.T_max[i], p.T0[i] = lim.T_min[i], lim.T_max[i], lim.T0[i]
-        p.r = lim.r
+        _fill_cable(p, ctrl.model, ctrl.field, ctrl.cables, ctrl.limits)
         p.gamma_min, p.gamma_max = ctrl.gamma_min, ctrl.gamma_max
         p.gamma_nominal = ctrl.gamma_nominal
         p.rule = _RULES[ctrl.rule]
