@@ -218,7 +218,7 @@ def test_error_paths_raise_the_same_exceptions():
 
 COMPILED_TYPES = {"impedance", "ramp", "contact_monitor", "pic", "rpic", "pric", "pvfc",
                   "passivity_monitor", "augmented_energy_monitor", "impedance_reference",
-                  "cable_pvfc"}
+                  "cable_pvfc", "cable_computed_torque"}
 SCENARIOS = sorted((ROOT / "configs" / "ch4").glob("*.toml")) + sorted(
     (ROOT / "configs" / "ch5").glob("*.toml")) + [ROOT / "configs" / "impedance_wall.toml"]
 
