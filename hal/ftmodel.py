@@ -194,7 +194,8 @@ class FTSensorModel:
         error = ~np.isfinite(true).all(axis=1)
         true = np.where(error[:, None], 0.0, true)
         measured = true + self.bias + noise * self.sigma
-        raw = np.round(measured / self.lsb)
+        with np.errstate(over="ignore"):   # a count beyond the doubles: inf, which the count limits clip
+            raw = np.round(measured / self.lsb)
         if self.quantise:
             counts = raw if self.count_limits is None else np.clip(raw, *self.count_limits)
             saturated = (counts != raw).any(axis=1) | (np.abs(measured) > self.rated).any(axis=1)
