@@ -102,5 +102,7 @@ def test_ctrl_c_leaves_partial_results(tmp_path, fmu_paths):
     rows = (out / "results.csv").read_text().strip().splitlines()
     assert len(rows) > 10  # what was recorded before Ctrl-C is kept
     last_t = float(rows[-1].split(",")[0])
-    assert float(first.split("t = ")[1].split()[0]) <= last_t < stop
+    # every row up to the progress line's time is kept (rows every 0.1 s, so the last may be
+    # up to one interval before it)
+    assert float(first.split("t = ")[1].split()[0]) - 0.1 - 1e-9 <= last_t < stop
     assert metrics["steps"] >= int(round(last_t / 1e-3))
