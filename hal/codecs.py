@@ -565,6 +565,20 @@ class MessageCodec:
             return values if unpack_values is not None else values[:-1]
         return values
 
+    def decode_own(self, data: bytes | bytearray, can_id: int | None = None) -> tuple:
+        """:meth:`decode` of a frame this process has just encoded with :meth:`encode`: the same
+        values and range checks, without checking the E2E CRC again (it is the one encode
+        computed over these bytes)."""
+        unpack_values = self._unpack_values
+        if not self.e2e or unpack_values is None:
+            return self.decode(data, can_id)
+        values = unpack_values(data)
+        for i in self._narrow:
+            spec = self.signals[i]
+            if not spec.minimum <= values[i] <= spec.maximum:
+                return self.decode(data, can_id)   # (raises the decode's error)
+        return values
+
     def encode_dict(self, values: Mapping[str, Any], can_id: int | None = None) -> bytes:
         """Like :meth:`encode` with a mapping signal name -> value (convenience, slower)."""
         missing = [n for n in self.value_names if n not in values]

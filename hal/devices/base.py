@@ -160,6 +160,8 @@ class Device:
                 continue
             cid = fdef.can_id(self.node_id)
             self._rx[cid] = (fdef, _Track(fdef, cid) if fdef.cyclic else None)
+        #: the tracks of the cyclic frames (the per-cycle checks iterate over these only)
+        self._tracks: tuple[_Track, ...] = tuple(t for _, t in self._rx.values() if t is not None)
         self._pending: list[Any] = []
         self._active_conditions: set[str] = set()
         self._active_cycle = 0
@@ -213,8 +215,8 @@ class Device:
     def end_cycle(self, cycle: int) -> list[HalEvent]:
         """Close cycle ``cycle``: timeouts and device checks; return the events of this cycle."""
         timeout = self.config.timeout_cycles
-        for _, track in self._rx.values():
-            if track is None or track.timed_out:
+        for track in self._tracks:
+            if track.timed_out:
                 continue
             since = cycle - track.last_cycle
             if since >= timeout:
@@ -228,24 +230,24 @@ class Device:
 
     def is_complete(self, cycle: int) -> bool:
         """All cyclic frames of this device were received in cycle ``cycle``."""
-        for _, t in self._rx.values():
-            if t is not None and t.last_cycle != cycle:
+        for t in self._tracks:
+            if t.last_cycle != cycle:
                 return False
         return True
 
     @property
     def timed_out(self) -> bool:
         """At least one cyclic frame is in timeout."""
-        for _, t in self._rx.values():
-            if t is not None and t.timed_out:
+        for t in self._tracks:
+            if t.timed_out:
                 return True
         return False
 
     @property
     def stuck(self) -> bool:
         """At least one cyclic frame carries a frozen measurement."""
-        for _, t in self._rx.values():
-            if t is not None and t.stuck:
+        for t in self._tracks:
+            if t.stuck:
                 return True
         return False
 

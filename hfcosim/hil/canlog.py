@@ -81,15 +81,12 @@ class FastASCWriter(can.ASCWriter):
             self.flush_lines()
             return super().on_message_received(msg)
         ts = msg.timestamp
-        if ts is None:
-            ts = self.last_timestamp
-        if ts is self._ts_last:   # the same float object: the same text (a lockstep cycle's frames)
-            text = self._ts_text
-        else:
-            self._ts_last = ts
-            if ts >= self.started:
-                ts -= self.started
-            text = self._ts_text = f"{ts: 9.6f} "
+        self.write_entry(self.last_timestamp if ts is None else ts, self.entry(msg), msg.data)
+
+    def entry(self, msg: can.Message) -> list:
+        """The cached line parts and frame count of data frames like ``msg`` (same id, direction,
+        length and FD flags; standard or extended id on the default channel): ``[before the data,
+        after the data, frames written, frame-count key]``, for :meth:`write_entry`."""
         data = msg.data
         if msg.is_fd:
             key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.bitrate_switch,
@@ -99,20 +96,29 @@ class FastASCWriter(can.ASCWriter):
                 before, after = self._fd_parts(msg)
                 entry = self._prefix[key] = [before, after, 0, (len(data), True, bool(msg.bitrate_switch),
                                                                 bool(msg.is_extended_id))]
-            entry[2] += 1
-            line = f"{text}{entry[0]}{data.hex(' ').upper()}{entry[1]}\n"
+            return entry
+        key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.dlc)
+        entry = self._prefix.get(key)
+        if entry is None:
+            arb = f"{msg.arbitration_id:X}" + ("x" if msg.is_extended_id else "")
+            entry = self._prefix[key] = [f"{self.channel}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} d "
+                                         f"{msg.dlc:x} ", "", 0, (len(data), False, False,
+                                                                  bool(msg.is_extended_id))]
+        return entry
+
+    def write_entry(self, ts: float, entry: list, data: bytes | bytearray) -> None:
+        """Write one data frame at timestamp ``ts`` with the :meth:`entry` of a frame like it: the
+        line :meth:`on_message_received` writes for that frame (the log's header must be written)."""
+        if ts is self._ts_last:   # the same float object: the same text (a lockstep cycle's frames)
+            text = self._ts_text
         else:
-            key = (msg.arbitration_id, msg.is_extended_id, msg.is_rx, msg.dlc)
-            entry = self._prefix.get(key)
-            if entry is None:
-                arb = f"{msg.arbitration_id:X}" + ("x" if msg.is_extended_id else "")
-                entry = self._prefix[key] = [f"{self.channel}  {arb:<15} {'Rx' if msg.is_rx else 'Tx':<4} d "
-                                             f"{msg.dlc:x} ", "", 0, (len(data), False, False,
-                                                                      bool(msg.is_extended_id))]
-            entry[2] += 1
-            line = f"{text}{entry[0]}{data.hex(' ').upper()}\n"
+            self._ts_last = ts
+            if ts >= self.started:
+                ts -= self.started
+            text = self._ts_text = f"{ts: 9.6f} "
+        entry[2] += 1
         lines = self._lines
-        lines.append(line)
+        lines.append(f"{text}{entry[0]}{data.hex(' ').upper()}{entry[1]}\n")
         if len(lines) >= self._chunk:
             self.file.write("".join(lines))
             lines.clear()

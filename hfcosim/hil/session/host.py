@@ -117,6 +117,15 @@ class HostSide:
         self._last_state = state
         return state
 
+    def read_fused(self, fused: Any, t: float) -> HardwareState | None:
+        """:meth:`read` of a regular lockstep cycle through :class:`hal.lockstep.FusedLockstep`
+        (SYNC, the emulators' frames and the read at ``t``); None: not regular, nothing changed."""
+        state = fused.read(t)
+        if state is not None:
+            self.cycles_read += 1
+            self._last_state = state
+        return state
+
     def _try_recover(self, state: HardwareState) -> None:
         if all(s.valid for s in state.devices.values()):
             self._valid_run += 1

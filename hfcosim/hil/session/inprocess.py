@@ -14,6 +14,7 @@ Imports hal and the session's sides, base and outputs.
 from __future__ import annotations
 
 import dataclasses
+import os
 import uuid
 import time
 from collections.abc import Mapping
@@ -24,6 +25,7 @@ import numpy as np
 from hal.bus import open_bus
 from hal.devices import HardwareInterface, HardwareState
 from hal.errors import HalError
+from hal.lockstep import FusedLockstep
 
 from ..errors import HILError
 from ..timing import lockstep_free
@@ -110,6 +112,9 @@ class InProcessSession(Session):
         self._sent_rows = []
         self._applied_rows = []
         self.driver_names = list(self.host.actuators)
+        #: lockstep: the fused regular cycles (hal.lockstep), or None and why not
+        self.fused: FusedLockstep | None = None
+        self.fused_off: str | None = None if mode == "lockstep" else "real time"
 
     def start(self, t0: float, h: float, u: np.ndarray, sample_index: Mapping[tuple[str, str], int]) -> None:
         """Create the emulators (sampling ``u``), activate the host, start the clock."""
@@ -120,6 +125,11 @@ class InProcessSession(Session):
         self.device = DeviceSide(self.cfg, self.device_bus, u, sample_index, self.cfg.faults)
         self.device.advance(t0)
         self.host.activate(poll=self.device.poll)
+        if self.mode == "lockstep":
+            if os.environ.get("HFCOSIM_HIL_FUSED", "").lower() in ("off", "0", "no"):
+                self.fused_off = "HFCOSIM_HIL_FUSED=off"
+            else:
+                self.fused, self.fused_off = FusedLockstep.build(self.host.hw, self.device.emus, self.host.log)
 
     def read_cycle(self, t: float) -> HardwareState | None:
         """SYNC, the emulators answer, the host reads: the HardwareState of cycle k."""
@@ -129,6 +139,13 @@ class InProcessSession(Session):
             self._start_clock()
         self.timer.release(k)
         host = self.host
+        fused = self.fused
+        if fused is not None:
+            state = host.read_fused(fused, t)
+            if state is not None:
+                if k < self.n_cycles:
+                    self.safe_flags[k] = False
+                return state
         host.sync()
         device = self.device
         device.poll()
@@ -143,12 +160,17 @@ class InProcessSession(Session):
         """Command frames, the drivers take them, the emulators advance to t + h: applied efforts."""
         k = self.k
         host, device = self.host, self.device
-        host.write(values, k)
-        self.timer.commands_sent(k)
-        if host.flush_log is not None:
-            host.flush_log()
-        device.poll()
-        device.advance(t + self.h)
+        fused = self.fused
+        if fused is not None and fused.write(self.t, values):
+            self.timer.commands_sent(k)
+        else:
+            host.write(values, k)
+            self.timer.commands_sent(k)
+            if host.flush_log is not None:
+                host.flush_log()
+            device.poll()
+        if fused is None or not fused.advance(t + self.h):
+            device.advance(t + self.h)
         if device.tracking:
             device.tracker.update(k)
         if k < self.n_cycles:
@@ -190,6 +212,10 @@ class InProcessSession(Session):
         out.update(self.host.metrics(duration))
         out.update(lockstep_free(self.timer.stats(), self.mode))
         out.update(self._scheduling_metrics())
+        if self.mode == "lockstep":
+            out["hil_fused_phases"] = self.fused.cycles if self.fused is not None else 0
+            if self.fused_off is not None:
+                out["hil_fused_off"] = self.fused_off
         if self.wall_start is not None and self.wall_end is not None and cycles:
             out["hil_cycles_per_s"] = cycles / max(self.wall_end - self.wall_start, 1e-12)
         tracker = self.device.tracker if self.device is not None else None

@@ -1,0 +1,176 @@
+"""Fused lockstep cycles (hal.lockstep.FusedLockstep) against the ordinary frame-by-frame cycles.
+
+Each rehearsal runs twice in lockstep, fused (the default) and with ``HFCOSIM_HIL_FUSED=off``;
+the CAN log (but its first line, the date), results.csv, events.csv, hil_cycles.csv (but the
+wall-clock latency column) and metrics.json (but the timings and the fused figures) must be
+the same bytes and values.  The irregular runs push cycles off the fused path mid-run (clamped
+commands, out-of-range readings, counter checks after them) and back.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from hfcosim.hil import run_hil
+
+pytestmark = pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
+
+ROOT = Path(__file__).resolve().parents[1]
+HIL = ROOT / "configs" / "hil"
+TIMING = ("wall", "cpu", "per_s", "_time", "time_s", "latency", "write_s", "realtime_factor", "hil_fused")
+
+
+def _run(tmp_path, monkeypatch, config, tag, fused, stop_time, overrides=None):
+    monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
+    out = tmp_path / tag
+    outcome = run_hil(HIL / config, mode="lockstep", outdir=out, plots=False, stop_time=stop_time,
+                      overrides={"hil": {"compare_direct": False}, **(overrides or {})})
+    assert outcome.status == "complete", outcome.error
+    return out, outcome.metrics
+
+
+def _same_run(a: Path, b: Path, ma: dict, mb: dict) -> None:
+    log_a = (a / "can.asc").read_bytes().splitlines()
+    log_b = (b / "can.asc").read_bytes().splitlines()
+    assert len(log_a) > 100 and log_a[1:] == log_b[1:]
+    for name in ("results.csv", "events.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    rows_a = list(csv.DictReader((a / "hil_cycles.csv").open()))
+    rows_b = list(csv.DictReader((b / "hil_cycles.csv").open()))
+    assert len(rows_a) == len(rows_b) > 0
+    for ra, rb in zip(rows_a, rows_b, strict=True):
+        ra.pop("latency_us"), rb.pop("latency_us")
+        assert ra == rb
+    keys = {k for k in set(ma) | set(mb) if not any(s in k for s in TIMING)}
+    assert {k: ma.get(k) for k in keys} == {k: mb.get(k) for k in keys}
+    assert json.loads((a / "metrics.json").read_text())["status"] == "complete"
+
+
+@pytest.mark.parametrize("config, overrides", [
+    ("pric_case4.toml", None),                                  # classic coarse frames
+    ("pric_case4.toml", {"hal": {"bus": {"fd": True}}}),        # the FD layouts
+    ("pric_case4_encoder.toml", None),                          # 2**17-count encoders, estimator
+    ("cable_gamma1_fd.toml", None),                             # winch drives (tension mode)
+    ("impedance_wall.toml", None),
+])
+def test_fused_cycles_write_what_the_ordinary_cycles_write(tmp_path, monkeypatch, config, overrides):
+    a, ma = _run(tmp_path, monkeypatch, config, "fused", True, 1.5, overrides)
+    b, mb = _run(tmp_path, monkeypatch, config, "ordinary", False, 1.5, overrides)
+    _same_run(a, b, ma, mb)
+    assert mb["hil_fused_phases"] == 0 and mb["hil_fused_off"] == "HFCOSIM_HIL_FUSED=off"
+    # most phases fused (read, write and advance of each cycle); heartbeats and the first
+    # cycles take the ordinary path
+    assert "hil_fused_off" not in ma
+    assert 0.5 * 3 * ma["hil_cycles"] < ma["hil_fused_phases"] < 3 * ma["hil_cycles"]
+
+
+def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch):
+    # commands clamped at 0.3 N m by the host, speed limit 0.01 rad/s on the host's driver (out of
+    # range events): many phases in the ordinary code, interleaved with fused ones
+    overrides = {"hal": {"devices": {"joint1": {"effort_limits": [-0.3, 0.3]},
+                                     "joint2": {"velocity_limit": 0.01}}}}
+    a, ma = _run(tmp_path, monkeypatch, "pric_case4.toml", "fused", True, 2.0, overrides)
+    b, mb = _run(tmp_path, monkeypatch, "pric_case4.toml", "ordinary", False, 2.0, overrides)
+    _same_run(a, b, ma, mb)
+    assert ma["commands_clamped"] > 0 and ma["host_events"]
+    assert 0 < ma["hil_fused_phases"] < 0.95 * 3 * ma["hil_cycles"]
+
+
+@pytest.mark.parametrize("config, overrides, reason", [
+    ("pric_case4_faults.toml", None, "faults are configured"),
+    ("pric_case4_cia402.toml", None, "has no fused cycle"),
+    ("cog_single.toml", None, "sensor noise"),
+])
+def test_systems_without_fused_cycles_say_why(tmp_path, monkeypatch, config, overrides, reason):
+    _, m = _run(tmp_path, monkeypatch, config, "fused", True, 0.05, overrides)
+    assert m["hil_fused_phases"] == 0 and reason in m["hil_fused_off"]
+
+
+def test_decode_own_equals_decode_for_every_codec():
+    import numpy as np
+    from hal.codecs import DBC_FILES, get_codec, load_database
+    rng = np.random.default_rng(3)
+    checked = 0
+    for database in DBC_FILES:
+        for msg in load_database(database).messages:
+            codec = get_codec(database, msg.name)
+            for _ in range(20):
+                values = []
+                for spec in codec.signals[:len(codec.value_names)]:
+                    raw = int(rng.integers(int(spec.raw_min), int(spec.raw_max) + 1))
+                    value = raw * spec.scale + spec.offset
+                    values.append(min(max(value, spec.minimum), spec.maximum))
+                try:
+                    data = codec.encode(values)
+                except Exception:   # noqa: BLE001 - a value the DBC range refuses: not a frame
+                    continue
+                assert codec.decode_own(data) == codec.decode(data)
+                checked += 1
+    assert checked > 100
+
+
+def _snapshot(obj, depth=0):
+    """The plain values of an object's attributes (and of its tracks and containers of them)."""
+    import enum
+    plain = (int, float, bool, str, bytes, type(None), enum.Enum)
+    out = {}
+    names = list(getattr(obj, "__dict__", {})) + list(getattr(type(obj), "__slots__", ()))
+    for name in names:
+        value = getattr(obj, name, None)
+        if isinstance(value, plain):
+            out[name] = value
+        elif isinstance(value, (tuple, list)) and all(isinstance(v, plain) for v in value):
+            out[name] = tuple(value)
+        elif isinstance(value, dict) and all(isinstance(v, plain) or isinstance(v, tuple) and
+                                             all(isinstance(x, plain) for x in v) for v in value.values()):
+            out[name] = dict(value)
+        elif isinstance(value, (set, frozenset)) and all(isinstance(v, plain) for v in value):
+            out[name] = sorted(map(str, value))
+        elif name == "_tracks" and depth == 0:
+            out[name] = [_snapshot(t, 1) for t in value]
+    return out
+
+
+def test_fused_cycles_leave_every_device_and_emulator_as_the_ordinary_ones(tmp_path, monkeypatch):
+    # the session alone, driven with the same plant samples and commands both ways, some of them
+    # irregular (commands beyond the limits: clamped on the ordinary path); then every plain
+    # attribute of the host's devices and their tracks, the interface and the emulators
+    import numpy as np
+    from hfcosim.hil.config import load_hil_config
+    from hfcosim.hil.session import InProcessSession
+    snapshots = {}
+    for fused in (True, False):
+        monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
+        cfg = load_hil_config(HIL / "pric_case4.toml", stop_time=0.65)   # (not ending on a heartbeat)
+        index = {}
+        for d in cfg.devices.values():
+            for _, axes in d.signals:
+                for s in axes:
+                    if s.component is not None and (s.component, s.port) not in index:
+                        index[(s.component, s.port)] = len(index)
+        u = np.linspace(0.1, 0.5, len(index))
+        (tmp_path / str(fused)).mkdir()
+        session = InProcessSession(cfg, "lockstep", tmp_path / str(fused))
+        session.start(session.t0, session.h, u, index)
+        drivers = list(session.host.actuators)
+        for k in range(session.n_cycles):
+            t = session.t0 + k * session.h
+            u[:] = 0.1 + 0.2 * np.sin(0.01 * k + np.arange(len(u)))
+            session.read_cycle(t)
+            command = 25.0 if k % 97 == 5 else 0.5 * np.sin(0.02 * k)
+            session.write_cycle(t, {d: float(command) for d in drivers})
+        hw = session.host.hw
+        snap = {"hw": _snapshot(hw), "host": _snapshot(session.host)}
+        snap.update({f"dev {n}": _snapshot(d) for n, d in hw.devices.items()})
+        snap.update({f"emu {e.name}": _snapshot(e) for e in session.device.emus})
+        phases = session.fused.cycles if session.fused is not None else 0
+        session.close()
+        snapshots[fused] = (snap, phases)
+    (fused_snap, phases), (ordinary_snap, none) = snapshots[True], snapshots[False]
+    assert none == 0 and 0 < phases < 3 * 651
+    assert fused_snap == ordinary_snap
+    assert fused_snap["host"]["clamped"] > 0 and fused_snap["emu joint1"]["commands_received"] > 500
