@@ -37,7 +37,7 @@ from ..errors import CompilerNotFoundError, ConfigError, SimulationError
 if TYPE_CHECKING:
     from .cable_pvfc import CablePVFCController
 
-__all__ = ["load", "CableKernel", "SOURCE", "MAX_CABLES", "Params", "Outputs", "Fused",
+__all__ = ["load", "kernel_for", "CableKernel", "SOURCE", "MAX_CABLES", "Params", "Outputs", "Fused",
            "layout_mismatches", "CTParams", "CTOutputs", "CTFused", "CT_PORT_FIELDS",
            "ComputedTorqueKernel", "tension_qp"]
 
@@ -402,6 +402,30 @@ class CableKernel:
                 "tau_v": self.tau_v.tolist(), "gamma": o.gamma, "intervals": intervals,
                 "interval": intervals["abc"[o.active_rule]], "saturated": bool(o.saturated),
                 "violation": o.tension_violation, "x": o.x, "y": o.y, "margin": o.margin}
+
+
+def kernel_for(component: Any, make: Any) -> Any:
+    """The compiled step of a cable controller ``component``, ``make(component, lib)``, or None.
+
+    ``component.kernel`` ``"python"`` (or ``"auto"`` with ``HFCOSIM_KERNEL=python``): None;
+    ``"auto"``: None with one line saying so when the library cannot be built; ``"c"``: a
+    :class:`ConfigError` naming the key then.  More than :data:`MAX_CABLES` cables: None.
+    """
+    import os
+    from ..errors import ConfigError
+    from ._arm_kernel import ENV_VAR, notice_fallback
+    if component.kernel == "python" or (component.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"):
+        return None
+    lib = load() if component.n <= MAX_CABLES else None
+    if lib is not None:
+        return make(component, lib)
+    if component.kernel == "auto" and component.n <= MAX_CABLES:
+        notice_fallback()
+    elif component.kernel == "c":
+        raise ConfigError("the compiled C kernel is not available (no C compiler, or more "
+                          f"than {MAX_CABLES} cables); allowed: \"auto\" or \"python\"",
+                          file=component._file, key=f"components.{component.name}.kernel")
+    return None
 
 
 def _fill_cable(p: Params, model: Any, field: Any, cables: Any, limits: Any) -> None:

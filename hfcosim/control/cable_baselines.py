@@ -30,14 +30,13 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 
 import numpy as np
 
 from ..config import Field
 from ..cosim.component import Component
 from ..errors import ConfigError, SimulationError
-from ._arm_kernel import ENV_VAR, KERNEL_FIELD, KERNELS
+from ._arm_kernel import KERNEL_FIELD, KERNELS
 from .cable_pvfc import CABLE_FIELDS, FIELD_FIELDS, cable_setup_from_config
 from .common import MODEL_FIELDS, field_at_state
 from .tension import closed_form, pinv_rows, qp_tensions, saturate, violation
@@ -147,19 +146,8 @@ class CableComputedTorqueController(Component):
         self.steps = 0
         self._kernel = None
         self._fused = False
-        if self.kernel == "python" or (self.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"):
-            return
-        from ._kernel import MAX_CABLES, ComputedTorqueKernel, load
-        lib = load() if self.n <= MAX_CABLES else None
-        if lib is not None:
-            self._kernel = ComputedTorqueKernel(self, lib)
-        elif self.kernel == "auto" and self.n <= MAX_CABLES:
-            from ._arm_kernel import notice_fallback
-            notice_fallback()
-        elif self.kernel == "c":
-            raise ConfigError("the compiled C kernel is not available (no C compiler, or more "
-                              f"than {MAX_CABLES} cables); allowed: \"auto\" or \"python\"",
-                              file=self._file, key=f"components.{self.name}.kernel")
+        from ._kernel import ComputedTorqueKernel, kernel_for
+        self._kernel = kernel_for(self, ComputedTorqueKernel)
 
     def torque(self, q1: float, q2: float, qd1: float, qd2: float) -> tuple[float, float, float, float]:
         """Requested joint torque (N m) and the end effector (m): ``(tau1, tau2, x, y)``."""

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 
 import numpy as np
 
@@ -59,7 +58,6 @@ from ..errors import ConfigError, SimulationError
 from ..models.cables import CableArm, CableRouting, circle_path
 from .common import MODEL_FIELDS, field_at_state, model_from_config
 from .tension import RULES, TensionLimits, choose_gamma, gamma_intervals, pinv_rows, saturate, violation
-from ._arm_kernel import ENV_VAR
 from .velocity_field import CircleField
 from collections.abc import Sequence
 from pathlib import Path
@@ -323,20 +321,8 @@ class CablePVFCController(Component):
         self.virtual_energy0 = None
         self._kernel = None
         self._fused = False
-        forced = self.kernel == "auto" and os.environ.get(ENV_VAR, "") == "python"
-        if self.kernel != "python" and not forced:
-            from ._kernel import MAX_CABLES, CableKernel, load
-            lib = load() if self.n <= MAX_CABLES else None
-            if lib is not None:
-                self._kernel = CableKernel(self, lib)
-            elif self.kernel == "auto" and self.n <= MAX_CABLES:
-                from ._arm_kernel import notice_fallback
-                notice_fallback()
-            elif self.kernel == "c":
-                raise ConfigError("the compiled C kernel is not available (no C compiler, "
-                                  f"or more than {MAX_CABLES} cables); allowed: \"auto\" or "
-                                  "\"python\"", file=self._file,
-                                  key=f"components.{self.name}.kernel")
+        from ._kernel import CableKernel, kernel_for
+        self._kernel = kernel_for(self, CableKernel)
 
     def _init_virtual(self, q1, q2, qd1, qd2):
         if self.virtual_speed0 is not None:
