@@ -280,7 +280,7 @@ class FusedLockstep:
     @staticmethod
     def _track(dev: Any, track: Any, values: tuple, data: bytes, cycle: int):
         """The new (last_counter, repeats, last_measure) of a regular frame's track, or None."""
-        if track.timed_out:
+        if track.timed_out or track.stuck:
             return None
         counter = None
         if track.modulus is not None:

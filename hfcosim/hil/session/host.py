@@ -143,8 +143,23 @@ class HostSide:
                 return
             self.safe_episodes[-1]["exit_cycle"] = state.cycle
 
-    def write(self, values: Mapping[str, float], cycle: int) -> None:
-        """Send the controller's commands (``{driver: N m or N}``), clamped or refused per policy."""
+    def write(self, values: Mapping[str, float], cycle: int, fused: Any = None, t: float = 0.0) -> None:
+        """Send the controller's commands (``{driver: N m or N}``), clamped or refused per policy.
+
+        ``fused``: a :class:`hal.lockstep.FusedLockstep` that sends them (at ``t``) and has the
+        emulators take them when the cycle is regular; otherwise the ordinary frames are sent.
+        """
+        commands = self._checked(values, cycle)
+        if fused is not None and fused.write(t, commands):
+            return
+        try:
+            self.hw.write(commands)
+        except HalError as exc:
+            self.write_errors += 1
+            self._fail(exc)
+
+    def _checked(self, values: Mapping[str, float], cycle: int) -> dict[str, float]:
+        """The commands to send: floats, clamped to the limits; the bookkeeping of the policy."""
         commands: dict[str, float] = {}
         limits = self._limits
         for name, value in values.items():
@@ -164,11 +179,7 @@ class HostSide:
                     self._note_forced(cycle, "command_out_of_range")
                 v = min(max(v, lo), hi)
             commands[name] = v
-        try:
-            self.hw.write(commands)
-        except HalError as exc:
-            self.write_errors += 1
-            self._fail(exc)
+        return commands
 
     def _note_forced(self, cycle: int, kind: str) -> None:
         reason = self.hw.safe_state_reason

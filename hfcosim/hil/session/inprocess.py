@@ -161,14 +161,11 @@ class InProcessSession(Session):
         k = self.k
         host, device = self.host, self.device
         fused = self.fused
-        if fused is not None and fused.write(self.t, values):
-            self.timer.commands_sent(k)
-        else:
-            host.write(values, k)
-            self.timer.commands_sent(k)
-            if host.flush_log is not None:
-                host.flush_log()
-            device.poll()
+        host.write(values, k, fused, self.t)
+        self.timer.commands_sent(k)
+        if host.flush_log is not None:
+            host.flush_log()
+        device.poll()   # (after fused commands the emulators' queue is empty)
         if fused is None or not fused.advance(t + self.h):
             device.advance(t + self.h)
         if device.tracking:
