@@ -3,8 +3,8 @@
 Each rehearsal runs twice in lockstep, fused (the default) and with ``HFCOSIM_HIL_FUSED=off``;
 the CAN log (but its first line, the date), results.csv, events.csv, hil_cycles.csv (but the
 wall-clock latency column) and metrics.json (but the timings and the fused figures) must be
-the same bytes and values.  The irregular runs push cycles off the fused path mid-run (clamped
-commands, out-of-range readings, counter checks after them) and back.
+the same bytes and values.  The irregular runs push cycles off the fused path mid-run (out-of-range
+readings, their events and what follows) and back, with clamped commands sent fused.
 """
 
 from __future__ import annotations
@@ -69,8 +69,9 @@ def test_fused_cycles_write_what_the_ordinary_cycles_write(tmp_path, monkeypatch
 
 
 def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch):
-    # commands clamped at 0.3 N m by the host, speed limit 0.01 rad/s on the host's driver (out of
-    # range events): many phases in the ordinary code, interleaved with fused ones
+    # commands clamped at 0.3 N m by the host (then sent fused when the cycle is regular), speed
+    # limit 0.01 rad/s on the host's driver (out-of-range events: those reads in the ordinary
+    # code), interleaved with fused phases
     overrides = {"hal": {"devices": {"joint1": {"effort_limits": [-0.3, 0.3]},
                                      "joint2": {"velocity_limit": 0.01}}}}
     a, ma = _run(tmp_path, monkeypatch, "pric_case4.toml", "fused", True, 2.0, overrides)
