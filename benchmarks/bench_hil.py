@@ -349,11 +349,17 @@ def main(argv=None):
     parser.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority of the real-time run")
     parser.add_argument("--cpus", type=int, nargs="*", help="CPU affinity of the real-time run")
     parser.add_argument("--skip-realtime", action="store_true")
+    parser.add_argument("--pin", type=int, default=None, metavar="CPU",
+                        help="pin the benchmark and the processes it starts to this CPU (default: the CPU it "
+                             "starts on; -1: no pinning): the two CPUs of a shared machine can differ by 1.5x")
     parser.add_argument("--reference", default=REFERENCE_REV,
                         help=f"git revision run as the 'before' of the classic profile (default {REFERENCE_REV}; "
                              "empty: none)")
     args = parser.parse_args(argv)
 
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_cosim import pin
+    cpu = pin(args.pin)
     started = time.time()
     direct = direct_us_per_step(args.stop_time)
     ls = lockstep(args.repeats, args.stop_time)
@@ -363,7 +369,7 @@ def main(argv=None):
                                                   args.realtime_repeats)
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     out = {
-        "python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
+        "python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(), "pinned_cpu": cpu,
         "load_average_after": load, "wall_time_s": time.time() - started,
         "lockstep_cycles_per_s": _fig(
             f"PRIC case lockstep, {ls['cycles']} cycles, loopback bus: cycles per second (median of "
@@ -426,7 +432,7 @@ def main(argv=None):
         out["realtime"] = rt
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"HIL benchmark, PRIC case (Python {out['python']}, {out['cpus']} CPUs, "
+    print(f"HIL benchmark, PRIC case (Python {out['python']}, {out['cpus']} CPUs, pinned to {cpu}, "
           f"load average after {load[0]:.2f})" if load else "HIL benchmark, PRIC case")
     print(f"  direct co-simulation:          {direct:8.1f} us/step")
     print(f"  lockstep, loopback bus:        {ls['median']:8.0f} cycles/s median  (best {ls['best']:.0f}; "
