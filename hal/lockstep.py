@@ -55,8 +55,10 @@ def _why_not(hw: HardwareInterface, emus: EmulatorGroup, log: Any) -> str | None
         return "the loopback channel has other endpoints or delivers own frames"
     if host_bus._filters is not None or dev_bus._filters is not None:
         return "a bus endpoint has receive filters"
-    if hw._listeners != [log] or not hasattr(log, "write_entry") or not hasattr(log, "entry"):
+    if hw._listeners != [log]:
         return "a listener other than the run's CAN log"
+    if not (hasattr(log, "write_entry") and hasattr(log, "entry")):
+        return "the CAN log has no fused lines (an .asc log has)"
     if hw._echo or hw.system is None or not hw.system.sync_producer:
         return "the host does not produce SYNC or receives its own frames"
     for emu in emus:

@@ -27,8 +27,10 @@ TIMING = ("wall", "cpu", "per_s", "_time", "time_s", "latency", "write_s", "real
 def _run(tmp_path, monkeypatch, config, tag, fused, stop_time, overrides=None):
     monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
     out = tmp_path / tag
+    overrides = dict(overrides or {})
+    overrides["hil"] = {"compare_direct": False, **overrides.get("hil", {})}
     outcome = run_hil(HIL / config, mode="lockstep", outdir=out, plots=False, stop_time=stop_time,
-                      overrides={"hil": {"compare_direct": False}, **(overrides or {})})
+                      overrides=overrides)
     assert outcome.status == "complete", outcome.error
     return out, outcome.metrics
 
@@ -85,6 +87,7 @@ def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch)
     ("pric_case4_faults.toml", None, "faults are configured"),
     ("pric_case4_cia402.toml", None, "has no fused cycle"),
     ("cog_single.toml", None, "sensor noise"),
+    ("pric_case4.toml", {"hil": {"log": "can.blf"}}, "CAN log has no fused lines"),
 ])
 def test_systems_without_fused_cycles_say_why(tmp_path, monkeypatch, config, overrides, reason):
     _, m = _run(tmp_path, monkeypatch, config, "fused", True, 0.05, overrides)
