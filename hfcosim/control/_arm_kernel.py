@@ -259,9 +259,7 @@ def compile_library() -> ctypes.CDLL | None:
     CompilerNotFoundError
         Without a C compiler.
     """
-    from ..fmu.build import cache_dir
-    target = compiler.cached_library("arm_kernel", [SOURCE], cache_dir().parent / "kernels",
-                                     timeout=300)
+    target = compiler.cached_kernel("arm_kernel", SOURCE)
     return None if target is None else _open(target)
 
 

@@ -44,6 +44,7 @@ __all__ = [
     "compile_command",
     "compile_shared_library",
     "cached_library",
+    "cached_kernel",
 ]
 
 #: Compiler flags of every build (FMUs and kernels): C99, optimised, warnings are errors.
@@ -223,3 +224,10 @@ def cached_library(stem: str, sources: Sequence[str | Path], cache: str | Path, 
         if result.returncode != 0:
             return None
     return target
+
+
+def cached_kernel(stem: str, source: str | Path) -> Path | None:
+    """A compiled step's library (the controllers' and estimators' kernels): :func:`cached_library`
+    of ``source`` in the kernels' folder beside the FMU cache, five minutes to compile."""
+    from .build import cache_dir
+    return cached_library(stem, [source], cache_dir().parent / "kernels", timeout=300)
