@@ -5,6 +5,32 @@ import math
 
 import numpy as np
 
+from hfcosim.control import _arm_kernel
+from hfcosim.cosim.builder import load_config
+from hfcosim.fmu import stepper
+
+#: The three paths of a compiled scenario: the environment of each.
+MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
+         "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
+
+
+def short(path, seconds, arm=None, **ctrl):
+    """The config at ``path``, ``seconds`` long, with ``ctrl`` (and the arm's ``arm``) parameters set."""
+    cfg = load_config(path)
+    cfg["scenario"]["stop_time"] = cfg["scenario"]["start_time"] + seconds
+    cfg["components"]["ctrl"].update(ctrl)
+    if arm:
+        cfg["components"]["arm"]["parameters"].update(arm)
+    return cfg
+
+
+def set_mode(mode, monkeypatch):
+    """Put the environment of path ``mode`` (a key of :data:`MODES`) in place."""
+    for key in (stepper.ENV, _arm_kernel.ENV_VAR):
+        monkeypatch.delenv(key, raising=False)
+    for key, value in MODES[mode].items():
+        monkeypatch.setenv(key, value)
+
 #: Metrics that measure the machine, not the run.
 TIMING = ("wall_time_s", "cpu_time_s", "realtime_factor", "us_per_step", "cpu_us_per_step", "results_write_s")
 

@@ -17,12 +17,13 @@ import math
 import numpy as np
 import pytest
 
-from hfcosim.control import _arm_kernel, _kernel
+from hfcosim.control import _kernel
 from hfcosim.control.cable_pvfc import CablePVFCController
 from hfcosim.cosim.builder import build_system, load_config
 from hfcosim.fmu import stepper
 
-from _runs import assert_close, assert_same, fused_names
+from _runs import MODES, assert_close, assert_same, fused_names, set_mode
+from _runs import short as _short
 from conftest import ROOT
 
 needs_c = pytest.mark.skipif(_kernel.load() is None or stepper.load() is None,
@@ -31,25 +32,15 @@ needs_c = pytest.mark.skipif(_kernel.load() is None or stepper.load() is None,
 SCENARIOS = sorted((ROOT / "configs" / "ch5").glob("*.toml"))
 PVFC_SCENARIOS = [p for p in SCENARIOS if load_config(p)["components"]["ctrl"]["type"] == "cable_pvfc"]
 TOL = 1e-9
-MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
-         "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
 
 
 def short(path, seconds=0.4, arm=None, **ctrl):
-    cfg = load_config(path)
-    cfg["scenario"]["stop_time"] = cfg["scenario"]["start_time"] + seconds
-    cfg["components"]["ctrl"].update(ctrl)
-    if arm:
-        cfg["components"]["arm"]["parameters"].update(arm)
-    return cfg
+    return _short(path, seconds, arm, **ctrl)
 
 
 def run(cfg, mode, monkeypatch, hook=None):
     """(result, batches, controller state) of one run on path ``mode``."""
-    for key in (stepper.ENV, _arm_kernel.ENV_VAR):
-        monkeypatch.delenv(key, raising=False)
-    for key, value in MODES[mode].items():
-        monkeypatch.setenv(key, value)
+    set_mode(mode, monkeypatch)
     with build_system(cfg) as system:
         if hook is not None:
             hook(system)

@@ -15,10 +15,11 @@ import ctypes
 import pytest
 
 from hfcosim.control import _arm_kernel
-from hfcosim.cosim.builder import build_system, load_config
+from hfcosim.cosim.builder import build_system
 from hfcosim.fmu import stepper
 
-from _runs import assert_close, assert_same, fused_names
+from _runs import MODES, assert_close, assert_same, fused_names, set_mode
+from _runs import short as _short
 from conftest import ROOT
 
 needs_c = pytest.mark.skipif(_arm_kernel.load() is None or stepper.load() is None,
@@ -26,23 +27,15 @@ needs_c = pytest.mark.skipif(_arm_kernel.load() is None or stepper.load() is Non
 
 SCENARIOS = [ROOT / "configs" / "impedance_wall.toml", *sorted((ROOT / "configs" / "ch4").glob("*.toml"))]
 TOL = 1e-9
-MODES = {"fused": {}, "unfused": {stepper.ENV: "off"},
-         "python": {stepper.ENV: "off", _arm_kernel.ENV_VAR: "python"}}
 
 
 def short(path, seconds=0.6, **ctrl):
-    cfg = load_config(path)
-    cfg["scenario"]["stop_time"] = cfg["scenario"]["start_time"] + seconds
-    cfg["components"]["ctrl"].update(ctrl)
-    return cfg
+    return _short(path, seconds, **ctrl)
 
 
 def run(cfg, mode, monkeypatch, hook=None):
     """(result, batches, {compiled component: its state}) of one run on path ``mode``."""
-    for key in (stepper.ENV, _arm_kernel.ENV_VAR):
-        monkeypatch.delenv(key, raising=False)
-    for key, value in MODES[mode].items():
-        monkeypatch.setenv(key, value)
+    set_mode(mode, monkeypatch)
     with build_system(cfg) as system:
         if hook is not None:
             hook(system)
