@@ -134,6 +134,11 @@ class VMRun:
         if os.environ.get("CC"):
             env += f" CC={os.environ['CC']}"
         (self.share / "run.sh").write_text(f"cd {ROOT} && env {env} {sys.executable} tests/vm/inside.py /tmp/vm\n")
+        # the guest covers /tmp with its own tmpfs: a checkout or interpreter under the host's
+        # /tmp is shown again at its own path (scripts/vm/build.sh)
+        under_tmp = [p for p in (ROOT, Path(sys.prefix)) if p.parts[:2] == ("/", "tmp")]
+        binds = sorted({str(p) for p in under_tmp if not any(q != p and q in p.parents for q in under_tmp)})
+        (self.share / "binds").write_text("".join(f"{b}\n" for b in binds))
         return None
 
     def _boot_all(self) -> str | None:
@@ -184,6 +189,10 @@ class VMRun:
                         f"(booted after {self.timeline[f'ready_{accel}']:.0f} s)")
             if not (self.share / "rc").is_file():
                 return f"the VM ({accel}) stopped before its command ended: {self._tail()!r}"
+            if not (self.share / "results.json").is_file():
+                output = self.share / "output.txt"
+                text = " ".join(output.read_text(errors="replace").split())[-300:] if output.is_file() else ""
+                return f"the VM's command wrote no results (exit {(self.share / 'rc').read_text().strip()}): {text!r}"
             return None
         finally:
             if proc.poll() is None:

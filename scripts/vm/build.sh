@@ -122,9 +122,14 @@ mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=262144,cache=loose hostroo
 mount -t proc proc /host/proc
 mount -t sysfs sys /host/sys
 mount -t devtmpfs dev /host/dev
+mkdir -p /hosttmp && mount -o bind /host/tmp /hosttmp   # the host's /tmp, before a tmpfs covers it
 mount -t tmpfs tmp /host/tmp
 mkdir -p /host/tmp/vm
 mount -t 9p -o trans=virtio,version=9p2000.L,msize=262144 out /host/tmp/vm || echo "vm: no out share"
+# folders of the host's /tmp the run needs (a checkout there), read-only at their own paths
+for p in $(cat /host/tmp/vm/binds 2>/dev/null); do
+    mkdir -p "/host$p" && mount -o bind "/hosttmp${p#/tmp}" "/host$p" || echo "vm: cannot show $p"
+done
 ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set up vcan0
 ip link set up lo
 echo "vm: ready $(cut -d' ' -f1 /proc/uptime) s"
