@@ -26,5 +26,6 @@ setup(
     | {CONFIGS: ["*.toml"]} | {f"{CONFIGS}.{d}": ["*.toml"] for d in CONFIG_DIRS}
     | {"hal.dbc": ["*.dbc"], "hal.eds": ["*.eds"]} | {"hfcosim.control": ["*.c"]}  # the compiled PVFC step
     | {"hfcosim.fmu": ["*.c"]}  # the compiled FMU stepper
-    | {"hfcosim.estimation": ["*.c"]},  # the compiled chapter-3 estimator step
+    | {"hfcosim.estimation": ["*.c"]}  # the compiled chapter-3 estimator step
+    | {"hfcosim.hil.session": ["*.c"]},  # the compiled lockstep cycle
 )

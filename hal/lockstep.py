@@ -28,6 +28,8 @@ channel.  Imports hal only.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from .devices.ft_sensor import FTSensor
@@ -40,10 +42,50 @@ from .errors import HalError
 from .interfaces.loopback import LoopbackBus
 from .protocol import SYNC_ID, FaultBits, Mode, NMTState
 
-__all__ = ["FusedLockstep"]
+__all__ = ["FusedLockstep", "FusedState"]
 
 _EPS = 1e-9   # (hal.emulators.base: the time tolerance of advance and the heartbeats)
 _NO_FAULTS = FaultBits(0)
+
+
+class _DeviceStates(Mapping):
+    """The ``devices`` of a :class:`FusedState`: each device's state made when first asked for
+    (and kept), from the device as the fused cycle left it."""
+
+    __slots__ = ("_devices", "_states")
+
+    def __init__(self, devices: dict[str, Any]) -> None:
+        self._devices = devices
+        self._states: dict[str, Any] | None = None
+
+    def materialize(self) -> dict[str, Any]:
+        """The states of every device, made now if not yet (before the devices change again)."""
+        states = self._states
+        if states is None:
+            states = self._states = {n: d.state for n, d in self._devices.items()}
+        return states
+
+    def __getitem__(self, name: str) -> Any:
+        return self.materialize()[name]
+
+    def __iter__(self):
+        return iter(self._devices)
+
+    def __len__(self) -> int:
+        return len(self._devices)
+
+
+@dataclass(frozen=True)
+class FusedState(HardwareState):
+    """The :class:`~hal.devices.HardwareState` of a fused cycle.  Its ``devices`` are made when
+    first read; :attr:`hw_devices` are the host's device objects, whose current values a reader
+    of this cycle can take with :meth:`hal.devices.Device.value_getter` instead (the same
+    numbers, without making the state objects).  Materialise (``devices.materialize()``) before
+    the devices change if the state is kept."""
+
+    @property
+    def hw_devices(self) -> dict[str, Any]:
+        return self.devices._devices
 
 
 def _why_not(hw: HardwareInterface, emus: EmulatorGroup, log: Any) -> str | None:
@@ -104,6 +146,7 @@ class FusedLockstep:
         self._actuators = hw.actuators
         self._devices = list(hw.devices.values())
         self._names = list(hw.devices)
+        self._named = hw.devices
         self._host_queue, self._dev_queue = hw.bus._queue, emus.bus._queue
         self._emus = list(emus)
         self._by_id = {cid: e for e in self._emus for cid in e.rx_ids}
@@ -236,7 +279,7 @@ class FusedLockstep:
             dev._cycle = cycle
         hw._cycle = cycle + 1
         self.cycles += 1
-        return HardwareState(cycle, {n: d.state for n, d in zip(self._names, self._devices)}, (), False)
+        return FusedState(cycle, _DeviceStates(self._named), (), False)
 
     def _md_frames(self, e: MotorDriverEmulator):
         """(emulator, last feedback, [(can_id, data, is_fd)]) of the frame a motor driver
@@ -299,8 +342,8 @@ class FusedLockstep:
             measure = bytes(data[track.span[0]:track.span[1]])
             if measure == track.last_measure:
                 repeats += 1
-                if repeats + 1 >= stuck_cycles:
-                    return None   # (the ordinary code decides whether it is stuck)
+                if repeats + 1 >= stuck_cycles and dev._frozen_suspicious():
+                    return None   # (the ordinary code reports it stuck)
             else:
                 repeats = 0
         return counter, repeats, measure

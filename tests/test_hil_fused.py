@@ -1,6 +1,8 @@
-"""Fused lockstep cycles (hal.lockstep.FusedLockstep) against the ordinary frame-by-frame cycles.
+"""Fused lockstep cycles against the ordinary frame-by-frame cycles: compiled
+(hfcosim.hil.session.compiled.CompiledLockstep, the default) and in Python
+(hal.lockstep.FusedLockstep, ``HFCOSIM_HIL_COMPILED=off``).
 
-Each rehearsal runs twice in lockstep, fused (the default) and with ``HFCOSIM_HIL_FUSED=off``;
+Each rehearsal runs in lockstep compiled, Python fused and with ``HFCOSIM_HIL_FUSED=off``;
 the CAN log (but its first line, the date), results.csv, events.csv, hil_cycles.csv (but the
 wall-clock latency column) and metrics.json (but the timings and the fused figures) must be
 the same bytes and values.  The irregular runs push cycles off the fused path mid-run (out-of-range
@@ -21,11 +23,14 @@ pytestmark = pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
 
 ROOT = Path(__file__).resolve().parents[1]
 HIL = ROOT / "configs" / "hil"
-TIMING = ("wall", "cpu", "per_s", "_time", "time_s", "latency", "write_s", "realtime_factor", "hil_fused")
+TIMING = ("wall", "cpu", "per_s", "_time", "time_s", "latency", "write_s", "realtime_factor", "hil_fused",
+          "hil_compiled")
 
 
 def _run(tmp_path, monkeypatch, config, tag, fused, stop_time, overrides=None):
+    """``fused``: True (compiled), "python" (the Python fused cycles) or False (ordinary)."""
     monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
+    monkeypatch.setenv("HFCOSIM_HIL_COMPILED", "on" if fused is True else "off")
     out = tmp_path / tag
     overrides = dict(overrides or {})
     overrides["hil"] = {"compare_direct": False, **overrides.get("hil", {})}
@@ -60,14 +65,20 @@ def _same_run(a: Path, b: Path, ma: dict, mb: dict) -> None:
     ("impedance_wall.toml", None),
 ])
 def test_fused_cycles_write_what_the_ordinary_cycles_write(tmp_path, monkeypatch, config, overrides):
-    a, ma = _run(tmp_path, monkeypatch, config, "fused", True, 1.5, overrides)
+    a, ma = _run(tmp_path, monkeypatch, config, "compiled", True, 1.5, overrides)
+    p, mp = _run(tmp_path, monkeypatch, config, "python", "python", 1.5, overrides)
     b, mb = _run(tmp_path, monkeypatch, config, "ordinary", False, 1.5, overrides)
     _same_run(a, b, ma, mb)
+    _same_run(p, b, mp, mb)
     assert mb["hil_fused_phases"] == 0 and mb["hil_fused_off"] == "HFCOSIM_HIL_FUSED=off"
     # most phases fused (read, write and advance of each cycle); heartbeats and the first
-    # cycles take the ordinary path
-    assert "hil_fused_off" not in ma
-    assert 0.5 * 3 * ma["hil_cycles"] < ma["hil_fused_phases"] < 3 * ma["hil_cycles"]
+    # cycles take the ordinary path; the compiled ones are fused phases too
+    for m in (ma, mp):
+        assert "hil_fused_off" not in m
+        assert 0.5 * 3 * m["hil_cycles"] < m["hil_fused_phases"] < 3 * m["hil_cycles"]
+    assert "hil_compiled_off" not in ma and mp["hil_compiled_off"] == "HFCOSIM_HIL_COMPILED=off"
+    assert 0.5 * 3 * ma["hil_cycles"] < ma["hil_compiled_phases"] <= ma["hil_fused_phases"]
+    assert mp["hil_compiled_phases"] == 0
 
 
 def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch):
@@ -76,11 +87,13 @@ def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch)
     # code), interleaved with fused phases
     overrides = {"hal": {"devices": {"joint1": {"effort_limits": [-0.3, 0.3]},
                                      "joint2": {"velocity_limit": 0.01}}}}
-    a, ma = _run(tmp_path, monkeypatch, "pric_case4.toml", "fused", True, 2.0, overrides)
     b, mb = _run(tmp_path, monkeypatch, "pric_case4.toml", "ordinary", False, 2.0, overrides)
-    _same_run(a, b, ma, mb)
-    assert ma["commands_clamped"] > 0 and ma["host_events"]
-    assert 0 < ma["hil_fused_phases"] < 0.95 * 3 * ma["hil_cycles"]
+    for fused in (True, "python"):
+        a, ma = _run(tmp_path, monkeypatch, "pric_case4.toml", str(fused), fused, 2.0, overrides)
+        _same_run(a, b, ma, mb)
+        assert ma["commands_clamped"] > 0 and ma["host_events"]
+        assert 0 < ma["hil_fused_phases"] < 0.95 * 3 * ma["hil_cycles"]
+        assert (ma["hil_compiled_phases"] > 0) if fused is True else ma["hil_compiled_phases"] == 0
 
 
 @pytest.mark.parametrize("config, overrides, reason", [
@@ -92,6 +105,7 @@ def test_irregular_cycles_leave_and_rejoin_the_fused_path(tmp_path, monkeypatch)
 def test_systems_without_fused_cycles_say_why(tmp_path, monkeypatch, config, overrides, reason):
     _, m = _run(tmp_path, monkeypatch, config, "fused", True, 0.05, overrides)
     assert m["hil_fused_phases"] == 0 and reason in m["hil_fused_off"]
+    assert m["hil_compiled_phases"] == 0 and m["hil_compiled_off"] == "no fused cycles"
 
 
 def test_decode_own_equals_decode_for_every_codec():
@@ -147,8 +161,9 @@ def test_fused_cycles_leave_every_device_and_emulator_as_the_ordinary_ones(tmp_p
     from hfcosim.hil.config import load_hil_config
     from hfcosim.hil.session import InProcessSession
     snapshots = {}
-    for fused in (True, False):
+    for fused in (True, "python", False):
         monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
+        monkeypatch.setenv("HFCOSIM_HIL_COMPILED", "on" if fused is True else "off")
         cfg = load_hil_config(HIL / "pric_case4.toml", stop_time=0.65)   # (not ending on a heartbeat)
         index = {}
         for d in cfg.devices.values():
@@ -167,14 +182,20 @@ def test_fused_cycles_leave_every_device_and_emulator_as_the_ordinary_ones(tmp_p
             session.read_cycle(t)
             command = 25.0 if k % 97 == 5 else 0.5 * np.sin(0.02 * k)
             session.write_cycle(t, {d: float(command) for d in drivers})
+        session.catch_up()   # (the compiled cycles' state written back to the hal objects)
         hw = session.host.hw
         snap = {"hw": _snapshot(hw), "host": _snapshot(session.host)}
         snap.update({f"dev {n}": _snapshot(d) for n, d in hw.devices.items()})
         snap.update({f"emu {e.name}": _snapshot(e) for e in session.device.emus})
         phases = session.fused.cycles if session.fused is not None else 0
+        compiled = session.engine.phases if session.engine is not None else 0
         session.close()
-        snapshots[fused] = (snap, phases)
-    (fused_snap, phases), (ordinary_snap, none) = snapshots[True], snapshots[False]
-    assert none == 0 and 0 < phases < 3 * 651
-    assert fused_snap == ordinary_snap
-    assert fused_snap["host"]["clamped"] > 0 and fused_snap["emu joint1"]["commands_received"] > 500
+        snapshots[fused] = (snap, phases, compiled)
+    (ordinary_snap, none, _) = snapshots[False]
+    assert none == 0
+    for fused in (True, "python"):
+        fused_snap, phases, compiled = snapshots[fused]
+        assert 0 < phases < 3 * 651
+        assert (compiled > 1000) if fused is True else compiled == 0
+        assert fused_snap == ordinary_snap, fused
+        assert fused_snap["host"]["clamped"] > 0 and fused_snap["emu joint1"]["commands_received"] > 500

@@ -147,6 +147,13 @@ class Device:
                                  allowed=", ".join(cls.state_interfaces))
         return lambda state: float(getattr(state, name))
 
+    @classmethod
+    def value_getter(cls, name: str) -> Callable[[Any], float]:
+        """``get(device) -> float``: what ``state_getter(name)(device.state)`` gives, read from the
+        device itself (a driver overrides it for its hot quantities; this one makes the state)."""
+        get = cls.state_getter(name)
+        return lambda device: get(device.state)
+
     def __init__(self, config: DeviceConfig) -> None:
         self.config = config
         self.name = config.name

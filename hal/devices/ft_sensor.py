@@ -176,6 +176,17 @@ class FTSensor(Device):
             return lambda state: float(state.moment[i])
         return super().state_getter(name)
 
+    @classmethod
+    def value_getter(cls, name: str) -> Callable[[Any], float]:
+        """As :meth:`Device.value_getter`; ``force_x`` ... ``moment_z`` without making the state."""
+        if name.startswith(("force_", "moment_")) and name in cls.state_interfaces:
+            part, axis = name.split("_")
+            i = "xyz".index(axis)
+            if part == "force":
+                return lambda d: float(d._force[i])
+            return lambda d: float(d._moment[i])
+        return super().value_getter(name)
+
     @staticmethod
     def quantisation_step(config: FTSensorConfig, quantity: str) -> float | None:
         """``counts`` profile: one count of ``quantity`` (1 / counts per N or per N m); None otherwise

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import can
 
@@ -253,6 +253,17 @@ class MotorDriver(Device):
     device_type = "motor_driver"
     #: State interfaces (rad, rad/s, N m or N; valid and fault 0/1; host cycle of the last feedback).
     state_interfaces = ("position", "velocity", "effort", "valid", "fault", "sample_cycle")
+
+    @classmethod
+    def value_getter(cls, name: str) -> Callable[[Any], float]:
+        """As :meth:`Device.value_getter`; position, velocity and effort without making the state."""
+        if name == "position":
+            return lambda d: float(d._position)
+        if name == "velocity":
+            return lambda d: float(d._velocity)
+        if name == "effort":
+            return lambda d: float(d._effort)
+        return super().value_getter(name)
     #: The effort setpoint (N m for a joint, N for a winch), sent by :meth:`HardwareInterface.write`.
     command_interfaces = ("command",)
 

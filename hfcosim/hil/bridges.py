@@ -36,11 +36,13 @@ import collections
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from hal.lockstep import FusedState
 from hal.registry import device_type
 
 from ..config import Field
 from ..cosim.component import Component
 from .errors import hal_errors
+from .session.compiled import EngineState
 from .session.registry import lookup_session
 
 __all__ = ["HostReadBridge", "HostWriteBridge", "PlantBridge", "BRIDGE_SCHEMA"]
@@ -57,6 +59,10 @@ BRIDGE_SCHEMA = {
 
 def _getters(reads: Sequence[tuple[str, str]], types: dict[str, str]) -> list[Callable[[Any], float]]:
     return [device_type(types[d]).driver_class.state_getter(q) for d, q in reads]
+
+
+def _value_getters(reads: Sequence[tuple[str, str]], types: dict[str, str]) -> list[Callable[[Any], float]]:
+    return [device_type(types[d]).driver_class.value_getter(q) for d, q in reads]
 
 
 class _Bridge(Component):
@@ -107,6 +113,11 @@ class HostReadBridge(_Bridge):
         getters = _getters(self.reads, types)
         pairs = zip(self.reads, getters, strict=True)
         self._plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(pairs)]
+        # a fused cycle's state (hal.lockstep.FusedState): the values read from the devices
+        fast = zip(self.reads, _value_getters(self.reads, types), strict=True)
+        self._fused_plan = [(j + 1, d, get) for j, ((d, _), get) in enumerate(fast)]
+        self._engine_plan: list | tuple | None = None
+        self._engine_of: Any = None
         self._errors = hal_errors(session.cfg.file)
         # [hil] measurement_delay_cycles: the controller sees the states of n cycles before
         # (the first state held until then), a rehearsal of a slower measurement path
@@ -126,20 +137,36 @@ class HostReadBridge(_Bridge):
             state = self.session.read_cycle(t)
         y = self.y
         y[0] = self.session.k
+        out = self._current if self._delay else y
+        off = 1 if self._delay else 0
+        if state is not None:
+            kind = type(state)
+            if kind is EngineState and self._engine_values(state.engine):
+                for j, get in self._engine_plan:
+                    out[j - off] = get()
+            else:
+                if kind is FusedState:
+                    devices, plan = state.hw_devices, self._fused_plan
+                else:
+                    devices, plan = state.devices, self._plan
+                for j, name, get in plan:
+                    out[j - off] = get(devices[name])
         if self._delay:
-            current = self._current
-            if state is not None:
-                devices = state.devices
-                for j, name, get in self._plan:
-                    current[j - 1] = get(devices[name])
-            self._history.append(list(current))
+            self._history.append(list(out))
             y[1:] = self._history[0]
-            return
-        if state is None:
-            return
-        devices = state.devices
-        for j, name, get in self._plan:
-            y[j] = get(devices[name])
+
+    def _engine_values(self, engine: Any) -> bool:
+        """The plan of reads from a compiled lockstep's values; False (and the engine disabled for
+        the run) when it does not hold one of the quantities read."""
+        if self._engine_plan is None or self._engine_of is not engine:
+            getters = [(j, engine.getter(d, q)) for j, (d, q) in enumerate(self.reads, 1)]
+            missing = [f"{d}.{q}" for (j, g), (d, q) in zip(getters, self.reads, strict=True) if g is None]
+            if missing:
+                engine.disable(f"the controller reads {', '.join(missing)}")
+                self._engine_plan, self._engine_of = (), engine
+                return False
+            self._engine_plan, self._engine_of = getters, engine
+        return bool(self._engine_plan) or not self.reads
 
     def metrics(self) -> dict[str, Any]:
         return self.session.metrics()

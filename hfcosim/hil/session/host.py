@@ -88,7 +88,15 @@ class HostSide:
         with hal_errors(self.cfg.file, "hal", doing="cannot activate the hardware interface"):
             self.hw.activate(poll=poll)
 
+    def _keep_last(self) -> None:
+        """A fused cycle's state kept as the last one gets its device states now, before the
+        ordinary cycle changes the devices (a failing read returns it)."""
+        last = self._last_state
+        if last is not None and type(last.devices) is not dict:   # (a fused cycle's lazy states)
+            last.devices.materialize()
+
     def sync(self) -> None:
+        self._keep_last()
         try:
             self.hw.sync()
         except HalError as exc:
@@ -98,6 +106,7 @@ class HostSide:
         """One host cycle: collect, check, safe-state bookkeeping; the HardwareState (or the last)."""
         hw = self.hw
         was_safe = hw.safe_state
+        self._keep_last()
         try:
             state = hw.read(timeout)
         except HalError as exc:
@@ -149,7 +158,10 @@ class HostSide:
         ``fused``: a :class:`hal.lockstep.FusedLockstep` that sends them (at ``t``) and has the
         emulators take them when the cycle is regular; otherwise the ordinary frames are sent.
         """
-        commands = self._checked(values, cycle)
+        self.send(self._checked(values, cycle), fused, t)
+
+    def send(self, commands: Mapping[str, float], fused: Any = None, t: float = 0.0) -> None:
+        """:meth:`write` of commands :meth:`checked` gave (no second bookkeeping)."""
         if fused is not None and fused.write(t, commands):
             return
         try:
@@ -157,6 +169,11 @@ class HostSide:
         except HalError as exc:
             self.write_errors += 1
             self._fail(exc)
+
+    def checked(self, values: Mapping[str, float], cycle: int) -> dict[str, float]:
+        """The commands :meth:`write` sends for ``values`` in cycle ``cycle`` (clamped or refused per
+        policy, with its bookkeeping), for :meth:`send`."""
+        return self._checked(values, cycle)
 
     def _checked(self, values: Mapping[str, float], cycle: int) -> dict[str, float]:
         """The commands to send: floats, clamped to the limits; the bookkeeping of the policy."""

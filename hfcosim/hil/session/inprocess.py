@@ -30,6 +30,7 @@ from hal.lockstep import FusedLockstep
 from ..errors import HILError
 from ..timing import lockstep_free
 from .base import Session, make_timer, open_session_bus
+from .compiled import CompiledLockstep
 from .device import DeviceSide
 from .host import HostSide
 from .outputs import fault_report, fault_summary, plot_latency, rows_array, write_cycles, write_events
@@ -115,6 +116,9 @@ class InProcessSession(Session):
         #: lockstep: the fused regular cycles (hal.lockstep), or None and why not
         self.fused: FusedLockstep | None = None
         self.fused_off: str | None = None if mode == "lockstep" else "real time"
+        #: lockstep: the fused cycles compiled (CompiledLockstep), or None and why not
+        self.engine: CompiledLockstep | None = None
+        self.engine_off: str | None = None if mode == "lockstep" else "real time"
 
     def start(self, t0: float, h: float, u: np.ndarray, sample_index: Mapping[tuple[str, str], int]) -> None:
         """Create the emulators (sampling ``u``), activate the host, start the clock."""
@@ -130,6 +134,13 @@ class InProcessSession(Session):
                 self.fused_off = "HFCOSIM_HIL_FUSED=off"
             else:
                 self.fused, self.fused_off = FusedLockstep.build(self.host.hw, self.device.emus, self.host.log)
+            if self.fused is not None:
+                self.engine, self.engine_off = CompiledLockstep.build(self.fused, u, sample_index, self.cfg.devices)
+                if self.engine is not None:
+                    self._engine_drivers = self.engine.applied_of([e.name for e in self.device.drivers])
+                    self._engine_applied = self.engine.applied_of([e.name for e in self.device.effort_emulators])
+            else:
+                self.engine_off = "no fused cycles"
 
     def read_cycle(self, t: float) -> HardwareState | None:
         """SYNC, the emulators answer, the host reads: the HardwareState of cycle k."""
@@ -139,6 +150,13 @@ class InProcessSession(Session):
             self._start_clock()
         self.timer.release(k)
         host = self.host
+        engine = self.engine
+        if engine is not None:
+            state = host.read_fused(engine, t)
+            if state is not None:
+                if k < self.n_cycles:
+                    self.safe_flags[k] = False
+                return state
         fused = self.fused
         if fused is not None:
             state = host.read_fused(fused, t)
@@ -160,8 +178,28 @@ class InProcessSession(Session):
         """Command frames, the drivers take them, the emulators advance to t + h: applied efforts."""
         k = self.k
         host, device = self.host, self.device
-        fused = self.fused
+        engine, fused = self.engine, self.fused
+        if engine is not None and engine.active:
+            commands = host.checked(values, k)
+            if host.safe or not engine.write(self.t, commands):
+                engine.leave()
+                host.send(commands, fused, self.t)
+                return self._after_write(t, k)
+            self.timer.commands_sent(k)
+            if not engine.advance(t + self.h):   # (it has left: the hal objects are current)
+                device.advance(t + self.h)
+                return self._rows(k, device.applied())
+            if k < self.n_cycles:
+                self._sent_rows.append(engine.sent_efforts())
+                self._applied_rows.append(tuple(self._engine_drivers()))
+            self.k = k + 1
+            return self._engine_applied()
         host.write(values, k, fused, self.t)
+        return self._after_write(t, k)
+
+    def _after_write(self, t: float, k: int) -> list[float]:
+        """The rest of an ordinary (or Python fused) write_cycle after the commands went out."""
+        host, device, fused = self.host, self.device, self.fused
         self.timer.commands_sent(k)
         if host.flush_log is not None:
             host.flush_log()
@@ -170,11 +208,14 @@ class InProcessSession(Session):
             device.advance(t + self.h)
         if device.tracking:
             device.tracker.update(k)
+        return self._rows(k, device.applied())
+
+    def _rows(self, k: int, applied: list[float]) -> list[float]:
         if k < self.n_cycles:
-            self._sent_rows.append(host.sent_efforts())
-            self._applied_rows.append(device.driver_efforts())
+            self._sent_rows.append(self.host.sent_efforts())
+            self._applied_rows.append(self.device.driver_efforts())
         self.k = k + 1
-        return device.applied()
+        return applied
 
     @property
     def sent(self) -> np.ndarray:
@@ -186,10 +227,21 @@ class InProcessSession(Session):
         """Efforts applied by the emulated drivers per cycle, shape (cycles, drivers)."""
         return rows_array(self._applied_rows, len(self.driver_names))
 
+    def catch_up(self) -> None:
+        """Bring the hal objects (``host.hw``, its devices, ``device.emus``) up to date: while the
+        compiled lockstep runs they are behind (its state is written back before every ordinary
+        phase, the metrics and the end of the run, and by this call)."""
+        if self.engine is not None:
+            self.engine.leave()
+
     def finish(self) -> None:
+        if self.engine is not None:
+            self.engine.leave()
         self._finish_paced(self.host)
 
     def _close_resources(self) -> None:
+        if self.engine is not None:
+            self.engine.leave()
         if self.device is not None:
             self.device.shutdown()
         if self.host is not None:
@@ -213,6 +265,9 @@ class InProcessSession(Session):
             out["hil_fused_phases"] = self.fused.cycles if self.fused is not None else 0
             if self.fused_off is not None:
                 out["hil_fused_off"] = self.fused_off
+            out["hil_compiled_phases"] = self.engine.phases if self.engine is not None else 0
+            if self.engine_off is not None:
+                out["hil_compiled_off"] = self.engine_off
         if self.wall_start is not None and self.wall_end is not None and cycles:
             out["hil_cycles_per_s"] = cycles / max(self.wall_end - self.wall_start, 1e-12)
         tracker = self.device.tracker if self.device is not None else None
