@@ -6,7 +6,8 @@
    in-process loopback bus; baselines measured in the same run: python-can's ``virtual``
    bus, and the direct co-simulation (no CAN at all).  Target: >= 5 000 cycles/s.
 1b. The classic device profile against the code before the lockstep speed work (issue 15,
-   deliverable 4): ``--repeats`` runs each of this tree and of ``--reference`` (a git
+   deliverable 4): ``--repeats`` runs each of this tree (its compiled lockstep cycles, and its
+   Python fused cycles with ``HFCOSIM_HIL_COMPILED=off``) and of ``--reference`` (a git
    revision, extracted with ``git archive``), alternating, each in a fresh process; the
    median of each.  Target: >= 10 000 cycles/s.  Besides, the CPU time per cycle of those runs
    and of the session alone (no master, FMUs, controller), and the session's function calls
@@ -19,7 +20,8 @@
    affinity (``[hil] realtime_priority`` / ``cpus``).
 3. The frame floor: the 7 frames of a classic cycle through the codec, ``can.Message``, the
    loopback bus, the CAN log and back, with no emulator or device logic, us per cycle, and
-   the cycles/s bound it sets for a device layer written in Python (see :func:`frame_floor`).
+   the cycles/s bound it sets for a device layer written in Python (see :func:`frame_floor`;
+   the compiled cycles are not bound by it).
 
 Usage::
 
@@ -166,12 +168,19 @@ print(json.dumps({"cpu_us_per_cycle": 1e6 * cpu / session.n_cycles,
 """
 
 
-def _session_process(tree, stop_time, config=CONFIG, calls=False):
+def _env(tree, compiled=True):
+    env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    if not compiled:
+        env["HFCOSIM_HIL_COMPILED"] = "off"
+    return env
+
+
+def _session_process(tree, stop_time, config=CONFIG, calls=False, compiled=True):
     """CPU time per cycle of the session alone (host, emulators, bus, log) with the code of ``tree``;
     ``calls``: the function calls per cycle instead (Python and built-in, counted by cProfile: a
-    figure the machine's load does not change)."""
+    figure the machine's load does not change); ``compiled=False``: the Python fused cycles."""
     import subprocess
-    env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env = _env(tree, compiled)
     res = subprocess.run([sys.executable, "-c", _SESSION_CHILD, str(Path(tree) / config.relative_to(ROOT)),
                           str(stop_time)] + (["calls"] if calls else []),
                          capture_output=True, text=True, env=env, cwd=str(tree))
@@ -181,10 +190,11 @@ def _session_process(tree, stop_time, config=CONFIG, calls=False):
     return out["calls_per_cycle"] if calls else out["cpu_us_per_cycle"]
 
 
-def _lockstep_process(tree, stop_time, config=CONFIG):
-    """cycles/s of one lockstep run of ``config`` with the code of ``tree``, in a fresh process."""
+def _lockstep_process(tree, stop_time, config=CONFIG, compiled=True):
+    """cycles/s of one lockstep run of ``config`` with the code of ``tree``, in a fresh process
+    (``compiled=False``: the Python fused cycles, ``HFCOSIM_HIL_COMPILED=off``)."""
     import subprocess
-    env = {**os.environ, "PYTHONPATH": str(tree) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env = _env(tree, compiled)
     res = subprocess.run([sys.executable, "-c", _CHILD, str(Path(tree) / config.relative_to(ROOT)),
                           str(stop_time)], capture_output=True, text=True, env=env, cwd=str(tree))
     if res.returncode != 0:
@@ -215,15 +225,17 @@ def classic_against_reference(rev, repeats, stop_time):
     """PRIC classic lockstep cycles/s of this tree and of revision ``rev``, alternating fresh processes."""
     with tempfile.TemporaryDirectory() as tmp:
         tree = reference_tree(rev, tmp) if rev else None
-        now, before, session, session_before = [], [], [], []
+        now, before, python, session, session_before, session_python = [], [], [], [], [], []
         for _ in range(repeats):
             if tree is not None:
                 before.append(_lockstep_process(tree, stop_time))
             now.append(_lockstep_process(ROOT, stop_time))
+            python.append(_lockstep_process(ROOT, stop_time, compiled=False))
         for _ in range(repeats):
             if tree is not None:
                 session_before.append(_session_process(tree, min(stop_time, 5.0)))
             session.append(_session_process(ROOT, min(stop_time, 5.0)))
+            session_python.append(_session_process(ROOT, min(stop_time, 5.0), compiled=False))
         calls = _session_process(ROOT, min(stop_time, 2.0), calls=True)
         calls_before = _session_process(tree, min(stop_time, 2.0), calls=True) if tree is not None else None
 
@@ -238,6 +250,10 @@ def classic_against_reference(rev, repeats, stop_time):
             "cpu_us_median": med(now, "cpu_us_per_cycle"), "reference_cpu_us_median": med(before, "cpu_us_per_cycle"),
             "session_cpu_us": session, "reference_session_cpu_us": session_before,
             "session_calls_per_cycle": calls, "reference_session_calls_per_cycle": calls_before,
+            "python_rates": [r["cycles_per_s"] for r in python], "python_median": med(python, "cycles_per_s"),
+            "python_cpu_us_median": med(python, "cpu_us_per_cycle"),
+            "session_python_cpu_us": session_python,
+            "session_python_cpu_us_median": statistics.median(session_python),
             "session_cpu_us_median": statistics.median(session),
             "reference_session_cpu_us_median": statistics.median(session_before) if session_before else None}
 
@@ -380,6 +396,14 @@ def main(argv=None):
             ref["median"], "cycles/s", ">= 10000", ref["median"] >= 10000.0,
             f"the same, code of revision {ref['reference']} (before the speed work), same run"
             if ref["reference"] else None, ref["reference_median"], issue="#15"),
+        "lockstep_classic_python_cycles_per_s": _fig(
+            "PRIC case lockstep, classic profile, the Python fused cycles (HFCOSIM_HIL_COMPILED=off): cycles per "
+            f"second (median of {args.repeats})", ref["python_median"], "cycles/s", None, None,
+            "compiled cycles (the default), same run", ref["median"], issue="#15"),
+        "session_classic_python_cpu_us_per_cycle": _fig(
+            "PRIC case, classic profile: the session alone with the Python fused cycles, CPU time per cycle "
+            "(median)", ref["session_python_cpu_us_median"], "us", None, None,
+            "compiled cycles, same run", ref["session_cpu_us_median"], issue="#15"),
         "lockstep_classic_speedup": _fig(
             "PRIC case lockstep, classic profile: cycles/s against the revision before the speed work",
             ref["median"] / ref["reference_median"] if ref["reference_median"] else None, "x",
@@ -439,6 +463,9 @@ def main(argv=None):
           f"runs {', '.join(f'{r:.0f}' for r in ls['rates'])})  target >= 5000")
     print(f"  lockstep, classic, processes:  {ref['median']:8.0f} cycles/s median  (runs "
           f"{', '.join(f'{r:.0f}' for r in ref['rates'])})  target >= 10000")
+    print(f"  the same, Python fused cycles: {ref['python_median']:8.0f} cycles/s median  (runs "
+          f"{', '.join(f'{r:.0f}' for r in ref['python_rates'])}); CPU per cycle {ref['python_cpu_us_median']:.1f} us, "
+          f"session alone {ref['session_python_cpu_us_median']:.1f} us")
     if ref["reference"]:
         print(f"  the same, revision {ref['reference']}:  {ref['reference_median']:8.0f} cycles/s median  (runs "
               f"{', '.join(f'{r:.0f}' for r in ref['reference_rates'])}): "

@@ -43,6 +43,7 @@ _FLUSH_AT = 16 << 10       # written out once this much is held (about the CAN l
 _ROLES = {"force": 0, "moment": 1, "wrench": 2}
 
 _D, _I, _L = ctypes.c_double, ctypes.c_int, ctypes.c_int64
+_new_object = object.__new__
 
 
 class Codec(ctypes.Structure):
@@ -264,6 +265,10 @@ class CompiledLockstep:
         self._u = u
         self._s = LS()
         self._p = ctypes.pointer(self._s)
+        self._read, self._write, self._advance = lib.hf_ls_read, lib.hf_ls_write, lib.hf_ls_advance
+        #: the lanes' structs (views into the kernel's state, made once: each index makes a new view)
+        self._views = [self._s.md[i] for i in range(_MAX_MD)]
+        self._ft_views = [self._s.ft[i] for i in range(_MAX_FT)]
         self._text = ctypes.create_string_buffer(_TEXT_CAP)
         s = self._s
         s.text, s.text_cap, s.flush_at = ctypes.cast(self._text, ctypes.c_void_p), _TEXT_CAP, _FLUSH_AT
@@ -284,6 +289,7 @@ class CompiledLockstep:
         self._specs: list[tuple[Entry, int, int, bool, bool]] = []
         self._entry_lists: list[tuple[Entry, list]] = []
         s.n_md, s.n_ft = len(self._mds), len(self._fts)
+        self._lane_views = self._views[:s.n_md]
         self._cmd_specs: list[tuple[Entry, int, int, bool, bool]] = []
         if fused._emus != self._mds + self._fts:
             raise _NotEligible("the F/T sensors' emulators come before a drive's (the kernel logs the drives first)")
@@ -631,16 +637,20 @@ class CompiledLockstep:
             if not self.can_enter():
                 return None
             self.enter()
-        r = self.lib.hf_ls_read(self._p, t)
+        r = self._read(self._p, t)
         if r < 0:
             self.flush_text()
-            r = self.lib.hf_ls_read(self._p, t)
+            r = self._read(self._p, t)
         if r <= 0:
             self.leave()
             return None
         if r == 2:
             self.flush_text()
-        return EngineState(self._s.hw_cycle - 1, _EngineDevices(self), (), False)
+        # (a frozen dataclass: its fields set at once, as the devices make their states)
+        state = _new_object(EngineState)
+        state.__dict__.update(cycle=self._s.hw_cycle - 1, devices=_EngineDevices(self), events=(),
+                              safe_state=False)
+        return state
 
     def write(self, t: float, commands: Mapping[str, float]) -> bool:
         """The command frames of ``commands`` (by driver) at ``t`` and the emulators taking them;
@@ -663,10 +673,10 @@ class CompiledLockstep:
         if found != len(commands):
             self.leave()
             return False
-        r = self.lib.hf_ls_write(self._p, t, cmd)
+        r = self._write(self._p, t, cmd)
         if r < 0:
             self.flush_text()
-            r = self.lib.hf_ls_write(self._p, t, cmd)
+            r = self._write(self._p, t, cmd)
         if r <= 0:
             self.leave()
             return False
@@ -678,7 +688,7 @@ class CompiledLockstep:
         """Every emulator to ``t``; False: a heartbeat is due or ``t`` is not ahead (the kernel has left)."""
         if not self.active:
             return False
-        if self.lib.hf_ls_advance(self._p, t) <= 0:
+        if self._advance(self._p, t) <= 0:
             self.leave()
             return False
         return True
@@ -688,9 +698,13 @@ class CompiledLockstep:
         """``() -> float`` of a device quantity while active (what the device's state gives), or None."""
         for i, (_, dev, _) in enumerate(self._md_of):
             if dev.name == device:
-                m = self._s.md[i]
-                if quantity in ("position", "velocity", "effort"):
-                    return lambda m=m, q=quantity: getattr(m, q)
+                m = self._views[i]
+                if quantity == "position":
+                    return lambda m=m: m.position
+                if quantity == "velocity":
+                    return lambda m=m: m.velocity
+                if quantity == "effort":
+                    return lambda m=m: m.effort
                 if quantity == "sample_cycle":
                     return lambda m=m: float(m.sample_cycle)
                 if quantity == "fault":
@@ -700,7 +714,7 @@ class CompiledLockstep:
                 return None
         for i, (_, dev, _) in enumerate(self._ft_of):
             if dev.name == device:
-                g = self._s.ft[i]
+                g = self._ft_views[i]
                 if quantity.startswith(("force_", "moment_")) and len(quantity.split("_")) == 2:
                     part, axis = quantity.split("_")
                     if axis not in ("x", "y", "z"):
@@ -717,14 +731,13 @@ class CompiledLockstep:
 
     def sent_efforts(self) -> tuple[float, ...]:
         """The setpoints the host sends now, by driver (HostSide.sent_efforts, not in the safe state)."""
-        md = self._s.md
-        return tuple([md[i].command for i in range(len(self._names))])
+        return tuple([m.command for m in self._lane_views])
 
     def applied_of(self, names: list[str]) -> Any:
         """``() -> [applied effort]`` of the emulators named ``names``."""
         lanes = [next(i for i, (e, _, _) in enumerate(self._md_of) if e.name == n) for n in names]
-        md = self._s.md
-        return lambda: [md[i].applied for i in lanes]
+        views = [self._views[i] for i in lanes]
+        return lambda: [m.applied for m in views]
 
     def __repr__(self) -> str:
         return f"CompiledLockstep(active={self.active}, entries={self.entries})"

@@ -240,8 +240,9 @@ class InProcessSession(Session):
         self._finish_paced(self.host)
 
     def _close_resources(self) -> None:
-        if self.engine is not None:
-            self.engine.leave()
+        engine = getattr(self, "engine", None)   # (None when the session's set-up failed)
+        if engine is not None:
+            engine.leave()
         if self.device is not None:
             self.device.shutdown()
         if self.host is not None:
