@@ -60,3 +60,44 @@ def assert_close(a, b, tol, min_rows):
 def fused_names(batches, phase):
     """The components of the batches of ``phase`` that also drive the FMU ('arm')."""
     return {n for p, names in batches if p == phase and "arm" in names for n in names}
+
+
+def hil_session(path, outdir, stop_time, overrides=None, u_value=None):
+    """A lockstep :class:`~hfcosim.hil.session.InProcessSession` of the HIL config at ``path`` started
+    without a master: ``(session, u)``, ``u`` the sampled plant outputs it reads (one per
+    (component, port) the devices sample; ``u_value`` everywhere, else 0.1 ... 0.5)."""
+    from hfcosim.hil.config import load_hil_config
+    from hfcosim.hil.session import InProcessSession
+    cfg = load_hil_config(path, stop_time=stop_time, overrides=overrides)
+    index = {}
+    for d in cfg.devices.values():
+        for _, axes in d.signals:
+            for s in axes:
+                if s.component is not None and (s.component, s.port) not in index:
+                    index[(s.component, s.port)] = len(index)
+    u = np.full(len(index), u_value) if u_value is not None else np.linspace(0.1, 0.5, len(index))
+    session = InProcessSession(cfg, "lockstep", outdir)
+    session.start(session.t0, session.h, u, index)
+    return session, u
+
+
+def snapshot(obj, depth=0):
+    """The plain values of an object's attributes (and of its tracks and containers of them)."""
+    import enum
+    plain = (int, float, bool, str, bytes, type(None), enum.Enum)
+    out = {}
+    names = list(getattr(obj, "__dict__", {})) + list(getattr(type(obj), "__slots__", ()))
+    for name in names:
+        value = getattr(obj, name, None)
+        if isinstance(value, plain):
+            out[name] = value
+        elif isinstance(value, (tuple, list)) and all(isinstance(v, plain) for v in value):
+            out[name] = tuple(value)
+        elif isinstance(value, dict) and all(isinstance(v, plain) or isinstance(v, tuple) and
+                                             all(isinstance(x, plain) for x in v) for v in value.values()):
+            out[name] = dict(value)
+        elif isinstance(value, (set, frozenset)) and all(isinstance(v, plain) for v in value):
+            out[name] = sorted(map(str, value))
+        elif name == "_tracks" and depth == 0:
+            out[name] = [snapshot(t, 1) for t in value]
+    return out

@@ -19,6 +19,7 @@ from hal.codecs import DBC_FILES, MessageCodec, e2e_crc, get_codec, load_databas
 from hal.errors import HalError
 from hfcosim.hil import run_hil
 from hfcosim.hil.session import compiled
+from _runs import hil_session, snapshot
 
 pytestmark = pytest.mark.filterwarnings("ignore::hal.errors.BusLoadWarning")
 
@@ -107,25 +108,9 @@ def test_a_linear_integer_conversion_is_not_compiled():
     assert "linear_int" in compiled._codec(compiled.Codec(), codec)
 
 
-def _session(tmp_path, config, stop_time):
-    from hfcosim.hil.config import load_hil_config
-    from hfcosim.hil.session import InProcessSession
-    cfg = load_hil_config(HIL / config, stop_time=stop_time)
-    index = {}
-    for d in cfg.devices.values():
-        for _, axes in d.signals:
-            for s in axes:
-                if s.component is not None and (s.component, s.port) not in index:
-                    index[(s.component, s.port)] = len(index)
-    u = np.linspace(0.1, 0.5, len(index))
-    session = InProcessSession(cfg, "lockstep", tmp_path)
-    session.start(session.t0, session.h, u, index)
-    return session, u
-
-
 def test_the_values_the_kernel_hands_over_are_the_device_states(tmp_path, lib):
     from hal.registry import device_type
-    session, u = _session(tmp_path, "pric_case4.toml", 0.4)
+    session, u = hil_session(HIL / "pric_case4.toml", tmp_path, 0.4)
     engine = session.engine
     assert engine is not None
     drivers = list(session.host.actuators)
@@ -198,25 +183,13 @@ def test_frozen_feedback_under_changing_commands_is_reported_stuck_on_every_path
     # a drive whose effort barely moves (time constant 1000 s) on a plant at rest: its feedback bytes
     # repeat while the commands alternate; after stuck_cycles the ordinary code reports it stuck
     # (MotorDriver._frozen_suspicious), so the fused paths must leave such a cycle to it
-    from hfcosim.hil.config import load_hil_config
-    from hfcosim.hil.session import InProcessSession
-    from tests.test_hil_fused import _snapshot
     overrides = {"hal": {"devices": {"joint1": {"time_constant": 1000.0, "stuck_cycles": 20}}}}
     seen = {}
     for mode in ("compiled", "python", "ordinary"):
         monkeypatch.setenv("HFCOSIM_HIL_FUSED", "off" if mode == "ordinary" else "on")
         monkeypatch.setenv("HFCOSIM_HIL_COMPILED", "on" if mode == "compiled" else "off")
-        cfg = load_hil_config(HIL / "pric_case4.toml", stop_time=0.3, overrides=overrides)
-        index = {}
-        for d in cfg.devices.values():
-            for _, axes in d.signals:
-                for s in axes:
-                    if s.component is not None and (s.component, s.port) not in index:
-                        index[(s.component, s.port)] = len(index)
-        u = np.full(len(index), 0.2)
         (tmp_path / mode).mkdir()
-        session = InProcessSession(cfg, "lockstep", tmp_path / mode)
-        session.start(session.t0, session.h, u, index)
+        session, _ = hil_session(HIL / "pric_case4.toml", tmp_path / mode, 0.3, overrides, u_value=0.2)
         drivers = list(session.host.actuators)
         for k in range(session.n_cycles):
             t = session.t0 + k * session.h
@@ -224,7 +197,7 @@ def test_frozen_feedback_under_changing_commands_is_reported_stuck_on_every_path
             session.write_cycle(t, {d: (0.3 if k % 2 else -0.3) for d in drivers})
         session.catch_up()
         events = [(e.cycle, e.device, e.kind) for e in session.host.events]
-        snap = {n: _snapshot(d) for n, d in session.host.hw.devices.items()}
+        snap = {n: snapshot(d) for n, d in session.host.hw.devices.items()}
         compiled_phases = session.engine.phases if session.engine is not None else 0
         session.close()
         seen[mode] = (events, snap, compiled_phases)

@@ -131,50 +131,19 @@ def test_decode_own_equals_decode_for_every_codec():
     assert checked > 100
 
 
-def _snapshot(obj, depth=0):
-    """The plain values of an object's attributes (and of its tracks and containers of them)."""
-    import enum
-    plain = (int, float, bool, str, bytes, type(None), enum.Enum)
-    out = {}
-    names = list(getattr(obj, "__dict__", {})) + list(getattr(type(obj), "__slots__", ()))
-    for name in names:
-        value = getattr(obj, name, None)
-        if isinstance(value, plain):
-            out[name] = value
-        elif isinstance(value, (tuple, list)) and all(isinstance(v, plain) for v in value):
-            out[name] = tuple(value)
-        elif isinstance(value, dict) and all(isinstance(v, plain) or isinstance(v, tuple) and
-                                             all(isinstance(x, plain) for x in v) for v in value.values()):
-            out[name] = dict(value)
-        elif isinstance(value, (set, frozenset)) and all(isinstance(v, plain) for v in value):
-            out[name] = sorted(map(str, value))
-        elif name == "_tracks" and depth == 0:
-            out[name] = [_snapshot(t, 1) for t in value]
-    return out
-
-
 def test_fused_cycles_leave_every_device_and_emulator_as_the_ordinary_ones(tmp_path, monkeypatch):
     # the session alone, driven with the same plant samples and commands both ways, some of them
     # irregular (commands beyond the limits: clamped on the ordinary path); then every plain
     # attribute of the host's devices and their tracks, the interface and the emulators
     import numpy as np
-    from hfcosim.hil.config import load_hil_config
-    from hfcosim.hil.session import InProcessSession
+    from _runs import hil_session, snapshot as _snapshot
     snapshots = {}
     for fused in (True, "python", False):
         monkeypatch.setenv("HFCOSIM_HIL_FUSED", "on" if fused else "off")
         monkeypatch.setenv("HFCOSIM_HIL_COMPILED", "on" if fused is True else "off")
-        cfg = load_hil_config(HIL / "pric_case4.toml", stop_time=0.65)   # (not ending on a heartbeat)
-        index = {}
-        for d in cfg.devices.values():
-            for _, axes in d.signals:
-                for s in axes:
-                    if s.component is not None and (s.component, s.port) not in index:
-                        index[(s.component, s.port)] = len(index)
-        u = np.linspace(0.1, 0.5, len(index))
         (tmp_path / str(fused)).mkdir()
-        session = InProcessSession(cfg, "lockstep", tmp_path / str(fused))
-        session.start(session.t0, session.h, u, index)
+        # (0.65 s: not ending on a heartbeat)
+        session, u = hil_session(HIL / "pric_case4.toml", tmp_path / str(fused), 0.65)
         drivers = list(session.host.actuators)
         for k in range(session.n_cycles):
             t = session.t0 + k * session.h

@@ -166,26 +166,34 @@ class FTSensor(Device):
     command_interfaces = ()
 
     @classmethod
-    def state_getter(cls, name: str) -> Callable[[Any], float]:
-        """As :meth:`Device.state_getter`; ``force_x`` ... ``moment_z`` index the vectors."""
+    def _axis(cls, name: str) -> tuple[str, int] | None:
+        """``("force" | "moment", axis index)`` of a vector state interface, None for another name."""
         if name.startswith(("force_", "moment_")) and name in cls.state_interfaces:
             part, axis = name.split("_")
-            i = "xyz".index(axis)
-            if part == "force":
-                return lambda state: float(state.force[i])
-            return lambda state: float(state.moment[i])
-        return super().state_getter(name)
+            return part, "xyz".index(axis)
+        return None
+
+    @classmethod
+    def state_getter(cls, name: str) -> Callable[[Any], float]:
+        """As :meth:`Device.state_getter`; ``force_x`` ... ``moment_z`` index the vectors."""
+        axis = cls._axis(name)
+        if axis is None:
+            return super().state_getter(name)
+        part, i = axis
+        if part == "force":
+            return lambda state: float(state.force[i])
+        return lambda state: float(state.moment[i])
 
     @classmethod
     def value_getter(cls, name: str) -> Callable[[Any], float]:
         """As :meth:`Device.value_getter`; ``force_x`` ... ``moment_z`` without making the state."""
-        if name.startswith(("force_", "moment_")) and name in cls.state_interfaces:
-            part, axis = name.split("_")
-            i = "xyz".index(axis)
-            if part == "force":
-                return lambda d: float(d._force[i])
-            return lambda d: float(d._moment[i])
-        return super().value_getter(name)
+        axis = cls._axis(name)
+        if axis is None:
+            return super().value_getter(name)
+        part, i = axis
+        if part == "force":
+            return lambda d: float(d._force[i])
+        return lambda d: float(d._moment[i])
 
     @staticmethod
     def quantisation_step(config: FTSensorConfig, quantity: str) -> float | None:
