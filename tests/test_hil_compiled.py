@@ -206,3 +206,54 @@ def test_frozen_feedback_under_changing_commands_is_reported_stuck_on_every_path
     for mode in ("compiled", "python"):
         assert seen[mode][0] == events and seen[mode][1] == snap, mode
     assert seen["compiled"][2] > 20   # (until the stuck event; a stuck track is not regular)
+
+
+def test_a_struct_mirror_that_differs_from_the_kernel_is_not_used(monkeypatch, capfd, lib):
+    wrong = list(compiled._OFFSETS)
+    wrong[10], wrong[11] = wrong[11], wrong[10]          # two MD members swapped
+    monkeypatch.setattr(compiled, "_OFFSETS", wrong)
+    monkeypatch.setattr(compiled, "_LIB", None)
+    monkeypatch.setattr(compiled, "_NOTICE", [])
+    assert compiled.load() is None
+    assert "struct layout differs from its ctypes mirror" in capfd.readouterr().err
+
+
+def test_non_finite_plant_values_and_commands_take_the_ordinary_code_on_every_path(tmp_path, monkeypatch):
+    # a NaN position sample (the emulator flags it), an infinite force, a NaN and an infinite
+    # command (the host enters its safe state and recovers per the config): the same events,
+    # device states and emulator states compiled, Python fused and ordinary
+    overrides = {"hil": {"recover_after_cycles": 20}}
+    seen = {}
+    for mode in ("compiled", "python", "ordinary"):
+        monkeypatch.setenv("HFCOSIM_HIL_FUSED", "off" if mode == "ordinary" else "on")
+        monkeypatch.setenv("HFCOSIM_HIL_COMPILED", "on" if mode == "compiled" else "off")
+        (tmp_path / mode).mkdir()
+        session, u = hil_session(HIL / "pric_case4.toml", tmp_path / mode, 0.5, overrides)
+        drivers = list(session.host.actuators)
+        for k in range(session.n_cycles):
+            t = session.t0 + k * session.h
+            u[:] = 0.1 + 0.2 * np.sin(0.01 * k + np.arange(len(u)))
+            if k in (120, 121):
+                u[0] = math.nan
+            if k == 200:
+                u[-1] = math.inf
+            session.read_cycle(t)
+            command = {250: math.nan, 330: math.inf}.get(k, 0.3 * math.sin(0.02 * k))
+            session.write_cycle(t, {d: command for d in drivers})
+        session.catch_up()
+        events = [(e.cycle, e.device, e.kind) for e in session.host.events]
+        snap = {n: snapshot(d) for n, d in session.host.hw.devices.items()}
+        snap.update({e.name: snapshot(e) for e in session.device.emus})
+        snap["host"] = snapshot(session.host)
+        compiled_phases = session.engine.phases if session.engine is not None else 0
+        episodes = list(session.host.safe_episodes)
+        session.close()
+        seen[mode] = (events, snap, episodes, compiled_phases)
+    events, snap, episodes, _ = seen["ordinary"]
+    assert len(events) >= 2 and len(episodes) == 3   # (the F/T error, the NaN and the inf command)
+    for mode in ("compiled", "python"):
+        assert seen[mode][0] == events, mode
+        assert seen[mode][2] == episodes, mode
+        for key in snap:
+            assert seen[mode][1][key] == snap[key], (mode, key)
+    assert seen["compiled"][3] > 600

@@ -13,6 +13,7 @@
  * FMA flags).  tests/test_hil_compiled.py compares whole runs with the Python paths.
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -135,6 +136,30 @@ typedef struct {
 } hf_ls;
 
 size_t hf_ls_size(void) { return sizeof(hf_ls); }
+
+/* Offsets of members spread over each struct, in this order (the ctypes mirror is checked
+ * against them before the library is used). */
+static const size_t hf_offsets[] = {
+    offsetof(hf_codec, n), offsetof(hf_codec, width), offsetof(hf_codec, narrow), offsetof(hf_codec, scale),
+    offsetof(hf_codec, dec_hi),
+    offsetof(hf_track, modulus), offsetof(hf_track, last_counter), offsetof(hf_track, measure),
+    offsetof(hf_track, received),
+    offsetof(hf_md, pos_const), offsetof(hf_md, command_timeout), offsetof(hf_md, next_heartbeat),
+    offsetof(hf_md, last_cmd_counter), offsetof(hf_md, alpha), offsetof(hf_md, last_fb), offsetof(hf_md, fb),
+    offsetof(hf_md, fb_index), offsetof(hf_md, eff_margin), offsetof(hf_md, last_heartbeat),
+    offsetof(hf_md, flags), offsetof(hf_md, cmd_changes), offsetof(hf_md, drv_hi), offsetof(hf_md, cmd_modulus),
+    offsetof(hf_md, cmd), offsetof(hf_md, track), offsetof(hf_md, cmd_entry),
+    offsetof(hf_ft, src_const), offsetof(hf_ft, counts), offsetof(hf_ft, n_frames), offsetof(hf_ft, time),
+    offsetof(hf_ft, last_wrench), offsetof(hf_ft, codec), offsetof(hf_ft, idx), offsetof(hf_ft, i_cnt),
+    offsetof(hf_ft, per_count), offsetof(hf_ft, timeout_cycles), offsetof(hf_ft, warn),
+    offsetof(hf_ft, dev_cycle), offsetof(hf_ft, track), offsetof(hf_ft, entry),
+    offsetof(hf_ls, md), offsetof(hf_ls, ft), offsetof(hf_ls, crc_table), offsetof(hf_ls, advances),
+    offsetof(hf_ls, started), offsetof(hf_ls, text), offsetof(hf_ls, flush_at), offsetof(hf_ls, u),
+    offsetof(hf_ls, why),
+};
+size_t hf_ls_offset(int i) {
+    return i >= 0 && i < (int)(sizeof hf_offsets / sizeof hf_offsets[0]) ? hf_offsets[i] : (size_t)-1;
+}
 size_t hf_md_size(void) { return sizeof(hf_md); }
 size_t hf_ft_size(void) { return sizeof(hf_ft); }
 size_t hf_codec_size(void) { return sizeof(hf_codec); }

@@ -106,6 +106,16 @@ class LS(ctypes.Structure):
                 ("text_cap", _L), ("flush_at", _L), ("u", ctypes.POINTER(_D)), ("why", _I)]
 
 
+#: The members whose offsets the kernel lists (hf_ls_offset), in its order.
+_OFFSETS = [(Codec, f) for f in ("n", "width", "narrow", "scale", "dec_hi")] + [
+    (Track, f) for f in ("modulus", "last_counter", "measure", "received")] + [
+    (MD, f) for f in ("pos_const", "command_timeout", "next_heartbeat", "last_cmd_counter", "alpha", "last_fb", "fb",
+                      "fb_index", "eff_margin", "last_heartbeat", "flags", "cmd_changes", "drv_hi", "cmd_modulus",
+                      "cmd", "track", "cmd_entry")] + [
+    (FT, f) for f in ("src_const", "counts", "n_frames", "time", "last_wrench", "codec", "idx", "i_cnt", "per_count",
+                      "timeout_cycles", "warn", "dev_cycle", "track", "entry")] + [
+    (LS, f) for f in ("md", "ft", "crc_table", "advances", "started", "text", "flush_at", "u", "why")]
+
 _LIB: Any = None
 _NOTICE: list[str] = []
 
@@ -130,9 +140,12 @@ def load() -> Any:
         lib = ctypes.CDLL(str(path))
         for name in ("hf_ls_size", "hf_md_size", "hf_ft_size", "hf_codec_size"):
             getattr(lib, name).restype = ctypes.c_size_t
+        lib.hf_ls_offset.restype, lib.hf_ls_offset.argtypes = ctypes.c_size_t, [_I]
         sizes = (lib.hf_ls_size(), lib.hf_md_size(), lib.hf_ft_size(), lib.hf_codec_size())
-        if sizes != tuple(ctypes.sizeof(c) for c in (LS, MD, FT, Codec)):
-            reason, lib = f"the kernel's struct layout {sizes} differs from its mirror", False
+        offsets = [lib.hf_ls_offset(i) for i in range(len(_OFFSETS))]
+        if sizes != tuple(ctypes.sizeof(c) for c in (LS, MD, FT, Codec)) \
+                or offsets != [getattr(c, f).offset for c, f in _OFFSETS]:
+            reason, lib = "the kernel's struct layout differs from its ctypes mirror", False
         else:
             for name in ("hf_ls_read", "hf_ls_advance"):
                 fn = getattr(lib, name)

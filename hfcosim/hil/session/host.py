@@ -170,6 +170,20 @@ class HostSide:
             self.write_errors += 1
             self._fail(exc)
 
+    def touches_hardware(self, values: Mapping[str, float]) -> bool:
+        """Whether :meth:`checked` of ``values`` would act on the hardware interface (enter its safe
+        state: a non-finite command, or one out of range under the ``safe_state`` policy)."""
+        limits, strict = self._limits, self._range_policy == "safe_state"
+        for name, value in values.items():
+            v = float(value)
+            if not math.isfinite(v):
+                return True
+            if strict:
+                lo, hi = limits[name]
+                if v < lo or v > hi:
+                    return True
+        return False
+
     def checked(self, values: Mapping[str, float], cycle: int) -> dict[str, float]:
         """The commands :meth:`write` sends for ``values`` in cycle ``cycle`` (clamped or refused per
         policy, with its bookkeeping), for :meth:`send`."""

@@ -180,8 +180,10 @@ class InProcessSession(Session):
         host, device = self.host, self.device
         engine, fused = self.engine, self.fused
         if engine is not None and engine.active:
+            if host.touches_hardware(values):   # (the safe state is entered on current hal objects)
+                engine.leave()
             commands = host.checked(values, k)
-            if host.safe or not engine.write(self.t, commands):
+            if host.safe or not engine.active or not engine.write(self.t, commands):
                 engine.leave()
                 host.send(commands, fused, self.t)
                 return self._after_write(t, k)
