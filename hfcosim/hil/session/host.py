@@ -173,6 +173,12 @@ class HostSide:
     def touches_hardware(self, values: Mapping[str, float]) -> bool:
         """Whether :meth:`checked` of ``values`` would act on the hardware interface (enter its safe
         state: a non-finite command, or one out of range under the ``safe_state`` policy)."""
+        if self._range_policy != "safe_state":
+            for value in values.values():
+                if type(value) is not float or value - value != 0.0:   # (NaN, inf; another type: ask)
+                    break
+            else:
+                return False
         limits, strict = self._limits, self._range_policy == "safe_state"
         for name, value in values.items():
             v = float(value)
