@@ -12,10 +12,13 @@ the hal objects' state in).  The session leaves before every ordinary phase, bef
 metrics and when it finishes, so that nothing outside sees the hal objects out of date.
 
 What it supports is what :class:`~hal.lockstep.FusedLockstep` supports, less: codecs with a
-``linear_int`` conversion, devices with a cyclic frame no emulator sends each cycle, plant
-sources other than sampled plant outputs or constants.  :meth:`CompiledLockstep.build` says
-why not.  No compiler or a failed build: the Python fused path runs (one line on stderr).
-``HFCOSIM_HIL_COMPILED=off`` keeps the Python fused path.
+``linear_int`` conversion, an F/T emulator listed before a drive's, devices with a cyclic
+frame no emulator sends each cycle, plant sources other than sampled plant outputs or
+constants, more than 8 drives or 4 F/T sensors, log line parts longer than 95 characters.
+:meth:`CompiledLockstep.build` says why not.  No compiler, a failed build or a struct
+layout that differs from the ctypes mirror: the Python fused path runs (one line on
+stderr).  ``HFCOSIM_HIL_COMPILED=off`` keeps the Python fused path (docs/hil.md, *Fourth
+pass*).
 """
 
 from __future__ import annotations
