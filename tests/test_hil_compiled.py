@@ -101,11 +101,16 @@ def test_kernel_codec_equals_the_hal_codec_on_every_dbc_message(lib):
     assert encoded > 500 and refused > 100 and decoded > 500 and out_of_range > 10
 
 
-def test_a_linear_integer_conversion_is_not_compiled():
+def test_codecs_the_kernel_does_not_cover_are_named():
     import cantools
-    dbc = ('VERSION ""\nBU_: A\nBO_ 256 M: 2 A\n SG_ X : 0|16@1- (2,4) [-60000|60000] "" A\n')
-    codec = MessageCodec(cantools.database.load_string(dbc, "dbc").get_message_by_name("M"))
-    assert "linear_int" in compiled._codec(compiled.Codec(), codec)
+
+    def codec(signal, length):
+        dbc = f'VERSION ""\nBU_: A\nBO_ 256 M: {length} A\n SG_ {signal} A\n'
+        return MessageCodec(cantools.database.load_string(dbc, "dbc").get_message_by_name("M"))
+
+    assert "linear_int" in compiled._codec(compiled.Codec(), codec('X : 0|16@1- (2,4) [-60000|60000] ""', 2))
+    assert "64 bits" in compiled._codec(compiled.Codec(), codec('X : 0|64@1+ (1,0) [0|1000] ""', 8))
+    assert compiled._codec(compiled.Codec(), codec('X : 0|32@1- (0.5,0) [-1000|1000] ""', 4)) is None
 
 
 def test_the_values_the_kernel_hands_over_are_the_device_states(tmp_path, lib):

@@ -182,6 +182,8 @@ def _codec(c: Codec, codec: MessageCodec) -> str | None:
             if spec.kind not in ("identity", "linear"):
                 return f"{codec.name}: signal {spec.name} has a {spec.kind} conversion"
             aligned = code != "B" or (len(sigs) == 1 and spec.length == 8)
+            if spec.length > 32:
+                return f"{codec.name}: signal {spec.name} has {spec.length} bits"
             c.byte[i] = spec.start // 8
             c.width[i] = spec.length // 8 if aligned else 0
             c.is_signed[i] = int(spec.signed)
