@@ -58,6 +58,11 @@ class _DeviceStates(Mapping):
         self._devices = devices
         self._states: dict[str, Any] | None = None
 
+    @property
+    def materialized(self) -> bool:
+        """The states are made (the devices may have changed since: read the states, not them)."""
+        return self._states is not None
+
     def materialize(self) -> dict[str, Any]:
         """The states of every device, made now if not yet (before the devices change again)."""
         states = self._states

@@ -141,11 +141,11 @@ class HostReadBridge(_Bridge):
         off = 1 if self._delay else 0
         if state is not None:
             kind = type(state)
-            if kind is EngineState and self._engine_values(state.engine):
+            if kind is EngineState and not state.devices.materialized and self._engine_values(state.engine):
                 for j, get in self._engine_plan:
                     out[j - off] = get()
             else:
-                if kind is FusedState:
+                if kind is FusedState and not state.devices.materialized:   # (else a kept state: its own values)
                     devices, plan = state.hw_devices, self._fused_plan
                 else:
                     devices, plan = state.devices, self._plan

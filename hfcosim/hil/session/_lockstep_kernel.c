@@ -9,9 +9,12 @@
  * phase first checks that it is regular, as hal.lockstep does; if not, it returns 0 having
  * changed nothing and the Python side writes the state back to the hal objects and lets the
  * ordinary code make the phase.  Same numbers: the same IEEE operations in the same order
- * (round half to even by nearbyint in the default rounding mode, no contraction: -O2 without
- * FMA flags).  tests/test_hil_compiled.py compares whole runs with the Python paths.
+ * (round half to even by nearbyint in the default rounding mode; no contraction into fused
+ * multiply-adds: GCC in ISO C mode does not contract, clang is told so below).  tests/test_hil_compiled.py compares whole runs with the Python paths.
  */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF   /* no fused multiply-add (GCC does not contract in ISO C mode) */
+#endif
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -257,7 +260,7 @@ static void log_line(hf_ls *s, const char *ts, hf_entry *e, const uint8_t *data,
     e->count++;
 }
 
-static void ts_text(const hf_ls *s, double t, char *out) {
+static void ts_text(const hf_ls *s, double t, char *out) {   /* |t| < 1e15 (checked by the phases) */
     if (t >= s->started) t -= s->started;
     snprintf(out, 48, "% 9.6f ", t);
 }
@@ -313,6 +316,7 @@ typedef struct {
 /* One cycle's SYNC, frames and host read (FusedLockstep.read): 1, or 0 (nothing changed). */
 int hf_ls_read(hf_ls *s, double t) {
     int64_t cycle = s->hw_cycle;
+    if (!(fabs(t) < 1e15 && fabs(t - s->started) < 1e15)) FAIL;   /* (the log's timestamp text) */
     hf_frame mdf[HF_MAX_MD], ftf[HF_MAX_FT][HF_MAX_FTF];
     double md_vals[HF_MAX_MD][3], ft_vals[HF_MAX_FT][6];
     int64_t need = 256;
@@ -451,6 +455,7 @@ int hf_ls_read(hf_ls *s, double t) {
 /* The command frames of commands[i] (driver i, N m or N; NAN: hold the last command) and the
  * emulators taking them (FusedLockstep.write): 1, or 0 (nothing changed). */
 int hf_ls_write(hf_ls *s, double t, const double *commands) {
+    if (!(fabs(t) < 1e15 && fabs(t - s->started) < 1e15)) FAIL;
     uint8_t data[HF_MAX_MD][HF_MAX_LEN];
     double dec[HF_MAX_MD][HF_MAX_SIG], effort[HF_MAX_MD], target[HF_MAX_MD];
     int64_t need = 0;
@@ -469,7 +474,9 @@ int hf_ls_write(hf_ls *s, double t, const double *commands) {
             FAIL;
         if (m->last_cmd_counter >= 0 && pymod((int64_t)d[4] - m->last_cmd_counter, 256) != 1) FAIL;
         effort[i] = x;
-        target[i] = fmin(fmax(d[0], m->emu_lo), m->emu_hi);
+        /* min(max(setpoint, lo), hi) as Python picks: the first argument unless the other is beyond it */
+        double c = m->emu_lo > d[0] ? m->emu_lo : d[0];
+        target[i] = m->emu_hi < c ? m->emu_hi : c;
         need += 256 + 3 * m->cmd.length;
     }
     if (!reserve(s, need)) return -1;

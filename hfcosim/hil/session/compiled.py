@@ -173,6 +173,10 @@ def _codec(c: Codec, codec: MessageCodec) -> str | None:
         return f"{codec.name}: more than {_MAX_SIG} signals or {_MAX_LEN} bytes"
     c.n, c.length, c.e2e = n, codec.length, int(codec.e2e)
     narrow = set(codec._narrow)
+    if codec.e2e and n in narrow:
+        return f"{codec.name}: its CRC has a DBC range narrower than a byte"
+    if "Counter" in codec.value_names and codec.signals[codec.index("Counter")].kind != "identity":
+        return f"{codec.name}: its Counter is scaled"
     for code, sigs in codec._layout():
         if code == "x":
             continue
@@ -531,6 +535,9 @@ class CompiledLockstep:
             m.alpha_dt, m.alpha = e._alpha_cache
             m.rx_frames, m.tx_frames, m.commands_received = e.rx_frames, e.tx_frames, e.commands_received
             m.last_heartbeat = dev._last_heartbeat
+            m.mode_expected, m.mode = int(e.mode_expected), int(dev.mode)
+            limit = dev.heartbeat_timeout_cycles
+            m.heartbeat_timeout = -1 if limit is None else int(limit)
             m.position, m.velocity, m.effort = dev._position, dev._velocity, dev._effort
             m.changes_mark, m.cmd_changes = dev._changes_mark, dev._cmd_changes
             m.command = dev.command
@@ -774,6 +781,10 @@ class _EngineDevices(Mapping):
     def __init__(self, engine: CompiledLockstep) -> None:
         self._engine = engine
         self._states: dict[str, Any] | None = None
+
+    @property
+    def materialized(self) -> bool:
+        return self._states is not None
 
     def materialize(self) -> dict[str, Any]:
         if self._states is None:

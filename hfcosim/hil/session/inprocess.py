@@ -134,7 +134,9 @@ class InProcessSession(Session):
                 self.fused_off = "HFCOSIM_HIL_FUSED=off"
             else:
                 self.fused, self.fused_off = FusedLockstep.build(self.host.hw, self.device.emus, self.host.log)
-            if self.fused is not None:
+            if self.fused is not None and self.device.tracking:
+                self.engine_off = "a fault injector is configured (its tracker reads the emulators each cycle)"
+            elif self.fused is not None:
                 self.engine, self.engine_off = CompiledLockstep.build(self.fused, u, sample_index, self.cfg.devices)
                 if self.engine is not None:
                     self._engine_drivers = self.engine.applied_of([e.name for e in self.device.drivers])
