@@ -27,7 +27,7 @@ import ctypes
 import math
 import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -719,7 +719,7 @@ class CompiledLockstep:
         return True
 
     # ---------------------------------------------------------------- values
-    def getter(self, device: str, quantity: str):
+    def getter(self, device: str, quantity: str) -> Callable[[], float] | None:
         """``() -> float`` of a device quantity while active (what the device's state gives), or None."""
         for i, (_, dev, _) in enumerate(self._md_of):
             if dev.name == device:
@@ -758,7 +758,7 @@ class CompiledLockstep:
         """The setpoints the host sends now, by driver (HostSide.sent_efforts, not in the safe state)."""
         return tuple([m.command for m in self._lane_views])
 
-    def applied_of(self, names: list[str]) -> Any:
+    def applied_of(self, names: list[str]) -> Callable[[], list[float]]:
         """``() -> [applied effort]`` of the emulators named ``names``."""
         lanes = [next(i for i, (e, _, _) in enumerate(self._md_of) if e.name == n) for n in names]
         views = [self._views[i] for i in lanes]
