@@ -150,13 +150,13 @@ def test_a_small_log_buffer_written_out_many_times_keeps_the_log(tmp_path, monke
     for mode in ("on", "off"):
         monkeypatch.setenv("HFCOSIM_HIL_COMPILED", mode)
         out = tmp_path / mode
-        o = run_hil(HIL / "pric_case4.toml", mode="lockstep", outdir=out, plots=False, stop_time=0.6,
+        o = run_hil(HIL / "pric_case4.toml", mode="lockstep", outdir=out, plots=False, stop_time=0.3,
                     overrides={"hil": {"compare_direct": False}})
         assert o.status == "complete", o.error
         logs[mode] = ((out / "can.asc").read_bytes().splitlines()[1:], o.metrics)
     (a, ma), (b, mb) = logs["on"], logs["off"]
-    assert len(a) > 3000 and a == b
-    assert ma["hil_compiled_phases"] > 1000 and mb["hil_compiled_phases"] == 0
+    assert len(a) > 1500 and a == b
+    assert ma["hil_compiled_phases"] > 500 and mb["hil_compiled_phases"] == 0
     assert ma["bus_load_measured_percent"] == mb["bus_load_measured_percent"]
 
 

@@ -189,3 +189,43 @@ def test_divergence_is_reported_with_the_signal_name():
 def test_bad_connection_syntax(text, match):
     with pytest.raises(ConfigError, match=match):
         parse_connection(text)
+
+
+class _FreezeProbe(Component):
+    """Records the garbage collector's frozen-object count at each output; fails at ``fail_at``."""
+
+    stateful = False
+
+    def __init__(self, name, fail_at=None):
+        super().__init__(name, [], ["y"], feedthrough=False)
+        self.fail_at, self.counts = fail_at, []
+
+    def output(self, t):
+        import gc
+        self.counts.append(gc.get_freeze_count())
+        if self.fail_at is not None and t >= self.fail_at:
+            raise RuntimeError("probe failure")
+        self.y[0] = t
+
+
+@pytest.mark.parametrize("fail_at", [None, 0.05])
+def test_the_loop_freezes_the_objects_made_before_it_and_unfreezes_them(fail_at):
+    import gc
+    assert gc.get_freeze_count() == 0
+    probe = _FreezeProbe("p", fail_at)
+    sys_ = System([probe], [], start_time=0.0, stop_time=0.1, step=0.01)
+    result = sys_.run()
+    assert result.status == ("failed" if fail_at else "complete")
+    assert len(probe.counts) > 3 and min(probe.counts) > 1000   # (the interpreter's own objects)
+    assert gc.get_freeze_count() == 0                           # unfrozen, also after a failure
+
+
+def test_the_loop_leaves_a_freeze_it_did_not_make():
+    import gc
+    gc.freeze()
+    try:
+        before = gc.get_freeze_count()
+        System([_FreezeProbe("p")], [], start_time=0.0, stop_time=0.05, step=0.01).run()
+        assert gc.get_freeze_count() == before
+    finally:
+        gc.unfreeze()

@@ -58,6 +58,7 @@ the call, in runs of up to 255 steps.  :attr:`System.loop_steps` counts them.
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from dataclasses import dataclass
@@ -492,11 +493,19 @@ class System:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         next_report = wall0 + progress_every
         self.batches, self.loop_steps = [], 0
+        froze = False
         try:
             for c in self.order:
                 c.setup(t0, h)
             plan, step_plan, stateful, copy_inputs = self._fuse_batches(plan, step_plan, stateful)
             steps = self._steps_call(step_plan, stateful, copy_inputs, rec, times, t0, h)
+            # The objects made so far (modules, components, their set-up) leave the garbage
+            # collector's scans while the loop runs: a full collection then looks at what the run
+            # makes, not at the whole interpreter (measured in docs/architecture.md, "Hot path").
+            # Not when someone froze already (the real-time cycle timer, which also unfreezes).
+            if gc.get_freeze_count() == 0:
+                gc.freeze()
+                froze = True
             wall0, cpu0 = time.perf_counter(), time.process_time()
             while True:
                 t = t0 + k * h
@@ -549,6 +558,9 @@ class System:
         except Exception as exc:  # any component error keeps the data recorded so far
             status, error = "failed", (f"{type(exc).__name__}{_culprit(exc)} at t = {t0 + k * h:g} s: "
                                        f"{exc}")
+        finally:
+            if froze:
+                gc.unfreeze()
         wall = time.perf_counter() - wall0 - recorder.busy_s   # stepping, not the recorder's writes
         cpu = time.process_time() - cpu0
         record, status, error = recorder.finish(j, status, error)
