@@ -152,20 +152,13 @@ class InProcessSession(Session):
             self._start_clock()
         self.timer.release(k)
         host = self.host
-        engine = self.engine
-        if engine is not None:
-            state = host.read_fused(engine, t)
-            if state is not None:
-                if k < self.n_cycles:
-                    self.safe_flags[k] = False
-                return state
-        fused = self.fused
-        if fused is not None:
-            state = host.read_fused(fused, t)
-            if state is not None:
-                if k < self.n_cycles:
-                    self.safe_flags[k] = False
-                return state
+        for fast in (self.engine, self.fused):   # compiled, then Python fused, then ordinary
+            if fast is not None:
+                state = host.read_fused(fast, t)
+                if state is not None:
+                    if k < self.n_cycles:
+                        self.safe_flags[k] = False
+                    return state
         host.sync()
         device = self.device
         device.poll()
