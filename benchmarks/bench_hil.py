@@ -135,12 +135,7 @@ from hfcosim.hil.config import load_hil_config
 from hfcosim.hil.session import InProcessSession
 warnings.simplefilter("ignore")
 cfg = load_hil_config(sys.argv[1], stop_time=float(sys.argv[2]))
-index = {}
-for d in cfg.devices.values():
-    for _, axes in d.signals:
-        for s in axes:
-            if s.component is not None and (s.component, s.port) not in index:
-                index[(s.component, s.port)] = len(index)
+index = {s: i for i, s in enumerate(cfg.sampled_signals())}
 u = np.linspace(0.1, 0.5, len(index))
 with tempfile.TemporaryDirectory() as tmp:
     session = InProcessSession(cfg, "lockstep", Path(tmp))

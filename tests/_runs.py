@@ -24,6 +24,18 @@ def short(path, seconds, arm=None, **ctrl):
     return cfg
 
 
+def wrap_output(system, name, calls):
+    """Wrap the ``output`` of component ``name`` on its instance, recording each call's time in
+    ``calls`` (a wrapped output keeps the component out of the stepper's batches)."""
+    comp = next(c for c in system.components if c.name == name)
+    inner = comp.output
+
+    def output(t):
+        calls.append(t)
+        return inner(t)
+    comp.output = output
+
+
 def set_mode(mode, monkeypatch):
     """Put the environment of path ``mode`` (a key of :data:`MODES`) in place."""
     for key in (stepper.ENV, _arm_kernel.ENV_VAR):
@@ -65,16 +77,12 @@ def fused_names(batches, phase):
 def hil_session(path, outdir, stop_time, overrides=None, u_value=None):
     """A lockstep :class:`~hfcosim.hil.session.InProcessSession` of the HIL config at ``path`` started
     without a master: ``(session, u)``, ``u`` the sampled plant outputs it reads (one per
-    (component, port) the devices sample; ``u_value`` everywhere, else 0.1 ... 0.5)."""
+    (component, port) the devices sample, :meth:`HILConfig.sampled_signals`; ``u_value``
+    everywhere, else 0.1 ... 0.5)."""
     from hfcosim.hil.config import load_hil_config
     from hfcosim.hil.session import InProcessSession
     cfg = load_hil_config(path, stop_time=stop_time, overrides=overrides)
-    index = {}
-    for d in cfg.devices.values():
-        for _, axes in d.signals:
-            for s in axes:
-                if s.component is not None and (s.component, s.port) not in index:
-                    index[(s.component, s.port)] = len(index)
+    index = {s: i for i, s in enumerate(cfg.sampled_signals())}
     u = np.full(len(index), u_value) if u_value is not None else np.linspace(0.1, 0.5, len(index))
     session = InProcessSession(cfg, "lockstep", outdir)
     session.start(session.t0, session.h, u, index)

@@ -26,7 +26,7 @@ from hfcosim.fmu import stepper
 from hfcosim.models import TwoLinkArm
 from hfcosim.models.cables import DEFAULT_ROUTING, CableArm, circle_path
 
-from _runs import assert_close, assert_same, fused_names
+from _runs import assert_close, assert_same, fused_names, wrap_output
 from conftest import ROOT
 
 LIB = _kernel.load()
@@ -302,13 +302,7 @@ def test_a_wrapped_output_keeps_the_controller_out_of_the_stepper(monkeypatch):
         monkeypatch.delenv(key, raising=False)
     calls = []
     with build_system(cfg) as system:
-        ctrl = next(c for c in system.components if c.name == "ctrl")
-        inner = ctrl.output
-
-        def output(t):
-            calls.append(t)
-            return inner(t)
-        ctrl.output = output
+        wrap_output(system, "ctrl", calls)
         wrapped = system.run()
         batches = system.batches
     assert "ctrl" not in fused_names(batches, "output")

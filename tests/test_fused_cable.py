@@ -22,7 +22,7 @@ from hfcosim.control.cable_pvfc import CablePVFCController
 from hfcosim.cosim.builder import build_system, load_config
 from hfcosim.fmu import stepper
 
-from _runs import MODES, assert_close, assert_same, fused_names, set_mode
+from _runs import MODES, assert_close, assert_same, fused_names, set_mode, wrap_output
 from _runs import short as _short
 from conftest import ROOT
 
@@ -111,16 +111,7 @@ def test_a_wrapped_output_keeps_the_controller_out_of_the_stepper(monkeypatch):
     cfg = short(ROOT / "configs" / "ch5" / "gamma1.toml", seconds=0.1)
     calls = []
 
-    def wrap(system):
-        ctrl = next(c for c in system.components if c.name == "ctrl")
-        inner = ctrl.output
-
-        def output(t):
-            calls.append(t)
-            return inner(t)
-        ctrl.output = output
-
-    wrapped, batches, state = run(cfg, "fused", monkeypatch, hook=wrap)
+    wrapped, batches, state = run(cfg, "fused", monkeypatch, hook=lambda system: wrap_output(system, "ctrl", calls))
     assert "ctrl" not in fused_names(batches, "output")
     assert len(calls) == wrapped.steps + 1
     plain, _, plain_state = run(cfg, "fused", monkeypatch)

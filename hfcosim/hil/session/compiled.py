@@ -299,9 +299,6 @@ class CompiledLockstep:
             s.crc_table[i] = b
         self._mds = [e for e in fused._emus if type(e) is MotorDriverEmulator]
         self._fts = [e for e in fused._emus if type(e) is not MotorDriverEmulator]
-        self._devs = {}
-        for dev in fused._devices:
-            self._devs[dev.name] = dev
         self._drivers = fused._drivers
         self._md_of: list[tuple[Any, Any, Any]] = []   # (emulator, host driver, track) per lane
         self._ft_of: list[tuple[Any, Any, list]] = []  # (emulator, host sensor, [(role, track)]) per lane
@@ -322,14 +319,10 @@ class CompiledLockstep:
             self._ft_constants(s.ft[i], e, sources[e.name])
         self._specs.insert(0, (s.sync_entry, SYNC_ID, 0, False, False))
         self._specs += self._cmd_specs
-        # the drivers in command order and their lanes
-        lane_of = {id(self._mds[i]): i for i in range(len(self._mds))}
-        self._lanes = [lane_of[id(fused._by_id[d.command_id])] for d in self._drivers]
+        # the drivers in command order are the lanes in order (the kernel sends lane by lane)
         self._names = [d.name for d in self._drivers]
-        if self._lanes != list(range(len(self._mds))):
+        if [fused._by_id[d.command_id] for d in self._drivers] != self._mds:
             raise _NotEligible("the drivers' command order differs from the emulators' order")
-        self._effort_lanes: list[int] = []
-        self._driver_lanes: list[int] = []
 
     # ------------------------------------------------------------- building
     @classmethod
