@@ -5,6 +5,9 @@
  * (estimate_contact, 3.1.5-3.1.27) or two (estimate_two_contacts, 3.1.28-3.1.33), the
  * result in the origin frame (3.1.34).
  * hf_cog_step: CogEstimator.output for two valid arms (estimate_cog, 3.1.34-3.1.36).
+ * hf_ft_step, hf_kf_step: ForceTorqueSensor.output and WrenchFilter.output.
+ * hf_*_fused (at the end): the same four steps in the kernel signature of the FMU stepper
+ * (hfcosim/fmu/_stepper.c), which runs them in its one call per phase beside the FMUs.
  *
  * Every expression is evaluated in the order of the Python code (hfcosim/estimation/
  * contact.py, cog.py, components.py), without -ffast-math and with FMA
@@ -22,6 +25,7 @@
 #endif
 
 #include <math.h>
+#include <stdint.h>
 
 #define HF_OK 0
 #define HF_INPUT_INVALID 1 /* the input's valid flag is below 0.5 */
@@ -101,8 +105,18 @@
 #define K_SIZE 44
 #define HF_NOISE 4     /* the noise block is used up: refill it and call again */
 
+/* One estimator's step as a kernel of the FMU stepper (mirrored by _kernel.Fused). */
+typedef struct {
+    double *p;           /* the parameter and state array of the component's step */
+    const double *aux;   /* contact: the arm's constants (hf_contact_poses); sensor: the noise
+                          * block; filter: the gain sequence */
+    double *zlog, *glog; /* filter: the smoother's logs */
+    int64_t ok;          /* contact, CoG: steps made here since the component last counted them */
+} hf_ch3_fused;
+
 /* which = 0: the size of the contact parameters, 1: of the CoG parameters, 2: the
- * first pose index, 3: the first CoG gravity index (the Python mirror checks them). */
+ * first pose index, 3: the first CoG gravity index, 4, 5: the sensor's and the filter's
+ * sizes, 6: the size of hf_ch3_fused in bytes (the Python mirror checks them). */
 int hf_ch3_layout(int which) {
     switch (which) {
     case 0: return C_SIZE;
@@ -111,6 +125,7 @@ int hf_ch3_layout(int which) {
     case 3: return G_GRAVITY;
     case 4: return S_SIZE;
     case 5: return K_SIZE;
+    case 6: return (int)sizeof(hf_ch3_fused);
     default: return -1;
     }
 }
@@ -664,4 +679,45 @@ int hf_kf_step(double *p, const double *u, double *y, const double *seq, double 
     p[K_OUT + 6] = 1.0;
     for (i = 0; i < 7; i++) y[i] = p[K_OUT + i];
     return HF_OK;
+}
+
+/* The four steps as kernels of the FMU stepper: int kernel(context, u, y, t, h), the context
+ * an hf_ch3_fused.  Each makes what the component's output makes when its compiled step
+ * succeeds (the contact estimator: with the poses of new joint angles) and returns 0;
+ * everything else returns HF_PYTHON, the hand-back status (hfcosim.fmu.stepper.Kernel):
+ * the stepper stops, the component's Python path makes the step, the stepper goes on. */
+int hf_contact_fused(void *context, const double *u, double *y, double t, double h) {
+    hf_ch3_fused *c = (hf_ch3_fused *)context;
+    int rc = hf_contact_step(c->p, u, y);
+    (void)t;
+    (void)h;
+    if (rc == HF_POSES) {
+        hf_contact_poses(c->p, u, c->aux);
+        rc = hf_contact_step(c->p, u, y);
+    }
+    if (rc != HF_OK) return HF_PYTHON;
+    c->ok += 1;
+    return 0;
+}
+
+int hf_cog_fused(void *context, const double *u, double *y, double t, double h) {
+    hf_ch3_fused *c = (hf_ch3_fused *)context;
+    (void)t;
+    (void)h;
+    if (hf_cog_step(c->p, u, y) != HF_OK) return HF_PYTHON;
+    c->ok += 1;
+    return 0;
+}
+
+int hf_ft_fused(void *context, const double *u, double *y, double t, double h) {
+    hf_ch3_fused *c = (hf_ch3_fused *)context;
+    (void)h;
+    return hf_ft_step(c->p, u, y, c->aux, t) == HF_OK ? 0 : HF_PYTHON;
+}
+
+int hf_kf_fused(void *context, const double *u, double *y, double t, double h) {
+    hf_ch3_fused *c = (hf_ch3_fused *)context;
+    (void)t;
+    (void)h;
+    return hf_kf_step(c->p, u, y, c->aux, c->zlog, c->glog) == HF_OK ? 0 : HF_PYTHON;
 }

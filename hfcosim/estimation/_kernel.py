@@ -12,6 +12,12 @@ and writes nothing, and the component runs its Python path (which names the reas
 :class:`ContactKernel` and :class:`CogKernel` hold the flat parameter arrays of one
 component (layout ``C_*`` / ``G_*``, checked against the library by
 :func:`layout_mismatches`) and call the library on the component's port arrays.
+
+In a run with the compiled FMU stepper (:mod:`hfcosim.fmu.stepper`), :func:`stepper_kernel`
+hands the same steps to the stepper (``hf_*_fused``, the context a :class:`Fused`): they
+run inside its one call per phase beside the FMUs, and every step the compiled step does
+not make is handed back to the component's Python path (the stepper's hand-back status
+:data:`PYTHON`), exactly where the component's own ``output`` would run it.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ if TYPE_CHECKING:
     from .components import CogEstimator, ContactEstimator
 
 __all__ = ["load", "layout_mismatches", "ContactKernel", "CogKernel", "SensorKernel", "FilterKernel", "SOURCE",
-           "OK", "INPUT_INVALID", "POSES", "PYTHON", "NOISE"]
+           "OK", "INPUT_INVALID", "POSES", "PYTHON", "NOISE", "Fused", "stepper_kernel"]
 
 SOURCE = Path(__file__).with_name("_ch3_kernel.c")
 #: Status codes of ``hf_contact_step`` / ``hf_cog_step``.
@@ -56,6 +62,13 @@ _TRIED = False
 _DEG = math.pi / 180.0  # as in .components
 
 
+class Fused(ctypes.Structure):
+    """Mirror of ``hf_ch3_fused`` in ``_ch3_kernel.c``: one estimator's step as a kernel of the FMU stepper."""
+
+    _fields_ = [("p", ctypes.c_void_p), ("aux", ctypes.c_void_p), ("zlog", ctypes.c_void_p),
+                ("glog", ctypes.c_void_p), ("ok", ctypes.c_int64)]
+
+
 def _open(path: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     for name in ("hf_contact_step", "hf_cog_step"):
@@ -75,7 +88,7 @@ def _open(path: Path) -> ctypes.CDLL:
 
 def layout_mismatches(lib: ctypes.CDLL) -> list[str]:
     """Where the parameter layouts here differ from the compiled kernel's ([] if nowhere)."""
-    expected = {0: C_SIZE, 1: G_SIZE, 2: C_R_HS, 3: G_GRAVITY, 4: S_SIZE, 5: K_SIZE}
+    expected = {0: C_SIZE, 1: G_SIZE, 2: C_R_HS, 3: G_GRAVITY, 4: S_SIZE, 5: K_SIZE, 6: ctypes.sizeof(Fused)}
     return [f"hf_ch3_layout({k}) = {lib.hf_ch3_layout(k)}, expected {v}"
             for k, v in expected.items() if lib.hf_ch3_layout(k) != v]
 
@@ -147,6 +160,7 @@ class ContactKernel:
             p[C_NA:C_NA + 3] = est._units[0]
             p[C_NB:C_NB + 3] = est._units[1]
         self.params = p
+        self.fused = None  # the stepper's context while the step runs in the stepper (stepper_kernel)
         self.fn = lib.hf_contact_step
         self.args = (p.ctypes.data, _address(est.u), _address(est.y))
         k = est.kinematics
@@ -197,6 +211,7 @@ class CogKernel:
         p[G_MIN_FORCE] = est.min_force
         p[G_MIN_SEPARATION] = min_separation
         self.params = p
+        self.fused = None
         self.fn = lib.hf_cog_step
         self.args = (p.ctypes.data, _address(est.u), _address(est.y))
         self.usable = (None not in self.args and math.isfinite(float(p.sum()))
@@ -227,6 +242,7 @@ class SensorKernel:
         left = m._rows[m._next:]  # rows the model drew and did not use
         self.noise = np.zeros((max(m.block, len(left)), 6))
         self.params = p
+        self.fused = None
         self.fn = lib.hf_ft_step
         self.address = (p.ctypes.data, _address(sensor.u), _address(sensor.y), self.noise.ctypes.data)
         self.usable = None not in self.address and len(sensor.u) == 6 and len(sensor.y) == 9
@@ -287,6 +303,7 @@ class FilterKernel:
         self.sequence = np.zeros(1)
         self.zlog = np.zeros((LOG_ROWS, 6))
         self.glog = np.zeros(LOG_ROWS)
+        self.fused = None
         self.fn = lib.hf_kf_step
         self.usable = (bank.m == 6 and len(filt.u) == 8 and len(filt.y) == 7
                        and None not in (_address(filt.u), _address(filt.y)))
@@ -301,6 +318,8 @@ class FilterKernel:
             self.sequence = _gain_array(bank._sequence)
             p[K_SEQ_LEN] = n
             self.args = self.args[:3] + (self.sequence.ctypes.data,) + self.args[4:]
+            if self.fused is not None:
+                self.fused.aux = self.sequence.ctypes.data
         p[K_MODE] = 1.0 if bank._lazy else 2.0 if bank._steady is not None else 0.0
         if bank._steady is not None:
             p[K_STEADY:K_STEADY + 6 * bank.n] = np.array(bank._steady, dtype=float).ravel()
@@ -329,3 +348,46 @@ class FilterKernel:
         if grid:
             filt._grid_index.extend(int(i) for i in self.glog[:grid].tolist())
         p[K_PENDING] = p[K_GRID] = 0.0
+
+
+def stepper_kernel(comp: Any, own_output: Any, name: str, aux: int | None,
+                   python_step: Any) -> Any:
+    """The compiled step of ``comp`` as a kernel of the FMU stepper, or None (its own ``output`` runs).
+
+    Not None while ``comp`` runs its compiled step (``comp._ck``), its ``output`` is
+    ``own_output`` (a wrapper set on the instance or a subclass's override keeps the Python
+    call), and the stepper is compiled and not switched off (``HFCOSIM_FMU_STEPPER=off``).
+
+    Parameters
+    ----------
+    comp : Component
+        A set-up chapter-3 component with a compiled step.
+    own_output : function
+        The class's ``output``.
+    name : {"contact", "cog", "ft", "kf"}
+        The kernel ``hf_<name>_fused`` of ``_ch3_kernel.c``.
+    aux : int or None
+        The address of the step's second array (``Fused.aux``).
+    python_step : callable
+        ``python_step(phase, t, h)``: a step the kernel hands back, on the Python path.
+    """
+    ck = comp._ck
+    if ck is None or "output" in comp.__dict__ or type(comp).output is not own_output:
+        return None
+    from ..fmu import stepper
+    lib = load()
+    if lib is None or not stepper.enabled() or stepper.load() is None:
+        return None
+    fused = Fused(ck.params.ctypes.data, aux, None, None, 0)
+    if name == "kf":
+        fused.zlog, fused.glog = ck.zlog.ctypes.data, ck.glog.ctypes.data
+    ck.fused = fused
+    address = ctypes.cast(getattr(lib, f"hf_{name}_fused"), ctypes.c_void_p).value
+
+    def error(status, t, h):  # the kernels return 0 or the hand-back status only
+        from ..errors import SimulationError
+        return SimulationError(f"component {comp.name!r}: compiled step status {status} at t = {t:g} s")
+
+    handle = stepper.Kernel(comp, address, None, ctypes.addressof(fused), error, handback=(PYTHON, python_step))
+    handle.keep = (fused, ck)  # what the C side points into, alive with the plan
+    return handle

@@ -277,14 +277,24 @@ class WrenchFilter(Component):
     def output(self, t: float) -> None:
         ck = self._ck
         if ck is not None:  # the compiled step: held samples and the precomputed or steady gains
-            if ck.fn(*ck.args) == _OK:
-                return
-            self.python_steps += 1
-            ck.pull(self)
-            self._python_output()
-            ck.push(self)
+            if ck.fn(*ck.args) != _OK:
+                self._handback("output", t, 0.0)
             return
         self._python_output()
+
+    def _handback(self, phase, t, h):
+        """A step the compiled step leaves to the Python path (also when the FMU stepper runs it)."""
+        ck = self._ck
+        self.python_steps += 1
+        ck.pull(self)
+        self._python_output()
+        ck.push(self)
+
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (``hf_kf_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        from ._kernel import stepper_kernel
+        ck = self._ck
+        return stepper_kernel(self, WrenchFilter.output, "kf", ck and ck.sequence.ctypes.data, self._handback)
 
     def _python_output(self):
         u = self.u.tolist()
@@ -431,6 +441,17 @@ def _build_kernel(component, make):
                           "available (no C compiler, or inputs the kernel does not take); allowed: \"auto\" or "
                           "\"python\"", key=f"components.{component.name}.kernel")
     return kernel
+
+
+def _count_fused(estimator):
+    """Count the valid estimates the FMU stepper's kernel made since the last count (as ``output`` counts them)."""
+    ck = estimator._ck
+    fused = None if ck is None else ck.fused
+    if fused is not None and fused.ok:
+        estimator._validity.samples += fused.ok
+        estimator.kernel_steps += fused.ok
+        estimator._held_in_y = True  # the kernel wrote the last valid estimate into y
+        fused.ok = 0
 
 
 def _fast_contact_inputs(radius, object_radius, min_force, normals):
@@ -637,9 +658,12 @@ class ContactEstimator(Component):
                 self._held_in_y = True
                 self.kernel_steps += 1
                 return
-            if self._held_in_y:  # the last valid estimate, written by the kernel
-                self._held = self.y[:len(self._held)].tolist()
-                self._held_in_y = False
+        self._python_output(t)
+
+    def _python_output(self, t):
+        if self._held_in_y:  # the last valid estimate, written by the kernel
+            self._held = self.y[:len(self._held)].tolist()
+            self._held_in_y = False
         u = self.u.tolist()
         if u[6] < 0.5:
             valid, reason, values, residual = False, "input not valid (sensor or filter)", None, 0.0
@@ -650,7 +674,19 @@ class ContactEstimator(Component):
             self._held = values
         self.y[:] = self._held + [1.0 if valid else 0.0, residual]
 
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (``hf_contact_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        from ._kernel import stepper_kernel
+        ck = self._ck
+        return stepper_kernel(self, ContactEstimator.output, "contact", ck and ck.kinematics.ctypes.data,
+                              self._handback)
+
+    def _handback(self, phase, t, h):
+        _count_fused(self)
+        self._python_output(t)
+
     def metrics(self) -> dict[str, Any]:
+        _count_fused(self)
         return self._validity.metrics(self.name)
 
 
@@ -799,9 +835,12 @@ class CogEstimator(Component):
                 self._held_in_y = True
                 self.kernel_steps += 1
                 return
-            if self._held_in_y:  # the last valid estimate, written by the kernel
-                self._held = self.y[:len(self._held)].tolist()
-                self._held_in_y = False
+        self._python_output(t)
+
+    def _python_output(self, t):
+        if self._held_in_y:  # the last valid estimate, written by the kernel
+            self._held = self.y[:len(self._held)].tolist()
+            self._held_in_y = False
         u = self.u.tolist()
         n = self._per_arm
         right, left = u[:n - 1], u[n:2 * n - 1]
@@ -815,5 +854,15 @@ class CogEstimator(Component):
             self._held = values
         self.y[:] = self._held + [1.0 if valid else 0.0]
 
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (``hf_cog_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        from ._kernel import stepper_kernel
+        return stepper_kernel(self, CogEstimator.output, "cog", None, self._handback)
+
+    def _handback(self, phase, t, h):
+        _count_fused(self)
+        self._python_output(t)
+
     def metrics(self) -> dict[str, Any]:
+        _count_fused(self)
         return self._validity.metrics(self.name)

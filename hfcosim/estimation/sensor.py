@@ -132,8 +132,7 @@ class ForceTorqueSensor(Component):
         ck = self._ck
         if ck is not None:  # the compiled step: every sample (noise, rounding, clipping, errors)
             if ck.fn(*ck.address, t) == 4:  # NOISE: the block is used up
-                ck.refill()
-                ck.fn(*ck.address, t)
+                self._handback("output", t, 0.0)
             return
         index = self.model.sample_index(t, self._t0)
         if index != self._last_index:
@@ -148,6 +147,19 @@ class ForceTorqueSensor(Component):
             self.saturated_samples += saturated
             self._held = wrench + [0.0 if error else 1.0, float(self.samples), 1.0 if saturated else 0.0]
         self.y[:] = self._held
+
+    def _handback(self, phase, t, h):
+        """The compiled step's noise block is used up: the next block, and the step again."""
+        ck = self._ck
+        ck.refill()
+        ck.fn(*ck.address, t)
+
+    def step_batch(self) -> Any:
+        """The compiled step as a kernel of the FMU stepper (``hf_ft_fused``), or None
+        (:func:`hfcosim.estimation._kernel.stepper_kernel`)."""
+        from ._kernel import stepper_kernel
+        ck = self._ck
+        return stepper_kernel(self, ForceTorqueSensor.output, "ft", ck and ck.noise.ctypes.data, self._handback)
 
     def metrics(self) -> dict[str, Any]:
         if self._ck is not None:

@@ -11,7 +11,9 @@
  * An input set is skipped when the inputs are bit for bit the values last set (the Python
  * path does the same). An operation may instead call a compiled component's kernel,
  * kernel(context, u, y, t, h) (hf_kernel_t), in the phase it belongs to; a nonzero return
- * stops the run like a failed FMI call. Every status is checked as the Python path checks it: the first one
+ * stops the run like a failed FMI call, except the operation's hand-back status: that one
+ * stops the run so that the caller runs the component's Python path for this step and
+ * then resumes the run at the next operation (hf_stepper_run's start). Every status is checked as the Python path checks it: the first one
  * above Warning (1) stops the run, and the plan says which operation, which call and which
  * status, so that the caller raises the error the Python path raises. FMI 3.0 doStep's
  * terminateSimulation stops the run the same way.
@@ -40,6 +42,7 @@ typedef int (*fmi3_do_step_t)(void *, double, double, bool, bool *, bool *, bool
 #define HF_STEP 4
 #define HF_TERMINATE 8 /* failed_call only: fmi3DoStep asked to terminate */
 #define HF_KERNEL 16   /* call op->kernel */
+#define HF_HANDBACK 32 /* failed_call only: the kernel handed its step back to Python */
 
 /* A compiled component's step: its inputs u and outputs y in the master's signal array. */
 typedef int (*hf_kernel_t)(void *context, const double *u, double *y, double t, double h);
@@ -62,7 +65,7 @@ typedef struct {
     const int64_t *src, *dst; /* copies made before the calls */
     int64_t n_copy;
     int32_t what;             /* HF_SET | HF_GET | HF_STEP, or HF_KERNEL */
-    int32_t reserved;
+    int32_t handback;         /* HF_KERNEL: the nonzero status that hands the step back (0: none) */
     void *kernel, *context;   /* HF_KERNEL: kernel(context, u, y, t, h) */
     double *u, *y;
 } hf_op;
@@ -72,8 +75,8 @@ typedef struct {
     hf_op *ops;
     double *signals;
     int64_t n_ops;
-    int64_t failed_op;     /* out: the operation whose call failed */
-    int32_t failed_call;   /* out: HF_SET, HF_GET, HF_STEP or HF_TERMINATE */
+    int64_t failed_op;     /* out: the operation whose call failed (or handed its step back) */
+    int32_t failed_call;   /* out: HF_SET, HF_GET, HF_STEP, HF_TERMINATE, HF_KERNEL or HF_HANDBACK */
     int32_t failed_status; /* out: the FMI status returned */
 } hf_plan;
 
@@ -115,15 +118,18 @@ static int get_outputs(hf_fmu *f)
         return 1;                        \
     } while (0)
 
-/* Run the plan at communication point t with step h (h is used by HF_STEP only).
- * Returns 0, or 1 with failed_op, failed_call and failed_status set. */
-int hf_stepper_run(hf_plan *plan, double t, double h)
+/* Run operations start .. n_ops - 1 of the plan at communication point t with step h (h is
+ * used by HF_STEP and the kernels only). Returns 0; 1 with failed_op, failed_call and
+ * failed_status set after a failure; 2 when operation failed_op handed its step back
+ * (failed_call HF_HANDBACK): the caller runs that component's Python path and resumes at
+ * failed_op + 1. */
+int hf_stepper_run(hf_plan *plan, int64_t start, double t, double h)
 {
     double *s = plan->signals;
     int64_t k, i;
     int status;
 
-    for (k = 0; k < plan->n_ops; k++) {
+    for (k = start; k < plan->n_ops; k++) {
         const hf_op *op = &plan->ops[k];
         hf_fmu *f = op->fmu;
 
@@ -133,6 +139,12 @@ int hf_stepper_run(hf_plan *plan, double t, double h)
         if (op->what & HF_KERNEL) {
             status = ((hf_kernel_t)op->kernel)(op->context, op->u, op->y, t, h);
             if (status != 0) {
+                if (status == op->handback) {
+                    plan->failed_op = k;
+                    plan->failed_call = HF_HANDBACK;
+                    plan->failed_status = status;
+                    return 2;
+                }
                 FAIL(k, HF_KERNEL, status);
             }
             continue;
@@ -183,7 +195,9 @@ int hf_stepper_run(hf_plan *plan, double t, double h)
  *
  * and hf_stepper_steps runs steps k .. stop - 1 of it, the master deciding the stop so that
  * every step at which Python has something to do (a buffer flush, the periodic finiteness
- * check and progress report, the last step) is still run by the master itself. */
+ * check and progress report, the last step) is still run by the master itself. A kernel
+ * that hands its step back stops the loop too (failed 4 or 5, k the step): the caller
+ * finishes that step and goes on. */
 typedef struct {
     hf_plan *output, *advance;
     const int64_t *rec_idx; /* the recorded signals */
@@ -195,7 +209,8 @@ typedef struct {
     int64_t every;          /* record when k % every == 0 */
     int64_t k;              /* out: the step reached (the failed step after a failure) */
     int64_t row;            /* out: the next row of the buffers */
-    int32_t failed;         /* out: 0, 1 (the output plan failed), 2 (the advance plan), 3 (no row left) */
+    int32_t failed;         /* out: 0, 1 (the output plan failed), 2 (the advance plan), 3 (no row left),
+                             * 4 (a hand-back in the output plan), 5 (in the advance plan) */
     int32_t reserved;
 } hf_loop;
 
@@ -206,12 +221,15 @@ int hf_stepper_steps(hf_loop *loop, int64_t k, int64_t stop, int64_t row)
     const int64_t *idx = loop->rec_idx;
     int64_t n_rec = loop->n_rec, every = loop->every, i;
 
+    int ran;
+
     loop->failed = 0;
     for (; k < stop; k++) {
         double t = loop->t0 + (double)k * loop->h; /* as the master computes it: t0 + k * h */
 
-        if (hf_stepper_run(loop->output, t, 0.0)) {
-            loop->failed = 1;
+        ran = hf_stepper_run(loop->output, 0, t, 0.0);
+        if (ran) {
+            loop->failed = ran == 2 ? 4 : 1;
             break;
         }
         if (k % every == 0) {
@@ -227,8 +245,9 @@ int hf_stepper_steps(hf_loop *loop, int64_t k, int64_t stop, int64_t row)
             loop->times[row] = t;
             row++;
         }
-        if (hf_stepper_run(loop->advance, t, loop->h)) {
-            loop->failed = 2;
+        ran = hf_stepper_run(loop->advance, 0, t, loop->h);
+        if (ran) {
+            loop->failed = ran == 2 ? 5 : 2;
             break;
         }
     }
@@ -251,12 +270,15 @@ int hf_stepper_sizes(int which)
 
 #ifdef HF_PYTHON_MODULE
 /* The same run as a CPython extension function (built with -DHF_PYTHON_MODULE): a call costs
- * about a tenth of a ctypes call. run(plan_address, fail, t[, h]): 0 after a run that
- * succeeded; after a failure it calls fail(t, h), which raises the component's error. */
+ * about a tenth of a ctypes call. run(plan_address, fail, t[, h]): None after a run that
+ * succeeded; after a failure it calls fail(t, h), which raises the component's error; after a
+ * hand-back it calls fail(t, h), which runs the component's Python path and returns, and
+ * resumes the run at the next operation. */
 static PyObject *py_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     hf_plan *plan;
     double t, h = 0.0;
+    int64_t start = 0;
     int failed;
 
     (void)self;
@@ -272,21 +294,27 @@ static PyObject *py_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     if (PyErr_Occurred()) {
         return NULL;
     }
-    /* other Python threads run meanwhile (as during a ctypes call): a CAN reader, a pacer */
-    Py_BEGIN_ALLOW_THREADS
-    failed = hf_stepper_run(plan, t, h);
-    Py_END_ALLOW_THREADS
-    if (failed) {
-        PyObject *result = PyObject_CallFunction(args[1], "dd", t, h);
+    for (;;) {
+        PyObject *result;
 
+        /* other Python threads run meanwhile (as during a ctypes call): a CAN reader, a pacer */
+        Py_BEGIN_ALLOW_THREADS
+        failed = hf_stepper_run(plan, start, t, h);
+        Py_END_ALLOW_THREADS
+        if (!failed) {
+            Py_RETURN_NONE;
+        }
+        result = PyObject_CallFunction(args[1], "dd", t, h);
         if (result == NULL) {
             return NULL;
         }
         Py_DECREF(result);
-        PyErr_SetString(PyExc_RuntimeError, "an FMU call failed and fail() raised nothing");
-        return NULL;
+        if (failed != 2) {
+            PyErr_SetString(PyExc_RuntimeError, "an FMU call failed and fail() raised nothing");
+            return NULL;
+        }
+        start = plan->failed_op + 1;
     }
-    Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {

@@ -17,7 +17,11 @@ methods (no wrapper set on the instance, no subclass override), take part
 (:meth:`FMUComponent.step_batch`); every other component keeps its Python path between the
 runs, unless it has a compiled step of its own and hands it over as a :class:`Kernel`
 (``int kernel(void *context, const double *u, double *y, double t, double h)``): then it
-runs inside the same call as its FMU neighbours.
+runs inside the same call as its FMU neighbours.  A kernel that computes only the usual
+case of a step (the chapter-3 estimators: valid estimates only) hands the other steps
+back: its hand-back status stops the call, the component's Python path makes that step,
+and the call resumes at the next operation, so the order of every computation stays that
+of the Python path.
 
 When every component of a system is in these calls (each phase one call, no Python
 component in the loop), :func:`steps` gives the master one call for whole steps:
@@ -68,7 +72,7 @@ PHASES = "phases"
 #: The C source of the stepper.
 SOURCE = Path(__file__).with_name("_stepper.c")
 
-SET, GET, STEP, TERMINATE, KERNEL = 1, 2, 4, 8, 16  # HF_SET ... in _stepper.c
+SET, GET, STEP, TERMINATE, KERNEL, HANDBACK = 1, 2, 4, 8, 16, 32  # HF_SET ... in _stepper.c
 #: The C type of a compiled component's step that a :class:`Kernel` hands to the stepper:
 #: ``int kernel(void *context, const double *u, double *y, double t, double h)``, 0 for success.
 KERNEL_TYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_double),
@@ -91,7 +95,7 @@ class Op(ctypes.Structure):
     """Mirror of ``hf_op`` in ``_stepper.c``."""
 
     _fields_ = [("fmu", ctypes.c_void_p), ("src", ctypes.c_void_p), ("dst", ctypes.c_void_p),
-                ("n_copy", ctypes.c_int64), ("what", ctypes.c_int32), ("reserved", ctypes.c_int32),
+                ("n_copy", ctypes.c_int64), ("what", ctypes.c_int32), ("handback", ctypes.c_int32),
                 ("kernel", ctypes.c_void_p), ("context", ctypes.c_void_p),
                 ("u", ctypes.c_void_p), ("y", ctypes.c_void_p)]
 
@@ -126,7 +130,7 @@ def layout_mismatches(lib: ctypes.CDLL) -> list[str]:
 
 def _open(path: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
-    lib.hf_stepper_run.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.hf_stepper_run.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_double, ctypes.c_double]
     lib.hf_stepper_run.restype = ctypes.c_int
     lib.hf_stepper_steps.argtypes = [ctypes.c_void_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64]
     lib.hf_stepper_steps.restype = ctypes.c_int
@@ -272,13 +276,22 @@ class Kernel:
         The first argument of both (the component's C state).
     error : callable
         ``error(status, t, h)``: the exception to raise for a nonzero status.
+    handback : (int, callable) or None
+        ``(status, python_step)``: the nonzero status with which the kernel hands a step
+        back, and ``python_step(phase, t, h)``, which makes that step on the component's
+        Python path (and may raise as the component does); the call then goes on with the
+        next operation.  None: every nonzero status is an error.
     """
 
     def __init__(self, comp: Any, output: int | None, advance: int | None, context: int | None,
-                 error: Callable[[int, float, float], BaseException]) -> None:
+                 error: Callable[[int, float, float], BaseException],
+                 handback: tuple[int, Callable[[str, float, float], None]] | None = None) -> None:
         self.comp, self.fuse, self.steps = comp, fuse, steps
         self.kernels = {"output": output, "advance": advance}
         self.context, self._error = context, error
+        if handback is not None and not (isinstance(handback[0], int) and handback[0] != 0):
+            raise ValueError(f"a hand-back status must be a nonzero int, got {handback[0]!r}")
+        self.handback = handback
 
     def error(self, call: int, status: int, t: float, h: float) -> BaseException:
         """The component's exception for the nonzero ``status`` of its kernel."""
@@ -331,6 +344,8 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
             if kernel is not None:
                 comp = unit.comp
                 op.what, op.kernel, op.context = KERNEL, kernel, unit.context
+                if unit.handback is not None:
+                    op.handback = unit.handback[0]
                 op.u = comp.u.ctypes.data if len(comp.u) else None
                 op.y = comp.y.ctypes.data if len(comp.y) else None
         elif unit is not None:
@@ -346,26 +361,35 @@ def fuse(phase: str, items: Sequence[tuple[Unit | None, np.ndarray | None, np.nd
         return unit.error(plan.failed_call, plan.failed_status, t, h)
 
     def fail(t, h=0.0):
+        """After a stopped run: the hand-back's Python step (then return), or raise the failure."""
+        if plan.failed_call == HANDBACK:
+            items[plan.failed_op][0].handback[1](phase, t, h)
+            return
         raise error(t, h)
+
+    run = lib.hf_stepper_run
+
+    def resume(t, h=0.0):
+        """The rest of a run stopped by a hand-back (or a failure, raised): as the call would go on."""
+        while True:
+            fail(t, h)
+            if not run(ref, plan.failed_op + 1, t, h):
+                return
 
     extension = _STATE.get("extension")
     if extension is not None:  # run(ref, fail, t[, h]) in C: no Python frame per call
         call = functools.partial(extension.run, ref, fail)
     elif phase == "output":
-        run = lib.hf_stepper_run
-
         def call(t):
-            if run(ref, t, 0.0):
-                fail(t)
+            if run(ref, 0, t, 0.0):
+                resume(t)
     else:
-        run = lib.hf_stepper_run
-
         def call(t, h):
-            if run(ref, t, h):
-                fail(t, h)
+            if run(ref, 0, t, h):
+                resume(t, h)
     call.keep = keep  # the structs and arrays the C side points into live as long as the call
-    # what steps() needs: the plan, its signals and the error of its failed call
-    call.plan_address, call.signals, call.phase, call.error = ref, signals, phase, error
+    # what steps() needs: the plan, its signals, the error of its failed call, the rest of a stopped run
+    call.plan_address, call.signals, call.phase, call.error, call.resume = ref, signals, phase, error, resume
     return call
 
 
@@ -402,7 +426,9 @@ def steps(output: Callable[..., None], advance: Callable[..., None], rec: np.nda
         ``call(k, stop, row)`` runs steps ``k .. stop - 1``, recording from row ``row`` of
         the buffers on (the caller makes sure the rows fit), and returns ``(k, row, error)``:
         the step and row reached and None, or, when a call failed, the failed step, its
-        row and the exception the master raises for it (the one the Python path raises).
+        row and the exception the master raises for it (the one the Python path raises,
+        also one raised by a hand-back's Python step).  A step in which a kernel hands
+        its step back is finished here as the master would make it, and the loop goes on.
         None when the buffers or the calls do not fit, when the stepper is not compiled, or
         when ``HFCOSIM_FMU_STEPPER=phases`` asks for one call per phase.
     """
@@ -429,18 +455,36 @@ def steps(output: Callable[..., None], advance: Callable[..., None], rec: np.nda
     loop.rec_idx, loop.rec, loop.times = idx.ctypes.data, rec.ctypes.data, times.ctypes.data
     loop.t0, loop.h, loop.n_rec, loop.rows, loop.every = float(t0), float(h), len(idx), len(times), int(every)
     ref, run = ctypes.addressof(loop), lib.hf_stepper_steps
-    t0, h = float(t0), float(h)
+    t0, h, every = float(t0), float(h), int(every)
 
     def call(k, stop, row):
-        failed = run(ref, k, stop, row)
-        k, row = loop.k, loop.row
-        if not failed:
-            return k, row, None
-        if failed == 3:
-            raise FMUError(f"the FMU stepper was asked to record past the recorder's {len(times)} rows "
-                           f"at step {k} (a fault of the caller)")
-        t = t0 + k * h
-        return k, row, (output.error(t) if failed == 1 else advance.error(t, h))
+        while True:
+            failed = run(ref, k, stop, row)
+            k, row = loop.k, loop.row
+            if not failed:
+                return k, row, None
+            if failed == 3 or (failed == 4 and k % every == 0 and row >= len(times)):
+                raise FMUError(f"the FMU stepper was asked to record past the recorder's {len(times)} rows "
+                               f"at step {k} (a fault of the caller)")
+            if failed < 4:
+                t = t0 + k * h
+                return k, row, (output.error(t) if failed == 1 else advance.error(t, h))
+            t = t0 + k * h  # the rest of step k as the loop makes it, after the hand-back
+            try:
+                if failed == 4:
+                    output.resume(t)
+                    if k % every == 0:
+                        rec[row] = signals[idx]
+                        times[row] = t
+                        row += 1
+                    advance(t, h)
+                else:
+                    advance.resume(t, h)
+            except Exception as exc:  # a failed call after the hand-back, or the component's own exception
+                return k, row, exc
+            k += 1
+            if k >= stop:
+                return k, row, None
 
     call.keep = (loop, idx, rec, times, output, advance)
     return call
