@@ -17,9 +17,11 @@
 4. Every shipped ``configs/ch3`` scenario through the master (``build_system`` and
    ``System.run``, no plots, no metrics): the realtime factor (simulated over wall-clock
    time of the stepping loop) and the CPU time per step, with the per-step path of today
-   (compiled contact and CoG steps, float Kalman bank) and, in the same run, with the
-   former implementation (:func:`hfcosim.estimation._reference.use_reference`), over the
-   same simulated time unless ``--reference-time`` shortens it.
+   (the compiled sensor, filter, contact and CoG steps as kernels of the FMU stepper:
+   whole steps in one call) and, in the same run, with each component calling its own
+   compiled step (``HFCOSIM_FMU_STEPPER=off``: one ctypes call per component and step) and
+   with the former implementation (:func:`hfcosim.estimation._reference.use_reference`),
+   over the same simulated time unless ``--reference-time`` shortens it.
 
 Targets: closed form >= 100x faster than the optimiser and <= 20 us per estimate; the
 two-sensor chain >= 5 kHz on one core; every chapter-3 scenario >= 20x real time (issue
@@ -213,10 +215,15 @@ def bench_chain_master(contacts, values, repeat, steps):
     return best * 1e6
 
 
-def run_scenario_timed(path, stop_time, reference):
-    """(realtime factor, wall us per step, CPU us per step) of one run of a ch3 config."""
+def run_scenario_timed(path, stop_time, reference, stepper=True):
+    """(realtime factor, wall us per step, CPU us per step) of one run of a ch3 config.
+
+    ``stepper = False``: each component calls its own compiled step (``HFCOSIM_FMU_STEPPER=off``)."""
+    import os
+
     from hfcosim.cosim.builder import build_system, load_config
     from hfcosim.estimation._reference import use_reference
+    from hfcosim.fmu import stepper as fmu_stepper
 
     config = load_config(path)
     if stop_time is not None:
@@ -224,10 +231,18 @@ def run_scenario_timed(path, stop_time, reference):
     system = build_system(config)
     if reference:
         use_reference(system)
-    with system:
-        cpu0 = time.process_time()
-        result = system.run()
-        cpu = time.process_time() - cpu0
+    saved = os.environ.pop(fmu_stepper.ENV, None)
+    if not stepper:
+        os.environ[fmu_stepper.ENV] = "off"
+    try:
+        with system:
+            cpu0 = time.process_time()
+            result = system.run()
+            cpu = time.process_time() - cpu0
+    finally:
+        os.environ.pop(fmu_stepper.ENV, None)
+        if saved is not None:
+            os.environ[fmu_stepper.ENV] = saved
     assert result.status == "complete", result.error
     return {"realtime_factor": result.realtime_factor, "wall_us_per_step": result.wall_time_s / result.steps * 1e6,
             "cpu_us_per_step": cpu / result.steps * 1e6, "simulated_s": result.simulated_time_s}
@@ -261,9 +276,11 @@ def bench_scenarios(stop_time, reference_time):
     out = {}
     for path in CH3_CONFIGS:
         fast = run_scenario_timed(path, stop_time, reference=False)
+        own = run_scenario_timed(path, stop_time, reference=False, stepper=False)
         ref = run_scenario_timed(path, stop_time if reference_time is None else reference_time, reference=True)
-        out[path.stem] = {"current": fast, "former": ref,
-                          "speedup_cpu": ref["cpu_us_per_step"] / fast["cpu_us_per_step"]}
+        out[path.stem] = {"current": fast, "own_calls": own, "former": ref,
+                          "speedup_cpu": ref["cpu_us_per_step"] / fast["cpu_us_per_step"],
+                          "speedup_cpu_own_calls": own["cpu_us_per_step"] / fast["cpu_us_per_step"]}
     return out
 
 
@@ -323,7 +340,8 @@ def main(argv=None):
         cur, old = sc["current"], sc["former"]
         rows[f"row_scenario_{name}"] = {
             "figure": f"ch3/{name}: realtime factor (wall; CPU {cur['cpu_us_per_step']:.1f} us/step, "
-                      f"{sc['speedup_cpu']:.1f}x less than the former path)",
+                      f"{sc['speedup_cpu']:.1f}x less than the former path, "
+                      f"{sc['speedup_cpu_own_calls']:.1f}x less than one call per component)",
             "value": cur["realtime_factor"], "unit": "x",
             "baseline": f"the former per-step path, {old['simulated_s']:g} s simulated, same run "
                         f"(CPU {old['cpu_us_per_step']:.1f} us/step)",
@@ -367,6 +385,9 @@ def main(argv=None):
         cur, old = sc["current"], sc["former"]
         rows.append((f"ch3/{name}: us per step (CPU), former path", old["cpu_us_per_step"],
                      f"{old['realtime_factor']:.1f}x real time (wall)"))
+        own = sc["own_calls"]
+        rows.append((f"ch3/{name}: us per step (CPU), one call per component", own["cpu_us_per_step"],
+                     f"{own['realtime_factor']:.1f}x real time (wall)"))
         rows.append((f"ch3/{name}: us per step (CPU), this code", cur["cpu_us_per_step"],
                      f"{cur['realtime_factor']:.1f}x real time (wall), {sc['speedup_cpu']:.1f}x less CPU"))
     for name, comps in components.items():
