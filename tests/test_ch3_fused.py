@@ -23,7 +23,7 @@ from hfcosim.estimation.sensor import ForceTorqueSensor
 from hfcosim.experiments.kinds import ch3 as ch3_kind
 from hfcosim.fmu import stepper
 
-from _runs import assert_same
+from _runs import assert_same, wrap_output
 from conftest import ROOT
 
 needs_c = pytest.mark.skipif(_kernel.load() is None or stepper.load() is None,
@@ -46,7 +46,7 @@ def short(path, seconds):
 
 def python_path(cfg):
     """``cfg`` with every chapter-3 component on its Python path (``kernel = "python"``)."""
-    for name, comp in cfg["components"].items():
+    for comp in cfg["components"].values():
         if comp["type"] in ("ft_sensor", "wrench_filter", "contact_estimator", "cog_estimator"):
             comp["kernel"] = "python"
     return cfg
@@ -242,18 +242,8 @@ def test_a_hand_back_in_the_advance_call(monkeypatch):
 @needs_c
 def test_a_wrapped_output_keeps_an_estimator_out_of_the_stepper(monkeypatch):
     calls = []
-
-    def wrap(system):
-        comp = system["cog_kf"]
-        inner = comp.output
-
-        def output(t):
-            calls.append(t)
-            inner(t)
-        comp.output = output
-
     cfg = short(ROOT / "configs" / "ch3" / "single_u025.toml", 0.3)
-    wrapped, _, system = run(cfg, "steps", monkeypatch, wrap)
+    wrapped, _, system = run(cfg, "steps", monkeypatch, lambda system: wrap_output(system, "cog_kf", calls))
     assert len(calls) == wrapped.steps + 1
     assert "cog_kf" not in batch_names(system, "output") and "cog_raw" in batch_names(system, "output")
     assert system.loop_steps == 0

@@ -291,7 +291,10 @@ class WrenchFilter(Component):
         ck.push(self)
 
     def step_batch(self) -> Any:
-        """The compiled step as a kernel of the FMU stepper (``hf_kf_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        """The compiled step as a kernel of the FMU stepper (``hf_kf_fused``), or None.
+
+        See :func:`hfcosim.estimation._kernel.stepper_kernel`.
+        """
         from ._kernel import stepper_kernel
         ck = self._ck
         return stepper_kernel(self, WrenchFilter.output, "kf", ck and ck.sequence.ctypes.data, self._handback)
@@ -675,7 +678,10 @@ class ContactEstimator(Component):
         self.y[:] = self._held + [1.0 if valid else 0.0, residual]
 
     def step_batch(self) -> Any:
-        """The compiled step as a kernel of the FMU stepper (``hf_contact_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        """The compiled step as a kernel of the FMU stepper (``hf_contact_fused``), or None.
+
+        See :func:`hfcosim.estimation._kernel.stepper_kernel`.
+        """
         from ._kernel import stepper_kernel
         ck = self._ck
         return stepper_kernel(self, ContactEstimator.output, "contact", ck and ck.kinematics.ctypes.data,
@@ -855,7 +861,10 @@ class CogEstimator(Component):
         self.y[:] = self._held + [1.0 if valid else 0.0]
 
     def step_batch(self) -> Any:
-        """The compiled step as a kernel of the FMU stepper (``hf_cog_fused``), or None (:func:`._kernel.stepper_kernel`)."""
+        """The compiled step as a kernel of the FMU stepper (``hf_cog_fused``), or None.
+
+        See :func:`hfcosim.estimation._kernel.stepper_kernel`.
+        """
         from ._kernel import stepper_kernel
         return stepper_kernel(self, CogEstimator.output, "cog", None, self._handback)
 
