@@ -131,6 +131,24 @@ def test_design_rejects_bad_settings():
         WrenchFilter("kf", sigma_force=0.0, lsb_force=0.0)
 
 
+@pytest.mark.parametrize("model", MODELS)
+def test_time_constants_outside_the_designable_range_are_refused_cleanly(model):
+    """Tiny or huge time constants (an underflowing tau^4, scipy's Riccati solver failing on subnormal
+    process noise) are one ConfigError, not a numpy warning; at the edges of the range the steady gain
+    still has its closed-form limit."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for tau in (1e-308, 1e-10, 1001.0 * DT * 1e3, 1e150, 1e300):
+            with pytest.raises(ConfigError, match=r"time_constant = .* sample periods"):
+                design_filter(model, DT, VAR, tau)
+        with pytest.raises(ConfigError, match="component 'kf': time_constant"):
+            WrenchFilter("kf", model=model, time_constant=1e-300)
+        tau = 1e6 * DT  # the upper edge: the gain of a very slow filter, dt/tau or sqrt(2) dt/tau
+        gain = design_filter(model, DT, VAR, tau).steady_gain[0, 0]
+        assert gain == pytest.approx(DT / tau * (1.0 if model == "random_walk" else math.sqrt(2.0)), rel=1e-5)
+
+
 class Player(Component):
     undefined_outputs = "*"  # plays NaN and inf on purpose
     """Plays rows of (fx..mz, valid, seq)."""

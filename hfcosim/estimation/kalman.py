@@ -122,6 +122,12 @@ class KalmanDesign:
         return kf
 
 
+#: The range of time constants a filter is designed for, in sample periods (chosen: at 1e12 sample periods
+#: the random walk's steady gain came out 8.8e-13 instead of 1e-12 and the constant-velocity design failed
+#: inside scipy's Riccati solver; at 1e6 both agree with their closed-form limits, dt/tau and sqrt(2) dt/tau).
+_MIN_SAMPLES, _MAX_SAMPLES = 1e-6, 1e6
+
+
 def design_filter(model: str, dt: float, variance: float | Sequence[float],
                   time_constant: float) -> KalmanDesign:
     """Per-channel Kalman filter tuned from the measurement noise and a time constant.
@@ -144,7 +150,8 @@ def design_filter(model: str, dt: float, variance: float | Sequence[float],
     Raises
     ------
     ConfigError
-        For an unknown model or non-positive numbers.
+        For an unknown model, non-positive numbers, or a time constant outside 1e-6 .. 1e6
+        sample periods.
     """
     if model not in MODELS:
         raise ConfigError(f"unknown filter model {model!r}; models: {', '.join(MODELS)}")
@@ -156,6 +163,10 @@ def design_filter(model: str, dt: float, variance: float | Sequence[float],
     if var.ndim != 1 or not (np.isfinite(var).all() and (var > 0).all()):
         raise ConfigError(f"measurement variances must be finite and > 0, got {var.tolist()} "
                           "(give sigma > 0 or a quantisation step)")
+    if not (_MIN_SAMPLES * dt <= tau <= _MAX_SAMPLES * dt):
+        raise ConfigError(f"time_constant = {tau:g} s must be between {_MIN_SAMPLES:g} and {_MAX_SAMPLES:g} "
+                          f"sample periods (dt = {dt:g} s): beyond that the steady-state Riccati solution "
+                          "loses its accuracy")
     if model == "random_walk":
         F = np.array([[1.0]])
         H = np.array([[1.0]])
