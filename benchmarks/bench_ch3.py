@@ -231,7 +231,7 @@ def run_scenario_timed(path, stop_time, reference, stepper=True):
     system = build_system(config)
     if reference:
         use_reference(system)
-    saved = os.environ.pop(fmu_stepper.ENV, None)
+    saved = os.environ.get(fmu_stepper.ENV)
     if not stepper:
         os.environ[fmu_stepper.ENV] = "off"
     try:
@@ -240,8 +240,9 @@ def run_scenario_timed(path, stop_time, reference, stepper=True):
             result = system.run()
             cpu = time.process_time() - cpu0
     finally:
-        os.environ.pop(fmu_stepper.ENV, None)
-        if saved is not None:
+        if saved is None:
+            os.environ.pop(fmu_stepper.ENV, None)
+        else:
             os.environ[fmu_stepper.ENV] = saved
     assert result.status == "complete", result.error
     return {"realtime_factor": result.realtime_factor, "wall_us_per_step": result.wall_time_s / result.steps * 1e6,

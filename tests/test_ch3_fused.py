@@ -171,23 +171,29 @@ def test_the_python_path_agrees_where_estimates_come_and_go(monkeypatch):
 
 
 @needs_c
+@pytest.mark.parametrize("error", [RuntimeError, KeyboardInterrupt])
 @pytest.mark.parametrize("path", ["steps", "phases"])
-def test_an_error_in_a_handed_back_step_is_the_components_and_keeps_the_record(path, monkeypatch):
+def test_an_error_in_a_handed_back_step_is_the_components_and_keeps_the_record(path, error, monkeypatch):
+    """An exception (or Ctrl-C) in a step handed back in the middle of the stepper's call ends the run as it
+    ends when the component makes its own call: same status, message, steps and recorded rows."""
     cfg = flickering(ROOT / "configs" / "ch3" / "dual.toml", 0.8)
     inner = ContactEstimator._python_output
 
     def failing(self, t):
         if self.name == "contact_raw_L" and t >= 0.3:
-            raise RuntimeError("no estimate")
+            raise error("no estimate")
         return inner(self, t)
 
     monkeypatch.setattr(ContactEstimator, "_python_output", failing)
     fused, _, system = run(cfg, path, monkeypatch)
     unfused, _, _ = run(cfg, "unfused", monkeypatch)
     assert "contact_raw_L" in batch_names(system, "output")
-    assert fused.status == "failed"
-    assert "RuntimeError in component 'contact_raw_L' at t = 0.3" in fused.error, fused.error
-    assert fused.time[-1] >= 0.29   # the steps before are kept
+    if error is RuntimeError:
+        assert fused.status == "failed"
+        assert "RuntimeError in component 'contact_raw_L' at t = 0.3" in fused.error, fused.error
+    else:
+        assert fused.status == "interrupted"
+    assert 0.3 <= fused.time[-1] + 1e-3 < 0.32   # the steps before the failing one are kept
     assert_same(fused, unfused)
 
 

@@ -147,6 +147,8 @@ def test_time_constants_outside_the_designable_range_are_refused_cleanly(model):
         tau = 1e6 * DT  # the upper edge: the gain of a very slow filter, dt/tau or sqrt(2) dt/tau
         gain = design_filter(model, DT, VAR, tau).steady_gain[0, 0]
         assert gain == pytest.approx(DT / tau * (1.0 if model == "random_walk" else math.sqrt(2.0)), rel=1e-5)
+        # the lower edge: a filter much faster than its samples passes each sample through
+        assert design_filter(model, DT, VAR, 1e-6 * DT).steady_gain[0, 0] == pytest.approx(1.0, abs=1e-9)
 
 
 class Player(Component):

@@ -480,8 +480,8 @@ def steps(output: Callable[..., None], advance: Callable[..., None], rec: np.nda
                     advance(t, h)
                 else:
                     advance.resume(t, h)
-            except Exception as exc:  # a failed call after the hand-back, or the component's own exception
-                return k, row, exc
+            except BaseException as exc:  # a failed call after the hand-back, the component's exception, Ctrl-C:
+                return k, row, exc        # the master raises it knowing the steps and rows made
             k += 1
             if k >= stop:
                 return k, row, None
