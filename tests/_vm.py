@@ -9,7 +9,7 @@ of the suite runs; ``VMRun.wait()`` gives the results or the reason the VM did n
 
 Every boot has two timeouts: the guest must print its ready marker within the boot timeout
 (``HFCOSIM_VM_BOOT_TIMEOUT``, default 20 s with KVM, 240 s in software emulation) and the
-whole VM run must end within ``HFCOSIM_VM_TIMEOUT`` seconds from collection (default 420).  KVM is tried
+whole VM run must end within ``HFCOSIM_VM_TIMEOUT`` seconds from collection (default 480).  KVM is tried
 first where /dev/kvm can be opened (``HFCOSIM_VM_KVM=0`` never tries it); a KVM boot that
 does not reach the marker is remembered in the image folder for the host's current boot,
 so later sessions go straight to software emulation.
@@ -30,7 +30,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 READY = "vm: ready"          # printed by the initramfs' init before it runs the command
-DEFAULT_TIMEOUT = 420.0      # chosen: the suite takes about 360 s; CI (setup + suite) must stay under 10 min
+DEFAULT_TIMEOUT = 480.0      # chosen: the rest of the suite takes about 500 s, so waiting this long costs no time
 MARKER = "socketcan_vm"
 BOOT_TIMEOUT = {"kvm": 20.0, "tcg": 240.0}   # chosen: KVM boots in seconds; TCG on a busy 2-CPU host in < 1 min
 

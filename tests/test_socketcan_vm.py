@@ -8,7 +8,7 @@ these tests run last and wait for its results: the VM works while the rest of th
 runs.  Run them alone with ``pytest -m socketcan_vm``.  They skip, with the reason, where
 qemu, candump or the VM image cannot be had, or the VM does not boot or finish in time.
 Environment: ``HFCOSIM_VM_DIR`` (image folder, default ~/.cache/hfcosim/vm),
-``HFCOSIM_VM_TIMEOUT`` (seconds for the whole VM run from collection, default 420; checks
+``HFCOSIM_VM_TIMEOUT`` (seconds for the whole VM run from collection, default 480; checks
 that did not run by then skip), ``HFCOSIM_VM_BOOT_TIMEOUT``, ``HFCOSIM_VM_KVM=0`` (no KVM).
 """
 
