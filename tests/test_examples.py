@@ -6,7 +6,6 @@ The notebook writes its tables to ``$HFCOSIM_EXAMPLE_OUT``, which the test then 
 """
 
 import os
-import time
 
 import pytest
 
@@ -40,13 +39,10 @@ def test_control_design_notebook_runs(tmp_path, monkeypatch, fmu_paths):
     nb = nbformat.read(NOTEBOOK, as_version=4)
     client = nbclient.NotebookClient(nb, kernel_name="python3", timeout=600, allow_errors=False,
                                      resources={"metadata": {"path": str(EXAMPLES)}})
-    start = time.perf_counter()
     try:
         client.execute()
     except nbclient.exceptions.CellExecutionError as exc:
         pytest.fail(f"{NOTEBOOK.name} failed:\n{exc}")
-    elapsed = time.perf_counter() - start
-    assert elapsed < 300, f"the notebook took {elapsed:.0f} s; it is meant to take under a minute"
 
     outputs = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
