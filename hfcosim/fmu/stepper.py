@@ -466,11 +466,10 @@ def steps(output: Callable[..., None], advance: Callable[..., None], rec: np.nda
             if failed == 3 or (failed == 4 and k % every == 0 and row >= len(times)):
                 raise FMUError(f"the FMU stepper was asked to record past the recorder's {len(times)} rows "
                                f"at step {k} (a fault of the caller)")
+            t = t0 + k * h
             if failed < 4:
-                t = t0 + k * h
                 return k, row, (output.error(t) if failed == 1 else advance.error(t, h))
-            t = t0 + k * h  # the rest of step k as the loop makes it, after the hand-back
-            try:
+            try:  # the rest of step k as the loop makes it, after the hand-back
                 if failed == 4:
                     output.resume(t)
                     if k % every == 0:
