@@ -13,10 +13,11 @@
  * kernel(context, u, y, t, h) (hf_kernel_t), in the phase it belongs to; a nonzero return
  * stops the run like a failed FMI call, except the operation's hand-back status: that one
  * stops the run so that the caller runs the component's Python path for this step and
- * then resumes the run at the next operation (hf_stepper_run's start). Every status is checked as the Python path checks it: the first one
- * above Warning (1) stops the run, and the plan says which operation, which call and which
- * status, so that the caller raises the error the Python path raises. FMI 3.0 doStep's
- * terminateSimulation stops the run the same way.
+ * then resumes the run at the next operation (hf_stepper_run's start). Every status is
+ * checked as the Python path checks it: the first one above Warning (1) stops the run,
+ * and the plan says which operation, which call and which status, so that the caller
+ * raises the error the Python path raises. FMI 3.0 doStep's terminateSimulation stops the
+ * run the same way.
  *
  * The FMI functions are called through the pointers the FMU's library exports (fmpy loads
  * the library, instantiates, initialises and terminates). */
@@ -220,7 +221,6 @@ int hf_stepper_steps(hf_loop *loop, int64_t k, int64_t stop, int64_t row)
     const double *s = loop->output->signals;
     const int64_t *idx = loop->rec_idx;
     int64_t n_rec = loop->n_rec, every = loop->every, i;
-
     int ran;
 
     loop->failed = 0;
