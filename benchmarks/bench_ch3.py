@@ -47,6 +47,7 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
 
 import bench_estimation  # noqa: E402  (make_inputs, optimiser, best_time)
+from _env import env  # noqa: E402
 
 from hfcosim.fmu import build as fmubuild  # noqa: E402
 from hfcosim.cosim.component import Component  # noqa: E402
@@ -231,19 +232,10 @@ def run_scenario_timed(path, stop_time, reference, stepper=True):
     system = build_system(config)
     if reference:
         use_reference(system)
-    saved = os.environ.get(fmu_stepper.ENV)
-    if not stepper:
-        os.environ[fmu_stepper.ENV] = "off"
-    try:
-        with system:
-            cpu0 = time.process_time()
-            result = system.run()
-            cpu = time.process_time() - cpu0
-    finally:
-        if saved is None:
-            os.environ.pop(fmu_stepper.ENV, None)
-        else:
-            os.environ[fmu_stepper.ENV] = saved
+    with env(fmu_stepper.ENV, os.environ.get(fmu_stepper.ENV) if stepper else "off"), system:
+        cpu0 = time.process_time()
+        result = system.run()
+        cpu = time.process_time() - cpu0
     assert result.status == "complete", result.error
     return {"realtime_factor": result.realtime_factor, "wall_us_per_step": result.wall_time_s / result.steps * 1e6,
             "cpu_us_per_step": cpu / result.steps * 1e6, "simulated_s": result.simulated_time_s}

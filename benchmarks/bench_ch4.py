@@ -28,17 +28,17 @@ Usage: python benchmarks/bench_ch4.py [--repeat 3] [--json PATH]
 
 import argparse
 import json
-import os
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 
+from _env import env  # noqa: E402
 from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.cosim.builder import build_system  # noqa: E402
 
@@ -56,21 +56,9 @@ COMPONENTS = {"impedance_wall": ("ctrl", "centre", "contact"), "pic_exact": ("ct
 ENV = "HFCOSIM_KERNEL"
 
 
-@contextmanager
 def kernel(name):
     """Run the block with the compiled steps ("c") or the Python steps ("python")."""
-    old = os.environ.get(ENV)
-    if name == "python":
-        os.environ[ENV] = "python"
-    else:
-        os.environ.pop(ENV, None)
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop(ENV, None)
-        else:
-            os.environ[ENV] = old
+    return env(ENV, "python" if name == "python" else None)
 
 
 def _timed(f, samples):

@@ -57,7 +57,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _env import env  # noqa: E402
 from hfcosim.cosim.builder import load_config  # noqa: E402
 from hfcosim.cosim.builder import build_system  # noqa: E402
 from hfcosim.fmu import compiler, stepper  # noqa: E402
@@ -259,15 +261,8 @@ def before_runs(rev, config_path, repeat):
 def per_step(config, repeat, fmu_stepper="auto", cpu=False, results=False):
     """us per step of ``repeat`` master runs (wall clock, or with ``cpu`` (wall, CPU) pairs);
     with ``results`` also the result of the last run."""
-    saved = os.environ.get(stepper.ENV)
-    os.environ[stepper.ENV] = fmu_stepper
-    try:
+    with env(stepper.ENV, fmu_stepper):
         runs = [timed_run(config) for _ in range(repeat)]
-    finally:
-        if saved is None:
-            os.environ.pop(stepper.ENV, None)
-        else:
-            os.environ[stepper.ENV] = saved
     assert all(r.status == "complete" for r in runs), [r.error for r in runs]
     if cpu:
         out = [(1e6 * r.wall_time_s / r.steps, 1e6 * r.cpu_time_s / r.steps) for r in runs]
